@@ -1,0 +1,25 @@
+"""ssstack: seismic isolation stacks — rigid bodies on elastomer pads.
+
+Describe a stack (bodies, springs, excitations, sensors), predict its
+transfer functions by the direct frequency solve and its modes, and read
+and write it as a TOML stack file.
+"""
+
+from .assembly import Assembly, assemble
+from .errors import SsstackError, StackError, StackFileError, UnrestrainedError
+from .examples import example, example_names, load
+from .frf import FRF
+from .model import (Axis, Body, GroundMotion, PointLoad, Sensor, Spring, Stack,
+                    TransferFunction)
+from .modes import Modes, modes
+from .solve import frequency_response
+from .stackfile import read_stack, stack_from_dict, stack_to_dict, write_stack
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Assembly", "assemble", "SsstackError", "StackError", "StackFileError", "UnrestrainedError",
+    "example", "example_names", "load", "FRF", "Axis", "Body", "GroundMotion", "PointLoad",
+    "Sensor", "Spring", "Stack", "TransferFunction", "Modes", "modes", "frequency_response",
+    "read_stack", "stack_from_dict", "stack_to_dict", "write_stack",
+]

@@ -1,0 +1,40 @@
+"""Errors raised for bad input.
+
+Every error that reaches a user names what was wrong and what was expected:
+the file, the key path, the body or the spring.
+"""
+
+from __future__ import annotations
+
+
+class SsstackError(Exception):
+    """Base class of every error ssstack raises on purpose."""
+
+
+class StackError(SsstackError, ValueError):
+    """A stack, body, spring, excitation or sensor is not valid."""
+
+
+class StackFileError(StackError):
+    """A stack file is not valid.
+
+    Parameters
+    ----------
+    source : str
+        The file (or ``"<dict>"`` for data given in Python).
+    key : str
+        The key path inside the file, e.g. ``spring[2] 'pad3'.between``.
+    message : str
+        What was wrong and what was expected.
+    """
+
+    def __init__(self, source: str, key: str, message: str):
+        self.source = source
+        self.key = key
+        self.message = message
+        where = f"{source}: {key}" if key else source
+        super().__init__(f"{where}: {message}")
+
+
+class UnrestrainedError(StackError):
+    """The stack has a rigid-body motion that no spring resists."""

@@ -1,0 +1,511 @@
+"""Stack files: TOML a person writes by hand, with units on any quantity.
+
+See ``docs/stack-files.md`` for the format. :func:`read_stack` and
+:func:`write_stack` round-trip exactly (the writer emits SI numbers with full
+precision). Every error names the file, the key path and what was expected.
+No eval, no pickle: TOML is parsed by :mod:`tomllib` and quantities by pint's
+unit parser.
+"""
+
+from __future__ import annotations
+
+import difflib
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from elastomers.models import Constant, FourPole, FrequencyTable, StiffnessModel
+from elastomers.viton import viton_table
+
+from . import units
+from .errors import StackError, StackFileError
+from .geometry import AXIS_VECTORS, DOF_NAMES
+from .io_utils import atomic_write
+from .model import (GROUND, Axis, Body, GroundMotion, PointLoad, Sensor, Spring, Stack,
+                    TransferFunction)
+from .shapes import Box, Composite, Horseshoe
+
+_TOP_KEYS = {"stack", "stiffness", "spring_type", "body", "spring", "excitation", "sensor"}
+_STACK_KEYS = {"name", "description", "notes", "ground_reference", "tfs"}
+_BODY_KEYS = {"name", "mass", "cm", "inertia", "shape", "density", "outline"}
+_AXIS_KEYS = {"k", "kx", "ky", "kz", "c", "cx", "cy", "cz", "eta", "eta_x", "eta_y", "eta_z"}
+_SPRING_KEYS = {"name", "between", "at", "at_a", "at_b", "frame", "type"} | _AXIS_KEYS
+_EXC_KEYS = {"name", "ground", "body", "at", "force", "moment"}
+_SENSOR_KEYS = {"name", "body", "dof", "at", "direction", "rotation", "quantity"}
+
+
+class _Reader:
+    """Reads one stack file's data, keeping the file name for error messages."""
+
+    def __init__(self, source: str):
+        self.source = source
+        self.models: dict[str, StiffnessModel] = {}
+        self.templates: dict[str, dict] = {}
+
+    def error(self, key: str, message: str) -> StackFileError:
+        return StackFileError(self.source, key, message)
+
+    # -- generic helpers -------------------------------------------------
+    def table(self, value, key: str) -> dict:
+        if not isinstance(value, dict):
+            raise self.error(key, f"expected a table, got {type(value).__name__}")
+        return value
+
+    def keys(self, d: dict, allowed: set, key: str):
+        for k in d:
+            if k not in allowed:
+                close = difflib.get_close_matches(str(k), sorted(allowed), n=1)
+                hint = f" (did you mean '{close[0]}'?)" if close else ""
+                raise self.error(f"{key}.{k}" if key else str(k),
+                                 f"unknown key{hint}; expected one of {', '.join(sorted(allowed))}")
+
+    def string(self, d: dict, k: str, key: str, default=None) -> str:
+        if k not in d:
+            if default is None:
+                raise self.error(f"{key}.{k}", "missing (expected a string)")
+            return default
+        v = d[k]
+        if not isinstance(v, str) or (default is None and not v.strip()):
+            raise self.error(f"{key}.{k}", f"expected a non-empty string, got {v!r}")
+        return v
+
+    def q(self, value, kind: str, key: str) -> float:
+        try:
+            return units.quantity(value, kind)
+        except units.QuantityError as exc:
+            raise self.error(key, str(exc)) from None
+
+    def vec(self, value, kind: str, key: str, length: int = 3):
+        try:
+            return units.vector(value, kind, length)
+        except units.QuantityError as exc:
+            raise self.error(key, str(exc)) from None
+
+    def direction(self, value, key: str):
+        if isinstance(value, str) and value in AXIS_VECTORS:
+            return AXIS_VECTORS[value]
+        v = self.vec(value, "dimensionless", key)
+        if not any(v):
+            raise self.error(key, "a direction must be a non-zero vector (or 'x', '-y', ...)")
+        return v
+
+    def build(self, key: str, fn, *args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except StackFileError:
+            raise
+        except (StackError, ValueError, TypeError) as exc:
+            raise self.error(key, str(exc)) from None
+
+    # -- stiffness models ---------------------------------------------------
+    def stiffness(self, value, key: str) -> StiffnessModel:
+        if not isinstance(value, dict):
+            return Constant(self.q(value, "stiffness", key))
+        scale = 1.0
+        if "scale" in value:
+            scale = self.q(value["scale"], "dimensionless", f"{key}.scale")
+            if not scale > 0:
+                raise self.error(f"{key}.scale", f"must be positive, got {scale}")
+        body = {k: v for k, v in value.items() if k != "scale"}
+        if "ref" in body:
+            self.keys(body, {"ref"}, key)
+            name = body["ref"]
+            if not isinstance(name, str) or name not in self.models:
+                known = ", ".join(sorted(self.models)) or "none defined"
+                raise self.error(f"{key}.ref", f"stiffness '{name}' is not defined under [stiffness] ({known})")
+            model = self.models[name]
+        else:
+            model = self.model(body, key)
+        return model.scaled(scale) if scale != 1.0 else model
+
+    def model(self, d: dict, key: str) -> StiffnessModel:
+        kind = d.get("model", "constant")
+        if kind == "constant":
+            self.keys(d, {"model", "re", "im"}, key)
+            if "re" not in d:
+                raise self.error(f"{key}.re", "missing (the real part of the stiffness)")
+            re_ = self.q(d["re"], "stiffness", f"{key}.re")
+            im_ = self.q(d.get("im", 0.0), "stiffness", f"{key}.im")
+            return Constant(complex(re_, im_))
+        if kind == "four-pole":
+            self.keys(d, {"model", "k1", "k2", "c"}, key)
+            for k in ("k1", "k2", "c"):
+                if k not in d:
+                    raise self.error(f"{key}.{k}", "missing (four-pole needs k1, k2 and c)")
+            return self.build(key, FourPole, self.q(d["k1"], "stiffness", f"{key}.k1"),
+                              self.q(d["k2"], "stiffness", f"{key}.k2"),
+                              self.q(d["c"], "damping", f"{key}.c"))
+        if kind == "viton-table1":
+            self.keys(d, {"model", "K0"}, key)
+            if "K0" not in d:
+                raise self.error(f"{key}.K0", "missing (the DC stiffness, e.g. '1709.1 lbf/in')")
+            K0 = self.q(d["K0"], "stiffness", f"{key}.K0")
+            if not K0 > 0:
+                raise self.error(f"{key}.K0", f"must be positive, got {K0}")
+            return viton_table(K0)
+        if kind == "table":
+            self.keys(d, {"model", "freq_hz", "re", "im"}, key)
+            for k in ("freq_hz", "re", "im"):
+                if k not in d:
+                    raise self.error(f"{key}.{k}", "missing (a table needs freq_hz, re and im)")
+            f = d["freq_hz"]
+            if not isinstance(f, list) or not f:
+                raise self.error(f"{key}.freq_hz", "expected a non-empty list of frequencies (Hz)")
+            freq = self.vec(f, "frequency", f"{key}.freq_hz", len(f))
+            re_ = self.vec(d["re"], "stiffness", f"{key}.re", len(f))
+            im_ = self.vec(d["im"], "stiffness", f"{key}.im", len(f))
+            return self.build(key, FrequencyTable, freq, re_, im_)
+        raise self.error(f"{key}.model", f"unknown model {kind!r}; expected constant, table, "
+                                         "four-pole or viton-table1")
+
+    # -- sections -------------------------------------------------------------
+    def body(self, d: dict, key: str) -> Body:
+        self.keys(d, _BODY_KEYS, key)
+        name = self.string(d, "name", key)
+        key = f"{key} '{name}'"
+        if "shape" in d:
+            for k in ("cm", "inertia", "outline"):
+                if k in d:
+                    raise self.error(f"{key}.{k}", "give either a shape (CM and inertia from it) or cm and inertia")
+            shape = self.shape(d["shape"], f"{key}.shape")
+            mass = self.q(d["mass"], "mass", f"{key}.mass") if "mass" in d else None
+            density = self.q(d["density"], "density", f"{key}.density") if "density" in d else None
+            if mass is not None and density is not None:
+                raise self.error(f"{key}.density", "give mass or density, not both")
+            if mass is None and density is None and not isinstance(shape, Composite):
+                raise self.error(f"{key}.mass", "missing (give the mass or the density)")
+            for v, k in ((mass, "mass"), (density, "density")):
+                if v is not None and not v > 0:
+                    raise self.error(f"{key}.{k}", f"must be positive, got {v}")
+            return self.build(key, Body.from_shape, name, shape, mass=mass, density=density)
+        for k in ("mass", "cm", "inertia"):
+            if k not in d:
+                raise self.error(f"{key}.{k}", "missing (a body needs mass, cm and inertia, or a shape)")
+        if "density" in d:
+            raise self.error(f"{key}.density", "density needs a shape")
+        mass = self.q(d["mass"], "mass", f"{key}.mass")
+        if not mass > 0:
+            raise self.error(f"{key}.mass", f"must be positive, got {mass}")
+        cm = self.vec(d["cm"], "length", f"{key}.cm")
+        J = d["inertia"]
+        if isinstance(J, list) and len(J) == 3 and not any(isinstance(r, (list, str)) for r in J) or (
+                isinstance(J, str) and not J.strip().startswith("[[")):
+            diag = self.vec(J, "inertia", f"{key}.inertia")
+            inertia = tuple(tuple(diag[i] if i == j else 0.0 for j in range(3)) for i in range(3))
+        else:
+            try:
+                inertia = units.matrix(J, "inertia")
+            except units.QuantityError as exc:
+                raise self.error(f"{key}.inertia", str(exc)) from None
+        outline = self.shape(d["outline"], f"{key}.outline") if "outline" in d else None
+        return self.build(key, Body, name, mass, cm, inertia, outline)
+
+    def shape(self, d, key: str):
+        d = self.table(d, key)
+        kind = d.get("type")
+        if kind in ("box", "plate"):
+            self.keys(d, {"type", "size", "center"}, key)
+            if "size" not in d:
+                raise self.error(f"{key}.size", "missing (edge lengths along x, y, z)")
+            size = self.vec(d["size"], "length", f"{key}.size")
+            center = self.vec(d.get("center", [0, 0, 0]), "length", f"{key}.center")
+            return self.build(key, Box, size, center)
+        if kind == "horseshoe":
+            self.keys(d, {"type", "outer", "width", "thickness", "open", "center"}, key)
+            for k in ("outer", "width", "thickness"):
+                if k not in d:
+                    raise self.error(f"{key}.{k}", "missing (a horseshoe needs outer, width and thickness)")
+            return self.build(key, Horseshoe, self.q(d["outer"], "length", f"{key}.outer"),
+                              self.q(d["width"], "length", f"{key}.width"),
+                              self.q(d["thickness"], "length", f"{key}.thickness"),
+                              d.get("open", "+x"),
+                              self.vec(d.get("center", [0, 0, 0]), "length", f"{key}.center"))
+        if kind == "composite":
+            self.keys(d, {"type", "parts"}, key)
+            parts = d.get("parts")
+            if not isinstance(parts, list) or not parts:
+                raise self.error(f"{key}.parts", "expected a non-empty list of shapes with a density")
+            out = []
+            for i, p in enumerate(parts):
+                pk = f"{key}.parts[{i}]"
+                p = dict(self.table(p, pk))
+                if "density" not in p:
+                    raise self.error(f"{pk}.density", "missing (each part of a composite needs a density)")
+                rho = self.q(p.pop("density"), "density", f"{pk}.density")
+                if not rho > 0:
+                    raise self.error(f"{pk}.density", f"must be positive, got {rho}")
+                out.append((self.shape(p, pk), rho))
+            return Composite(tuple(out))
+        raise self.error(f"{key}.type", f"unknown shape {kind!r}; expected box, plate, horseshoe or composite")
+
+    def spring(self, d: dict, key: str, bodies: set) -> Spring:
+        if "type" in d:
+            t = d["type"]
+            if not isinstance(t, str) or t not in self.templates:
+                known = ", ".join(sorted(self.templates)) or "none defined"
+                raise self.error(f"{key}.type", f"spring type {t!r} is not defined under [spring_type] ({known})")
+            d = {**self.templates[t], **{k: v for k, v in d.items() if k != "type"}}
+        self.keys(d, _SPRING_KEYS, key)
+        name = self.string(d, "name", key)
+        key = f"{key} '{name}'"
+        between = d.get("between")
+        if not (isinstance(between, list) and len(between) == 2 and all(isinstance(b, str) for b in between)):
+            raise self.error(f"{key}.between", "expected two body names, e.g. [\"ground\", \"table\"]")
+        for b in between:
+            if b != GROUND and b not in bodies:
+                raise self.error(f"{key}.between", f"body '{b}' is not defined "
+                                                   f"(bodies: {', '.join(sorted(bodies))}, or 'ground')")
+        if "at" in d:
+            if "at_a" in d or "at_b" in d:
+                raise self.error(f"{key}.at", "give at, or at_a and at_b")
+            pa = pb = self.vec(d["at"], "length", f"{key}.at")
+        elif "at_a" in d and "at_b" in d:
+            pa = self.vec(d["at_a"], "length", f"{key}.at_a")
+            pb = self.vec(d["at_b"], "length", f"{key}.at_b")
+        else:
+            raise self.error(f"{key}.at", "missing (the attachment point, or at_a and at_b)")
+        axes = []
+        for i, ax in enumerate("xyz"):
+            k = self.axis_value(d, "k", f"k{ax}", i, key)
+            c = self.axis_value(d, "c", f"c{ax}", i, key)
+            eta = self.axis_value(d, "eta", f"eta_{ax}", i, key)
+            stiff = self.stiffness(k[0], k[1]) if k else Constant(0.0)
+            damp = self.q(c[0], "damping", c[1]) if c else 0.0
+            loss = self.q(eta[0], "dimensionless", eta[1]) if eta else 0.0
+            for v, (kk, what) in ((damp, c or ("", "")), (loss, eta or ("", ""))):
+                if v < 0:
+                    raise self.error(what, f"must be >= 0, got {v}")
+            axes.append(Axis(stiff, damp, loss))
+        frame = None
+        if "frame" in d:
+            try:
+                frame = units.matrix(d["frame"], "dimensionless")
+            except units.QuantityError as exc:
+                raise self.error(f"{key}.frame", str(exc)) from None
+        return self.build(key, Spring, name, between[0], between[1], pa, pb, tuple(axes), frame)
+
+    def axis_value(self, d, all_key, one_key, i, key):
+        """The value for axis ``i`` from ``kx``-style or ``k = [x, y, z]``-style keys."""
+        if one_key in d:
+            if all_key in d:
+                raise self.error(f"{key}.{one_key}", f"given both '{all_key}' and '{one_key}'")
+            return d[one_key], f"{key}.{one_key}"
+        if all_key in d:
+            v = d[all_key]
+            if not isinstance(v, list) or len(v) != 3:
+                raise self.error(f"{key}.{all_key}", "expected a list of 3 values (x, y, z axes)")
+            return v[i], f"{key}.{all_key}[{i}]"
+        return None
+
+    def excitation(self, d: dict, key: str, bodies: set):
+        self.keys(d, _EXC_KEYS, key)
+        name = self.string(d, "name", key)
+        key = f"{key} '{name}'"
+        if "ground" in d:
+            self.keys(d, {"name", "ground"}, key)
+            dof = d["ground"]
+            if dof not in DOF_NAMES:
+                raise self.error(f"{key}.ground", f"expected one of {', '.join(DOF_NAMES)}, got {dof!r}")
+            return GroundMotion(name, dof)
+        body = self.string(d, "body", key)
+        if body not in bodies:
+            raise self.error(f"{key}.body", f"body '{body}' is not defined ({', '.join(sorted(bodies))})")
+        if ("force" in d) == ("moment" in d):
+            raise self.error(key, "give 'ground', or a body with 'force' or 'moment' (a direction)")
+        kind = "force" if "force" in d else "moment"
+        direction = self.direction(d[kind], f"{key}.{kind}")
+        if "at" not in d and kind == "force":
+            raise self.error(f"{key}.at", "missing (the point where the force acts)")
+        point = self.vec(d.get("at", [0, 0, 0]), "length", f"{key}.at")
+        return self.build(key, PointLoad, name, body, point, direction, kind)
+
+    def sensor(self, d: dict, key: str, bodies: dict):
+        self.keys(d, _SENSOR_KEYS, key)
+        name = self.string(d, "name", key)
+        key = f"{key} '{name}'"
+        bname = self.string(d, "body", key)
+        if bname not in bodies:
+            raise self.error(f"{key}.body", f"body '{bname}' is not defined ({', '.join(sorted(bodies))})")
+        quantity = d.get("quantity", "displacement")
+        if quantity not in ("displacement", "velocity", "acceleration"):
+            raise self.error(f"{key}.quantity", f"expected displacement, velocity or acceleration, got {quantity!r}")
+        given = [k for k in ("dof", "direction", "rotation") if k in d]
+        if len(given) != 1:
+            raise self.error(key, "give exactly one of 'dof', 'direction' (with 'at') or 'rotation'")
+        if "dof" in d:
+            if "at" in d:
+                raise self.error(f"{key}.at", "a dof sensor reads the body's CM; give 'direction' for a point")
+            if d["dof"] not in DOF_NAMES:
+                raise self.error(f"{key}.dof", f"expected one of {', '.join(DOF_NAMES)}, got {d['dof']!r}")
+            return Sensor.dof(name, bodies[bname], d["dof"], quantity)
+        if "rotation" in d:
+            if "at" in d:
+                raise self.error(f"{key}.at", "a rotation is the same at every point; remove 'at'")
+            axis = self.direction(d["rotation"], f"{key}.rotation")
+            return self.build(key, Sensor, name, bname, "rotation", bodies[bname].cm, axis, quantity)
+        if "at" not in d:
+            raise self.error(f"{key}.at", "missing (the point whose motion is sensed)")
+        point = self.vec(d["at"], "length", f"{key}.at")
+        direction = self.direction(d["direction"], f"{key}.direction")
+        return self.build(key, Sensor, name, bname, "point", point, direction, quantity)
+
+    def tfs(self, value, key: str):
+        if not isinstance(value, list):
+            raise self.error(key, "expected a list of 'sensor/excitation' strings or {name, tf} tables")
+        out = []
+        for i, t in enumerate(value):
+            k = f"{key}[{i}]"
+            if isinstance(t, str):
+                out.append(self.build(k, TransferFunction.parse, t))
+            elif isinstance(t, dict):
+                self.keys(t, {"name", "tf"}, k)
+                out.append(self.build(k, TransferFunction.parse, self.string(t, "tf", k), self.string(t, "name", k)))
+            else:
+                raise self.error(k, "expected 'sensor/excitation' or {name = ..., tf = ...}")
+        return tuple(out)
+
+    # -- the whole file ---------------------------------------------------------
+    def stack(self, data) -> Stack:
+        data = self.table(data, "")
+        self.keys(data, _TOP_KEYS, "")
+        head = self.table(data.get("stack", {}), "stack")
+        self.keys(head, _STACK_KEYS, "stack")
+        name = self.string(head, "name", "stack")
+        description = self.string(head, "description", "stack", default="")
+        notes = head.get("notes", [])
+        if not isinstance(notes, list) or not all(isinstance(n, str) for n in notes):
+            raise self.error("stack.notes", "expected a list of strings")
+        ref = self.vec(head.get("ground_reference", [0, 0, 0]), "length", "stack.ground_reference")
+        for mname, md in self.table(data.get("stiffness", {}), "stiffness").items():
+            self.models[mname] = self.stiffness(self.table(md, f"stiffness.{mname}"), f"stiffness.{mname}")
+        for tname, td in self.table(data.get("spring_type", {}), "spring_type").items():
+            td = self.table(td, f"spring_type.{tname}")
+            self.keys(td, _SPRING_KEYS - {"type", "name"}, f"spring_type.{tname}")
+            self.templates[tname] = td
+        bodies = [self.body(self.table(b, f"body[{i}]"), f"body[{i}]")
+                  for i, b in enumerate(self.array(data, "body"))]
+        names = {b.name: b for b in bodies}
+        if len(names) != len(bodies):
+            dup = [b.name for b in bodies if [c.name for c in bodies].count(b.name) > 1][0]
+            raise self.error("body", f"body name '{dup}' is used twice")
+        springs = [self.spring(self.table(s, f"spring[{i}]"), f"spring[{i}]", set(names))
+                   for i, s in enumerate(self.array(data, "spring"))]
+        excitations = [self.excitation(self.table(e, f"excitation[{i}]"), f"excitation[{i}]", set(names))
+                       for i, e in enumerate(self.array(data, "excitation"))]
+        sensors = [self.sensor(self.table(s, f"sensor[{i}]"), f"sensor[{i}]", names)
+                   for i, s in enumerate(self.array(data, "sensor"))]
+        tfs = self.tfs(head.get("tfs", []), "stack.tfs")
+        return self.build("", Stack, name, tuple(bodies), tuple(springs), tuple(excitations),
+                          tuple(sensors), tfs, ref, description, tuple(notes))
+
+    def array(self, data, key):
+        v = data.get(key, [])
+        if not isinstance(v, list):
+            raise self.error(key, f"expected an array of tables ([[{key}]])")
+        return v
+
+
+def stack_from_dict(data: dict, source: str = "<dict>") -> Stack:
+    """Build a :class:`Stack` from parsed stack-file data.
+
+    Raises
+    ------
+    StackFileError
+        Naming ``source``, the key path and what was expected.
+    """
+    return _Reader(source).stack(data)
+
+
+def read_stack(path) -> Stack:
+    """Read a stack file (TOML)."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise StackFileError(str(path), "", f"cannot read the file ({exc.__class__.__name__}: {exc})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise StackFileError(str(path), "", f"not valid TOML: {exc}") from None
+    return stack_from_dict(data, str(path))
+
+
+# -- writing ------------------------------------------------------------------------
+def _axis_stiffness(model: StiffnessModel):
+    if isinstance(model, Constant) and model.value.imag == 0.0:
+        return model.value.real
+    return model.to_dict()
+
+
+def stack_to_dict(stack: Stack) -> dict:
+    """The stack as stack-file data (SI numbers), read back exactly by :func:`stack_from_dict`."""
+    head = {"name": stack.name}
+    if stack.description:
+        head["description"] = stack.description
+    if stack.notes:
+        head["notes"] = list(stack.notes)
+    head["ground_reference"] = list(stack.ground_reference)
+    tfs = []
+    for t in stack.tfs:
+        text = f"{t.sensor}/{t.excitation}"
+        tfs.append(text if t.name == text else {"name": t.name, "tf": text})
+    if tfs:
+        head["tfs"] = tfs
+    bodies = []
+    for b in stack.bodies:
+        d = {"name": b.name, "mass": b.mass, "cm": list(b.cm), "inertia": [list(r) for r in b.inertia]}
+        if b.outline is not None:
+            d["outline"] = b.outline.to_dict()
+        bodies.append(d)
+    springs = []
+    for s in stack.springs:
+        d = {"name": s.name, "between": [s.body_a, s.body_b]}
+        if s.point_a == s.point_b:
+            d["at"] = list(s.point_a)
+        else:
+            d["at_a"], d["at_b"] = list(s.point_a), list(s.point_b)
+        for ax, a in zip("xyz", s.axes):
+            d[f"k{ax}"] = _axis_stiffness(a.stiffness)
+            if a.damping:
+                d[f"c{ax}"] = a.damping
+            if a.loss_factor:
+                d[f"eta_{ax}"] = a.loss_factor
+        if s.frame is not None:
+            d["frame"] = [list(r) for r in s.frame]
+        springs.append(d)
+    excitations = []
+    for e in stack.excitations:
+        if isinstance(e, GroundMotion):
+            excitations.append({"name": e.name, "ground": e.dof})
+        else:
+            excitations.append({"name": e.name, "body": e.body, "at": list(e.point), e.kind: list(e.direction)})
+    sensors = []
+    for s in stack.sensors:
+        d = {"name": s.name, "body": s.body}
+        if s.kind == "rotation":
+            d["rotation"] = list(s.direction)
+        else:
+            d["at"], d["direction"] = list(s.point), list(s.direction)
+        if s.quantity != "displacement":
+            d["quantity"] = s.quantity
+        sensors.append(d)
+    out = {"stack": head, "body": bodies}
+    for k, v in (("spring", springs), ("excitation", excitations), ("sensor", sensors)):
+        if v:
+            out[k] = v
+    return out
+
+
+def dumps(stack: Stack) -> str:
+    """The stack file text."""
+    import tomli_w
+
+    return tomli_w.dumps(stack_to_dict(stack))
+
+
+def write_stack(stack: Stack, path) -> None:
+    """Write ``stack`` as a stack file (all numbers SI); never leaves a partial file."""
+    text = dumps(stack)
+    with atomic_write(path, encoding="utf-8") as fh:
+        fh.write(text)
