@@ -81,15 +81,18 @@ class Assembly:
         w = 2 * np.pi * f
         return self.stiffness(f) - (w * w)[:, None, None] * self.M
 
-    def ground_force(self, f_hz) -> np.ndarray:
-        """Force per unit ground motion, shape (nf, n, 6)."""
+    def ground_force(self, f_hz, dofs=None) -> np.ndarray:
+        """Force per unit ground motion, shape (nf, n, 6), or (nf, n, len(dofs))."""
         f = np.atleast_1d(np.asarray(f_hz, float))
+        cols = np.arange(6) if dofs is None else np.asarray(dofs, dtype=int)
         w = 2 * np.pi * f
-        G = np.empty((len(f), self.n, 6), dtype=complex)
-        G[:] = self.G0
-        G += 1j * w[:, None, None] * self.Gc
+        G = np.empty((len(f), self.n, len(cols)), dtype=complex)
+        G[:] = self.G0[:, cols]
+        Gc = self.Gc[:, cols]
+        if np.any(Gc):
+            G += (1j * w)[:, None, None] * Gc
         for model, Gm in zip(self.models, self.Gm):
-            G += model.at(f)[:, None, None] * Gm
+            G += model.at(f)[:, None, None] * Gm[:, cols]
         return G
 
     def excitation_force(self, f_hz) -> np.ndarray:
@@ -98,7 +101,7 @@ class Assembly:
         R = np.zeros((len(f), self.n, len(self.exc_names)), dtype=complex)
         ig = np.nonzero(self.exc_ground >= 0)[0]
         if len(ig):
-            R[:, :, ig] = self.ground_force(f)[:, :, self.exc_ground[ig]]
+            R[:, :, ig] = self.ground_force(f, self.exc_ground[ig])
         il = np.nonzero(self.exc_load >= 0)[0]
         if len(il):
             R[:, :, il] = self.F[:, self.exc_load[il]]

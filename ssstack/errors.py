@@ -29,11 +29,17 @@ class StackFileError(StackError):
     """
 
     def __init__(self, source: str, key: str, message: str):
+        key, message = _one_line(key), _one_line(message)
         self.source = source
         self.key = key
         self.message = message
         where = f"{source}: {key}" if key else source
         super().__init__(f"{where}: {message}")
+
+
+def _one_line(text: str) -> str:
+    """Escape line breaks that user values may carry, so an error is one line."""
+    return str(text).replace("\r", "\\r").replace("\n", "\\n")
 
 
 class UnrestrainedError(StackError):

@@ -144,8 +144,11 @@ def mass_properties(shape, *, mass: float | None = None, density: float | None =
     if mass is None and density is None and not isinstance(shape, Composite):
         raise ValueError("give the body's mass or density")
     base = 1.0 if density is None else density
-    m0, cm, inertia = shape.mass_properties(base)
-    if mass is not None:
-        inertia = inertia * (mass / m0)
-        m0 = mass
+    with np.errstate(all="ignore"):
+        m0, cm, inertia = shape.mass_properties(base)
+        if mass is not None:
+            inertia = inertia * (mass / m0)
+            m0 = mass
+    if not (np.isfinite(m0) and np.all(np.isfinite(cm)) and np.all(np.isfinite(inertia)) and m0 > 0):
+        raise ValueError("the shape's mass, CM or inertia is not finite (sizes or density out of range)")
     return float(m0), cm, inertia

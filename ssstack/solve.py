@@ -1,16 +1,21 @@
 r"""The direct frequency solve: the ground truth of ssstack.
 
 At each frequency :math:`Z(\omega) X = R(\omega)` is solved for every
-excitation at once, with :math:`Z = -\omega^2 M + i\omega C + K(\omega)`. Small
-stacks are solved as one batched dense LAPACK call over all frequencies; large
-stacks whose bodies form chains (small bandwidth after reverse Cuthill–McKee
-ordering) are solved in banded form, ``O(n b^2)`` per frequency.
+excitation at once, with :math:`Z = -\omega^2 M + i\omega C + K(\omega)`.
+
+Methods (``method="auto"`` picks one):
+
+* ``"dense"`` — one batched LAPACK solve over all frequencies; for small stacks.
+* ``"banded"`` — the DOFs are ordered by reverse Cuthill–McKee, which makes Z
+  banded with bandwidth ``b`` (small for stacks: bodies touch only their
+  neighbours); LAPACK's pivoted band solver ``zgbsv`` then costs ``O(n b^2)``
+  per frequency. Z is built in band storage directly, never dense.
 """
 
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg
+from scipy.linalg.lapack import zgbsv
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
@@ -46,11 +51,11 @@ def _to_band(A: np.ndarray, bw: int) -> np.ndarray:
 
 
 def choose_method(asm: Assembly) -> str:
-    """``"dense"`` for small stacks, ``"banded"`` for large ones with small bandwidth."""
-    if asm.n <= 96:
+    """``"dense"`` for small stacks, ``"banded"`` for larger ones with small bandwidth."""
+    if asm.n <= 12:
         return "dense"
     _, bw = _bandwidth_ordering(asm)
-    return "banded" if bw <= asm.n // 6 else "dense"
+    return "banded" if 3 * bw <= asm.n else "dense"
 
 
 def solve_dofs(asm: Assembly, f_hz, method: str = "auto") -> np.ndarray:
@@ -80,10 +85,12 @@ def solve_dofs(asm: Assembly, f_hz, method: str = "auto") -> np.ndarray:
         raise ValueError(f"unknown method '{method}' (auto, dense or banded)")
     perm, bw = _bandwidth_ordering(asm)
     ix = np.ix_(perm, perm)
-    Mb = _to_band(asm.M[ix].astype(complex), bw)
-    Cb = _to_band(asm.C[ix].astype(complex), bw)
-    K0b = _to_band(asm.K0[ix], bw)
-    Kmb = [_to_band(K[ix], bw) for K in asm.Km]
+
+    def band(A):  # zgbsv wants bw extra rows on top for the fill-in of pivoting
+        return np.vstack([np.zeros((bw, n), dtype=complex), _to_band(A[ix].astype(complex), bw)])
+
+    Mb, Cb, K0b = band(asm.M), band(asm.C), band(asm.K0)
+    Kmb = [band(K) for K in asm.Km]
     km = [m.at(f) for m in asm.models]
     w = 2 * np.pi * f
     chunk = max(1, _CHUNK_BYTES // (16 * n * max(ne, 1)))
@@ -93,8 +100,11 @@ def solve_dofs(asm: Assembly, f_hz, method: str = "auto") -> np.ndarray:
             k = a + t
             Zb = K0b + (1j * w[k]) * Cb - (w[k] * w[k]) * Mb
             for c, Kb in zip(km, Kmb):
-                Zb = Zb + c[k] * Kb
-            X[k][perm] = scipy.linalg.solve_banded((bw, bw), Zb, R[t], check_finite=False)
+                Zb += c[k] * Kb
+            _, _, x, info = zgbsv(bw, bw, Zb, R[t], overwrite_ab=1, overwrite_b=0)
+            if info > 0:
+                raise np.linalg.LinAlgError(f"Z is singular at {f[k]:g} Hz")
+            X[k][perm] = x
     return X
 
 

@@ -1,0 +1,186 @@
+"""The direct frequency solve against closed-form answers, reciprocity and its residual."""
+
+import numpy as np
+import pytest
+
+from elastomers.models import Constant, FourPole
+from ssstack import (Axis, Body, GroundMotion, PointLoad, Sensor, Spring, Stack, assemble, example,
+                     example_names, frequency_response)
+from ssstack.geometry import point_kinematics, skew
+from ssstack.solve import residual, solve_dofs
+
+from conftest import box_body, four_springs, sdof_stack
+
+F = np.logspace(-2, 3, 400)
+
+
+@pytest.mark.parametrize("cz,eta", [(0.0, 0.0), (25.0, 0.0), (0.0, 0.1), (25.0, 0.05)])
+def test_sdof_transmissibility_and_receptance(cz, eta):
+    m, k = 10.0, 1e4
+    frf = frequency_response(sdof_stack(m, k, cz, eta), F)
+    w = 2 * np.pi * F
+    kc = k * (1 + 1j * eta) + 1j * w * cz
+    den = kc - w * w * m
+    np.testing.assert_allclose(frf.tf("z/z_g"), kc / den, rtol=1e-11)
+    np.testing.assert_allclose(frf.tf("z/fz"), 1 / den, rtol=1e-11)
+    # acceleration sensor: -w^2 times displacement
+    np.testing.assert_allclose(frf.tf("a_z/fz"), -w * w / den, rtol=1e-11)
+
+
+def test_two_mass_chain():
+    m1, m2, k1, k2 = 8.0, 3.0, 2e4, 5e3
+    b1, b2 = box_body("m1", m1, (0, 0, 0.1)), box_body("m2", m2, (0, 0, 0.3))
+    springs = four_springs("a", "ground", "m1", 0.1, 1e3, 1e3, k1 / 4) + \
+        four_springs("b", "m1", "m2", 0.3, 1e3, 1e3, k2 / 4)
+    st = Stack("chain", (b1, b2), tuple(springs), (GroundMotion("z_g", "z"),),
+               (Sensor.dof("z1", b1, "z"), Sensor.dof("z2", b2, "z")))
+    frf = frequency_response(st, F)
+    w2 = (2 * np.pi * F) ** 2
+    det = (k1 + k2 - w2 * m1) * (k2 - w2 * m2) - k2 * k2
+    np.testing.assert_allclose(frf.tf("z1/z_g"), k1 * (k2 - w2 * m2) / det, rtol=1e-10)
+    np.testing.assert_allclose(frf.tf("z2/z_g"), k1 * k2 / det, rtol=1e-10)
+
+
+def test_static_compliance_at_a_corner():
+    """f -> 0: z at a corner per unit z force there = 1/K + y^2/K_rx + x^2/K_ry.
+
+    The springs sit below the CM, so rx couples with y (and ry with x) through the
+    horizontal stiffness; under a pure moment the body is free to translate, and the
+    effective rocking stiffness is K_rx - K_y,rx^2 / K_y = 4 kz b^2: the horizontal
+    springs drop out.
+    """
+    kz, ky, kx = 4e4, 1e4, 1e4
+    a, b, h = 0.2, 0.15, -0.05  # springs below the CM
+    body = box_body("t", 20.0, (0, 0, 0))
+    springs = four_springs("s", "ground", "t", h, kx, ky, kz, a, b)
+    p = (0.25, 0.18, 0.05)
+    st = Stack("c", (body,), tuple(springs), (PointLoad("fz", "t", p, (0, 0, 1)),),
+               (Sensor("zc", "t", "point", p, (0, 0, 1)),))
+    K = 4 * kz
+    K_rx = 4 * kz * b * b + 4 * ky * h * h - (4 * ky * h) ** 2 / (4 * ky)
+    K_ry = 4 * kz * a * a + 4 * kx * h * h - (4 * kx * h) ** 2 / (4 * kx)
+    expected = 1 / K + p[1] ** 2 / K_rx + p[0] ** 2 / K_ry
+    got = frequency_response(st, [1e-6]).tf("zc/fz")[0]
+    assert got.real == pytest.approx(expected, rel=1e-9)
+
+
+def test_point_kinematics_is_small_rotation_cross_product():
+    rng = np.random.default_rng(1)
+    for _ in range(10):
+        r, t, th = rng.normal(size=(3, 3))
+        q = np.concatenate([t, th])
+        np.testing.assert_allclose(point_kinematics(r) @ q, t + np.cross(th, r), rtol=1e-14)
+        np.testing.assert_allclose(skew(r) @ th, np.cross(r, th), rtol=1e-14)
+
+
+@pytest.mark.parametrize("dof", ["x", "y", "z", "rx", "ry", "rz"])
+def test_ground_motion_at_dc_moves_the_stack_rigidly(dof):
+    """Every ground spring sees the ground's 6-DOF motion at its own point: at DC the
+    whole stack follows the ground rigidly about the reference point."""
+    st = example("40m-cubes")
+    from dataclasses import replace
+    ref = (0.01, -0.02, 0.03)
+    st = replace(st, ground_reference=ref, excitations=(GroundMotion("g", dof),), tfs=())
+    asm = assemble(st)
+    X = solve_dofs(asm, [1e-7])[0][:, 0]
+    g = np.zeros(6)
+    g["x y z rx ry rz".split().index(dof)] = 1.0
+    for i, b in enumerate(st.bodies):
+        expected = np.concatenate([point_kinematics(np.subtract(b.cm, ref)) @ g, g[3:]])
+        np.testing.assert_allclose(X[6 * i:6 * i + 6].real, expected, atol=1e-6)
+
+
+@pytest.mark.parametrize("name", ["single-stage-viton", "40m-cubes", "40m-cars", "mit-stack-a"])
+def test_residual_of_the_solve(name):
+    asm = assemble(example(name))
+    X = solve_dofs(asm, F)
+    assert residual(asm, F, X).max() < 1e-13
+
+
+@pytest.mark.parametrize("name", ["40m-cubes", "mit-stack-a", "single-stage-viton"])
+def test_unit_dc_transmissibility_in_the_driven_dof(name):
+    st = example(name)
+    frf = frequency_response(st, [1e-5])
+    checked = 0
+    for s in st.sensors:
+        if s.kind == "point" and s.body == st.bodies[-1].name:
+            axis = "xyz"[int(np.argmax(np.abs(s.direction)))]
+            if f"{axis}_g" in frf.inputs and s.point == st.bodies[-1].cm:
+                assert frf.tf(f"{s.name}/{axis}_g")[0] == pytest.approx(1.0, abs=1e-6)
+                checked += 1
+    assert checked >= 2
+
+
+def test_reciprocity_of_collocated_receptances():
+    """Forces and sensors at the same points: the receptance matrix is symmetric
+    (Z is complex symmetric, also with complex table stiffness)."""
+    st = example("single-stage-viton")
+    pts = [(0.5, 0.4, 0.2159), (-0.3, 0.1, 0.0), (0.1, -0.4, 0.1)]
+    dirs = [(1, 0, 0), (0.3, 0.4, 0.8), (0, 1, 0)]
+    from dataclasses import replace
+    exc = tuple(PointLoad(f"f{i}", "table", p, d) for i, (p, d) in enumerate(zip(pts, dirs)))
+    sen = tuple(Sensor(f"u{i}", "table", "point", p, d) for i, (p, d) in enumerate(zip(pts, dirs)))
+    st = replace(st, excitations=exc, sensors=sen, tfs=())
+    H = frequency_response(st, F).values
+    scale = np.abs(H).max(axis=(1, 2))[:, None, None]
+    assert np.abs(H - H.transpose(0, 2, 1)).max() / 1 < 1e-12 * scale.max()
+    np.testing.assert_allclose(H, H.transpose(0, 2, 1), rtol=1e-10, atol=1e-14 * scale.max())
+
+
+def _chain(n_bodies, model=None):
+    bodies, springs = [], []
+    lower = "ground"
+    for i in range(n_bodies):
+        b = box_body(f"b{i}", 5.0 + i % 3, (0.01 * i, 0, 0.2 * i + 0.1))
+        bodies.append(b)
+        kz = model if model is not None else 1e4
+        springs += four_springs(f"s{i}_", lower, b.name, 0.2 * i, 2e3, 2.5e3, 1e4, cx=3.0, cz=5.0)
+        if model is not None:
+            springs[-1] = Spring(springs[-1].name, lower, b.name, springs[-1].point_a, springs[-1].point_b,
+                                 (Axis(model), Axis(model), Axis(model)))
+        lower = b.name
+    exc = (GroundMotion("x_g", "x"), GroundMotion("z_g", "z"), PointLoad("f", "b0", (0, 0, 0.1), (1, 1, 0)))
+    sen = (Sensor.dof("z_top", bodies[-1], "z"), Sensor.dof("x_top", bodies[-1], "x"))
+    return Stack("chain", tuple(bodies), tuple(springs), exc, sen)
+
+
+def test_banded_solve_equals_the_dense_solve():
+    st = _chain(30, FourPole(1e4, 3e4, 40.0))
+    f = np.logspace(-1, 2.5, 60)
+    asm = assemble(st)
+    Xd = solve_dofs(asm, f, "dense")
+    for method in ("banded",):
+        Xb = solve_dofs(asm, f, method)
+        np.testing.assert_allclose(Xb, Xd, rtol=1e-9, atol=1e-12 * np.abs(Xd).max())
+        assert residual(asm, f, Xb).max() < 1e-12
+    from ssstack.solve import choose_method
+    assert choose_method(asm) == "banded"
+
+
+def test_identical_models_are_grouped_so_the_frequency_loop_stays_small():
+    st = _chain(10, FourPole(1e4, 3e4, 40.0))
+    asm = assemble(st)
+    assert len(asm.models) == 1
+
+
+def test_bad_frequencies_are_rejected():
+    with pytest.raises(ValueError, match="finite and >= 0"):
+        frequency_response(sdof_stack(), [1.0, float("nan")])
+
+
+def test_frf_csv_round_trip(tmp_path):
+    st = example("single-stage-viton")
+    frf = frequency_response(st, F[:50])
+    p = tmp_path / "a.csv"
+    frf.to_csv(p)
+    assert p.read_text().splitlines()[0] == "tf,freq_hz,re,im"
+    from ssstack import FRF
+    back = FRF.from_csv(p)
+    for name in ("Rxx", "Ryy", "Rzz"):
+        np.testing.assert_array_equal(back.tf(name), frf.tf(name))
+
+
+def test_every_example_solves(tmp_path):
+    for name in example_names():
+        frf = frequency_response(example(name), [1.0, 10.0])
+        assert np.all(np.isfinite(frf.values))
