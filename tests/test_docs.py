@@ -1,0 +1,37 @@
+"""The documentation's complete example is a valid stack file."""
+
+import re
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from ssstack import frequency_response, modes, stack_from_dict
+
+DOCS = Path(__file__).resolve().parents[1] / "docs"
+
+
+def test_the_complete_example_in_stack_files_md_loads_and_solves():
+    text = (DOCS / "stack-files.md").read_text()
+    block = re.search(r"## A complete example\s+```toml\n(.*?)```", text, re.S).group(1)
+    st = stack_from_dict(tomllib.loads(block), "docs/stack-files.md")
+    assert [b.name for b in st.bodies] == ["plate", "horseshoe"]
+    assert st.spring("v4").axes[2].damping == 20.0
+    assert st.spring("p1").axes[2].loss_factor == 0.02
+    m = modes(st)
+    assert len(m) == 12 and np.all(m.frequency_hz > 0)
+    frf = frequency_response(st, [1e-4, 10.0])
+    assert abs(frf.tf("z_top/z_g")[0] - 1) < 1e-6
+    # acceleration = -w^2 displacement
+    w = 2 * np.pi * 10.0
+    np.testing.assert_allclose(frf.tf("a_top/fz_top")[1], -w * w * frf.tf("Rzz")[1], rtol=1e-12)
+
+
+def test_the_readme_example_runs(tmp_path, monkeypatch):
+    text = (DOCS.parent / "README.md").read_text()
+    code = re.search(r"```python\n(.*?)```", text, re.S).group(1)
+    monkeypatch.chdir(tmp_path)
+    env: dict = {}
+    exec(compile(code, "README.md", "exec"), env)   # our own README, not user input
+    assert (tmp_path / "receptance.png").exists() and (tmp_path / "receptance.csv").exists()
+    assert env["stiffer"].body("table").mass == 400.0
