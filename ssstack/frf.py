@@ -45,6 +45,8 @@ class FRF:
         if not self.output_units or not self.input_units:
             return ""
         out, inp = self.output_units[i], self.input_units[j]
+        out = f"({out})" if "/" in out else out
+        inp = f"({inp})" if " " in inp or "/" in inp else inp
         return f"{out}/{inp}"
 
     def _pair(self, name: str) -> tuple[int, int]:

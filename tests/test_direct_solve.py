@@ -184,3 +184,34 @@ def test_every_example_solves(tmp_path):
     for name in example_names():
         frf = frequency_response(example(name), [1.0, 10.0])
         assert np.all(np.isfinite(frf.values))
+
+
+def test_rotated_spring_frame_swaps_axes():
+    """A spring whose local x axis is global y carries its kx along y."""
+    st = example("single-stage-viton")
+    from dataclasses import replace
+    rot = ((0.0, 1.0, 0.0), (-1.0, 0.0, 0.0), (0.0, 0.0, 1.0))   # local x = +y, local y = -x
+    swapped = tuple(replace(s, axes=(Axis(Constant(1e5)), Axis(Constant(3e5)), s.axes[2])) for s in st.springs)
+    rotated = tuple(replace(s, axes=(Axis(Constant(3e5)), Axis(Constant(1e5)), s.axes[2]), frame=rot)
+                    for s in st.springs)
+    a = frequency_response(replace(st, springs=swapped), F).values
+    b = frequency_response(replace(st, springs=rotated), F).values
+    np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-14 * np.abs(a).max())
+
+
+def test_velocity_sensor_and_moment_excitation():
+    st = sdof_stack()
+    from dataclasses import replace
+    body = st.bodies[0]
+    st = replace(st, excitations=st.excitations + (PointLoad("mz", "mass", (0, 0, 0), (0, 0, 1), "moment"),),
+                 sensors=st.sensors + (Sensor.dof("v_z", body, "z", "velocity"), Sensor.dof("rz", body, "rz")))
+    frf = frequency_response(st, F)
+    np.testing.assert_allclose(frf.tf("v_z/fz"), 2j * np.pi * F * frf.tf("z/fz"), rtol=1e-13)
+    # yaw: 4 springs of kx/4, ky/4 at radius r: K_rz = (kx/4 + ky/4) * sum(r^2)... closed form
+    k_t = 3e3 / 4
+    K_rz = 4 * k_t * (0.2 ** 2 + 0.15 ** 2)
+    Izz = body.inertia[2][2]
+    w = 2 * np.pi * F
+    np.testing.assert_allclose(frf.tf("rz/mz"), 1 / (K_rz - w * w * Izz), rtol=1e-11)
+    assert frf.units("rz/mz") == "rad/(N m)" and frf.units("v_z/fz") == "(m/s)/N"
+    assert frf.units("z/z_g") == "m/m"
