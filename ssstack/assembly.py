@@ -112,9 +112,21 @@ class Assembly:
         return self.stiffness([0.0])[0]
 
 
-def _spring_rows(stack: Stack, index: dict, spring):
-    """For each spring axis: its row over body DOFs, row over ground DOFs."""
-    n = 6 * len(stack.bodies)
+def dof_offsets(stack: Stack) -> dict:
+    """First DOF index of every body (6 DOFs) and node (3 DOFs)."""
+    out = {b.name: 6 * i for i, b in enumerate(stack.bodies)}
+    base = 6 * len(stack.bodies)
+    out.update({nd.name: base + 3 * i for i, nd in enumerate(stack.nodes)})
+    return out
+
+
+def spring_rows(stack: Stack, spring, offsets: dict | None = None):
+    """For each spring axis ``(v, h)``: its elongation is ``v @ q + h @ g``
+    (``q`` the DOFs, ``g`` the 6 ground DOFs at the ground reference)."""
+    offsets = dof_offsets(stack) if offsets is None else offsets
+    n = stack.n_dofs
+    nodes = {nd.name for nd in stack.nodes}
+    index = {b.name: i for i, b in enumerate(stack.bodies)}
     R = spring.axis_vectors
     ref = np.asarray(stack.ground_reference)
     rows = []
@@ -125,19 +137,22 @@ def _spring_rows(stack: Stack, index: dict, spring):
         for end, point, sign in ((spring.body_a, spring.point_a, -1.0), (spring.body_b, spring.point_b, 1.0)):
             if end == GROUND:
                 h += sign * e @ point_kinematics(np.asarray(point) - ref)
+            elif end in nodes:
+                o = offsets[end]
+                v[o:o + 3] += sign * e
             else:
-                i = index[end]
-                cm = np.asarray(stack.bodies[i].cm)
-                v[6 * i:6 * i + 6] += sign * e @ point_kinematics(np.asarray(point) - cm)
+                cm = np.asarray(stack.bodies[index[end]].cm)
+                o = offsets[end]
+                v[o:o + 6] += sign * e @ point_kinematics(np.asarray(point) - cm)
         rows.append((v, h))
     return rows
 
 
 def assemble(stack: Stack) -> Assembly:
     """Assemble the mass, stiffness, damping, excitation and sensor matrices of ``stack``."""
-    nb = len(stack.bodies)
-    n = 6 * nb
+    n = stack.n_dofs
     index = {b.name: i for i, b in enumerate(stack.bodies)}
+    offsets = dof_offsets(stack)
     M = np.zeros((n, n))
     for i, b in enumerate(stack.bodies):
         M[6 * i:6 * i + 6, 6 * i:6 * i + 6] = b.mass_matrix
@@ -148,7 +163,7 @@ def assemble(stack: Stack) -> Assembly:
     Km: dict = {}
     Gm: dict = {}
     for spring in stack.springs:
-        for axis, (v, h) in zip(spring.axes, _spring_rows(stack, index, spring)):
+        for axis, (v, h) in zip(spring.axes, spring_rows(stack, spring, offsets)):
             vv = np.outer(v, v)
             vh = -np.outer(v, h)
             if axis.damping:

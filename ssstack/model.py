@@ -90,6 +90,26 @@ class Body:
 
 
 @dataclass(frozen=True)
+class Node:
+    """A massless point with three translational DOFs, e.g. between pads in series.
+
+    Parameters
+    ----------
+    name : str
+    position : tuple of 3 floats
+        Where it is (m); springs attach to it there.
+    """
+
+    name: str
+    position: tuple[float, float, float]
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not self.name or self.name == GROUND:
+            raise StackError(f"a node needs a name other than '{GROUND}'")
+        object.__setattr__(self, "position", _vec3(self.position, f"node '{self.name}': position"))
+
+
+@dataclass(frozen=True)
 class Axis:
     """Properties of a spring along one of its axes.
 
@@ -287,6 +307,8 @@ class Stack:
     description : str
     notes : tuple of str
         Assumptions made where the sources are silent.
+    nodes : tuple of Node
+        Massless points (three translational DOFs each).
     """
 
     name: str
@@ -298,14 +320,15 @@ class Stack:
     ground_reference: tuple[float, float, float] = (0.0, 0.0, 0.0)
     description: str = ""
     notes: tuple[str, ...] = field(default=())
+    nodes: tuple[Node, ...] = ()
 
     def __post_init__(self):
-        for name in ("bodies", "springs", "excitations", "sensors", "tfs", "notes"):
+        for name in ("bodies", "springs", "excitations", "sensors", "tfs", "notes", "nodes"):
             object.__setattr__(self, name, tuple(getattr(self, name)))
         object.__setattr__(self, "ground_reference", _vec3(self.ground_reference, "ground_reference"))
         if not self.bodies:
             raise StackError(f"stack '{self.name}': needs at least one body")
-        for what, items in (("body", self.bodies), ("spring", self.springs),
+        for what, items in (("body or node", self.bodies + self.nodes), ("spring", self.springs),
                             ("excitation", self.excitations), ("sensor", self.sensors)):
             seen = set()
             for it in items:
@@ -313,9 +336,10 @@ class Stack:
                     raise StackError(f"stack '{self.name}': {what} name '{it.name}' is used twice")
                 seen.add(it.name)
         bodies = {b.name for b in self.bodies}
+        ends = bodies | {n.name for n in self.nodes}
         for s in self.springs:
             for end in (s.body_a, s.body_b):
-                if end != GROUND and end not in bodies:
+                if end != GROUND and end not in ends:
                     raise StackError(f"spring '{s.name}': body '{end}' is not defined")
         for e in self.excitations:
             if isinstance(e, PointLoad) and e.body not in bodies:
@@ -356,8 +380,13 @@ class Stack:
 
     @property
     def dof_names(self) -> tuple[str, ...]:
-        """``body.dof`` for every DOF, in assembly order."""
-        return tuple(f"{b.name}.{d}" for b in self.bodies for d in DOF_NAMES)
+        """``body.dof`` for every DOF, in assembly order: bodies (6 DOFs), then nodes (3)."""
+        return tuple(f"{b.name}.{d}" for b in self.bodies for d in DOF_NAMES) + \
+            tuple(f"{n.name}.{d}" for n in self.nodes for d in DOF_NAMES[:3])
+
+    @property
+    def n_dofs(self) -> int:
+        return 6 * len(self.bodies) + 3 * len(self.nodes)
 
     def resolve_tf(self, name: str) -> TransferFunction:
         """A declared TF by its name, or any ``sensor/excitation`` pair."""

@@ -100,8 +100,29 @@ def label_mode(energy: np.ndarray, body_names) -> str:
     return label
 
 
-def _check_restrained(asm: Assembly, Kr, stack: Stack):
-    M = asm.M
+def _condense(K, nm):
+    """Static condensation of the massless DOFs (the last ones, from ``nm`` on):
+    ``K_mm - K_mn K_nn^-1 K_nm`` and the map from massive to massless DOFs."""
+    if nm == K.shape[0]:
+        return K, np.zeros((0, nm), dtype=K.dtype)
+    Knn = K[nm:, nm:]
+    T = -np.linalg.solve(Knn, K[nm:, :nm])
+    return K[:nm, :nm] + K[:nm, nm:] @ T, T
+
+
+def _check_nodes(asm: Assembly, stack: Stack, nm: int):
+    Knn = asm.dc_stiffness().real[nm:, nm:]
+    if Knn.size == 0:
+        return
+    lam, vec = np.linalg.eigh(Knn)
+    if lam.min() <= 1e-10 * max(abs(lam).max(), 1e-300):
+        k = int(np.argmax(np.abs(vec[:, int(np.argmin(lam))])))
+        node = stack.nodes[k // 3]
+        raise UnrestrainedError(f"stack '{stack.name}': massless node '{node.name}' is unrestrained in "
+                                f"'{DOF_NAMES[k % 3]}' (no spring resists that motion)")
+
+
+def _check_restrained(M, Kr, stack: Stack):
     lam, vec = scipy.linalg.eigh(Kr, M)
     scale = max(abs(lam).max(), 1e-300)
     bad = np.nonzero(lam <= 1e-10 * scale)[0]
@@ -116,16 +137,18 @@ def _check_restrained(asm: Assembly, Kr, stack: Stack):
 
 
 def _qep(M, C, K):
+    """Finite eigenvalues of (s^2 M + s C + K), with the DOF part of their vectors."""
     n = M.shape[0]
-    A = np.block([[np.zeros((n, n)), np.eye(n)],
-                  [-np.linalg.solve(M, K), -np.linalg.solve(M, C)]])
-    s, V = np.linalg.eig(A)
-    return s, V[:n]
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-K, -C]])
+    B = np.block([[np.eye(n), np.zeros((n, n))], [np.zeros((n, n)), M]])
+    s, V = scipy.linalg.eig(A, B)
+    keep = np.isfinite(s)
+    return s[keep], V[:n, keep]
 
 
 def _match(phi, M, s, V):
     """Assign one eigenvalue with Im s >= 0 to each undamped shape by MAC."""
-    keep = np.nonzero(s.imag >= -1e-12 * np.abs(s).max())[0]
+    keep = np.nonzero(s.imag >= -1e-9 * np.abs(s).max())[0]
     s, V = s[keep], V[:, keep]
     num = np.abs(phi.T @ M @ V) ** 2
     den = np.outer(np.einsum("ij,ij->j", phi, M @ phi),
@@ -156,11 +179,15 @@ def modes(stack: Stack, *, stiffness_at: str = "dc", assembly: Assembly | None =
     if stiffness_at not in ("dc", "resonance"):
         raise ValueError("stiffness_at must be 'dc' or 'resonance'")
     asm = assembly if assembly is not None else assemble(stack)
+    nb = len(stack.bodies)
+    nm = 6 * nb                       # massive DOFs first, massless node DOFs after
     M = asm.M
     K = asm.dc_stiffness()
-    lam, phi = _check_restrained(asm, K.real, stack)
+    _check_nodes(asm, stack, nm)
+    Kc, T = _condense(K.real, nm)
+    lam, phi_m = _check_restrained(M[:nm, :nm], Kc, stack)
+    phi = np.vstack([phi_m, T @ phi_m])
     phi = phi / np.sqrt(np.einsum("ij,ij->j", phi, M @ phi))
-    nb = len(stack.bodies)
     if stiffness_at == "dc":
         s = _match(phi, M, *_qep(M, asm.C, K))
         freq = np.abs(s) / (2 * np.pi)
@@ -170,10 +197,11 @@ def modes(stack: Stack, *, stiffness_at: str = "dc", assembly: Assembly | None =
         zeta = np.zeros_like(freq)
         for m in range(len(freq)):
             f = freq[m]
+            Mm = M[:nm, :nm]
             for _ in range(50):
-                Kf = asm.stiffness([f])[0]
-                mu, W = scipy.linalg.eig(Kf, M)
-                mac = np.abs(phi[:, m] @ M @ W) ** 2 / np.real(np.einsum("ij,ij->j", W.conj(), M @ W))
+                Kf, _ = _condense(asm.stiffness([f])[0], nm)
+                mu, W = scipy.linalg.eig(Kf, Mm)
+                mac = np.abs(phi[:nm, m] @ Mm @ W) ** 2 / np.real(np.einsum("ij,ij->j", W.conj(), Mm @ W))
                 lam_m = mu[int(np.argmax(mac))]
                 f_new = np.sqrt(max(lam_m.real, 0.0)) / (2 * np.pi)
                 if abs(f_new - f) <= 1e-10 * max(f, 1e-30):
@@ -184,10 +212,10 @@ def modes(stack: Stack, *, stiffness_at: str = "dc", assembly: Assembly | None =
             # s^2 = -lam: the stable root s = i sqrt(lam) gives zeta
             r = 1j * np.sqrt(lam_m)
             zeta[m] = -r.real / abs(r) if abs(r) > 0 else 0.0
-    zeta = np.where(np.abs(zeta) < 1e-12, 0.0, zeta)
+    zeta = np.where(np.abs(zeta) < 1e-9, 0.0, zeta)   # round-off of the eigensolver
     order = np.argsort(freq)
     freq, zeta, phi = freq[order], zeta[order], phi[:, order]
-    energy = np.array([_energy_fractions(phi[:, k], M, nb) for k in range(phi.shape[1])])
+    energy = np.array([_energy_fractions(phi[:nm, k], M[:nm, :nm], nb) for k in range(phi.shape[1])])
     names = tuple(b.name for b in stack.bodies)
     labels = tuple(label_mode(e, names) for e in energy)
     return Modes(freq, zeta, phi, labels, energy, asm.dof_names, names, stiffness_at)

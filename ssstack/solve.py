@@ -1,61 +1,37 @@
 r"""The direct frequency solve: the ground truth of ssstack.
 
 At each frequency :math:`Z(\omega) X = R(\omega)` is solved for every
-excitation at once, with :math:`Z = -\omega^2 M + i\omega C + K(\omega)`.
+excitation at once, with
 
-Methods (``method="auto"`` picks one):
+.. math:: Z(\omega) = -\omega^2 M + i\omega C + K_0 + \sum_m k_m(\omega) K_m .
 
-* ``"dense"`` — one batched LAPACK solve over all frequencies; for small stacks.
-* ``"banded"`` — the DOFs are ordered by reverse Cuthill–McKee, which makes Z
-  banded with bandwidth ``b`` (small for stacks: bodies touch only their
-  neighbours); LAPACK's pivoted band solver ``zgbsv`` then costs ``O(n b^2)``
-  per frequency. Z is built in band storage directly, never dense.
+Small stacks are solved by one batched dense LAPACK call over all frequencies;
+larger ones in band form after a reverse Cuthill–McKee ordering (bodies touch
+only their neighbours, so the bandwidth is small), by ``zgbsv`` at ``O(n b^2)``
+per frequency (:func:`reduction.solve_sum`).
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg.lapack import zgbsv
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+from reduction.linsolve import choose, solve_sum
 
 from .assembly import Assembly, assemble
 from .frf import FRF
 from .model import GroundMotion, Stack
 
-_CHUNK_BYTES = 64 * 2**20
 
-
-def _bandwidth_ordering(asm: Assembly):
-    pattern = np.abs(asm.M) + np.abs(asm.C) + np.abs(asm.K0)
-    for K in asm.Km:
-        pattern = pattern + np.abs(K)
-    perm = reverse_cuthill_mckee(csr_matrix(pattern != 0), symmetric_mode=True)
-    P = pattern[np.ix_(perm, perm)] != 0
-    i, j = np.nonzero(P)
-    bw = int(np.max(np.abs(i - j))) if len(i) else 0
-    return perm, bw
-
-
-def _to_band(A: np.ndarray, bw: int) -> np.ndarray:
-    """LAPACK general band storage ``ab[bw + i - j, j] = A[i, j]``."""
-    n = A.shape[0]
-    ab = np.zeros((2 * bw + 1, n), dtype=A.dtype)
-    for d in range(-bw, bw + 1):
-        diag = np.diagonal(A, offset=d)  # A[i, i + d]
-        if d >= 0:
-            ab[bw - d, d:] = diag
-        else:
-            ab[bw - d, :n + d] = diag
-    return ab
+def _terms(asm: Assembly, f: np.ndarray):
+    w = 2 * np.pi * f
+    mats = [asm.M, asm.C, asm.K0, *asm.Km]
+    coeffs = [-(w * w), 1j * w, np.ones_like(w), *[m.at(f) for m in asm.models]]
+    return mats, np.array(coeffs, dtype=complex)
 
 
 def choose_method(asm: Assembly) -> str:
     """``"dense"`` for small stacks, ``"banded"`` for larger ones with small bandwidth."""
-    if asm.n <= 12:
-        return "dense"
-    _, bw = _bandwidth_ordering(asm)
-    return "banded" if 3 * bw <= asm.n else "dense"
+    return choose([asm.M, asm.C, asm.K0, *asm.Km])
 
 
 def solve_dofs(asm: Assembly, f_hz, method: str = "auto") -> np.ndarray:
@@ -69,43 +45,12 @@ def solve_dofs(asm: Assembly, f_hz, method: str = "auto") -> np.ndarray:
     method : {"auto", "dense", "banded"}
     """
     f = np.atleast_1d(np.asarray(f_hz, dtype=float))
-    if method == "auto":
-        method = choose_method(asm)
-    n, ne = asm.n, len(asm.exc_names)
-    X = np.empty((len(f), n, ne), dtype=complex)
-    if ne == 0:
-        return X
-    if method == "dense":
-        chunk = max(1, _CHUNK_BYTES // (16 * n * n))
-        for a in range(0, len(f), chunk):
-            fc = f[a:a + chunk]
-            X[a:a + chunk] = np.linalg.solve(asm.dynamic_stiffness(fc), asm.excitation_force(fc))
-        return X
-    if method != "banded":
-        raise ValueError(f"unknown method '{method}' (auto, dense or banded)")
-    perm, bw = _bandwidth_ordering(asm)
-    ix = np.ix_(perm, perm)
-
-    def band(A):  # zgbsv wants bw extra rows on top for the fill-in of pivoting
-        return np.vstack([np.zeros((bw, n), dtype=complex), _to_band(A[ix].astype(complex), bw)])
-
-    Mb, Cb, K0b = band(asm.M), band(asm.C), band(asm.K0)
-    Kmb = [band(K) for K in asm.Km]
-    km = [m.at(f) for m in asm.models]
-    w = 2 * np.pi * f
-    chunk = max(1, _CHUNK_BYTES // (16 * n * max(ne, 1)))
-    for a in range(0, len(f), chunk):
-        R = asm.excitation_force(f[a:a + chunk])[:, perm, :]
-        for t in range(R.shape[0]):
-            k = a + t
-            Zb = K0b + (1j * w[k]) * Cb - (w[k] * w[k]) * Mb
-            for c, Kb in zip(km, Kmb):
-                Zb += c[k] * Kb
-            _, _, x, info = zgbsv(bw, bw, Zb, R[t], overwrite_ab=1, overwrite_b=0)
-            if info > 0:
-                raise np.linalg.LinAlgError(f"Z is singular at {f[k]:g} Hz")
-            X[k][perm] = x
-    return X
+    mats, coeffs = _terms(asm, f)
+    try:
+        return solve_sum(mats, coeffs, lambda a, b: asm.excitation_force(f[a:b]), method,
+                         labels=f)
+    except np.linalg.LinAlgError as exc:
+        raise np.linalg.LinAlgError(f"{exc} Hz (a mode with no damping exactly at that frequency?)") from None
 
 
 def _units(stack: Stack):

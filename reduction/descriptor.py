@@ -1,0 +1,316 @@
+r"""Descriptor state-space systems :math:`E x' = A x + B u,\; y = C x + D u`.
+
+python-control has no descriptor systems; stacks need them (massless nodes make
+``E`` singular). The frequency response :math:`C (sE - A)^{-1} B + D` is computed
+exactly by :func:`reduction.linsolve.solve_sum`: dense batched LAPACK for small
+systems, band LU after a reverse Cuthill–McKee ordering for chains.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from .linsolve import choose, solve_sum
+
+
+class AlgebraicStatesEliminated(UserWarning):
+    """Issued by :meth:`DescriptorSystem.to_control` when it eliminated algebraic states."""
+
+
+def _frozen(a, shape, name):
+    a = np.array(a, dtype=float)
+    if a.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be finite")
+    a.setflags(write=False)
+    return a
+
+
+def _names(names, n, prefix):
+    if names is None:
+        return tuple(f"{prefix}{i}" for i in range(n))
+    names = tuple(str(x) for x in names)
+    if len(names) != n:
+        raise ValueError(f"expected {n} {prefix} names, got {len(names)}")
+    if len(set(names)) != n:
+        raise ValueError(f"{prefix} names must be unique")
+    return names
+
+
+@dataclass(frozen=True, eq=False)
+class DescriptorSystem:
+    """An immutable descriptor system with named states, inputs and outputs.
+
+    Parameters
+    ----------
+    E, A : (n, n) arrays
+    B : (n, m) array
+    C : (p, n) array
+    D : (p, m) array
+    states, inputs, outputs : sequences of str, optional
+    """
+
+    E: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    states: tuple = None
+    inputs: tuple = None
+    outputs: tuple = None
+
+    def __post_init__(self):
+        A = np.asarray(self.A)
+        if A.ndim != 2 or A.shape[0] != A.shape[1]:
+            raise ValueError("A must be square")
+        n = A.shape[0]
+        B, C = np.atleast_2d(np.asarray(self.B)), np.atleast_2d(np.asarray(self.C))
+        m = B.shape[1] if B.size or B.ndim == 2 else 0
+        p = C.shape[0]
+        object.__setattr__(self, "E", _frozen(self.E, (n, n), "E"))
+        object.__setattr__(self, "A", _frozen(A, (n, n), "A"))
+        object.__setattr__(self, "B", _frozen(B.reshape(n, m), (n, m), "B"))
+        object.__setattr__(self, "C", _frozen(C.reshape(p, n), (p, n), "C"))
+        object.__setattr__(self, "D", _frozen(self.D, (p, m), "D"))
+        object.__setattr__(self, "states", _names(self.states, n, "x"))
+        object.__setattr__(self, "inputs", _names(self.inputs, m, "u"))
+        object.__setattr__(self, "outputs", _names(self.outputs, p, "y"))
+
+    # -- sizes -----------------------------------------------------------------
+    @property
+    def order(self) -> int:
+        return self.A.shape[0]
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(number of outputs, number of inputs)."""
+        return self.D.shape
+
+    @property
+    def algebraic_states(self) -> tuple[str, ...]:
+        """States whose column of E is zero (they have no derivative anywhere)."""
+        cols = np.nonzero(~np.any(self.E != 0, axis=0))[0]
+        return tuple(self.states[i] for i in cols)
+
+    @property
+    def e_invertible(self) -> bool:
+        if self.order == 0:
+            return True
+        return np.linalg.cond(self.E) < 1e12
+
+    # -- analysis ---------------------------------------------------------------
+    def freqresp(self, f_hz, method: str = "auto") -> np.ndarray:
+        """Exact frequency response ``C (i w E - A)^-1 B + D``, shape (nf, p, m).
+
+        Parameters
+        ----------
+        f_hz : array_like
+            Frequencies in Hz.
+        method : {"auto", "dense", "banded", "modal"}
+            ``"modal"`` diagonalises ``E^-1 A`` once (only for invertible E); it is
+            checked against a dense solve at the peak and at several frequencies
+            and refused when it is not accurate to 1e-10.
+        """
+        f = np.atleast_1d(np.asarray(f_hz, dtype=float))
+        s = 2j * np.pi * f
+        if method == "auto":
+            method = self._choose(len(f))
+        if method == "modal":
+            H = self._modal(s)
+        else:
+            X = solve_sum([self.E, self.A], np.array([s, -np.ones_like(s)]), self.B, method,
+                          labels=f)
+            H = np.einsum("pn,fnm->fpm", self.C, X)
+        return H + self.D
+
+    def _choose(self, nf: int) -> str:
+        base = choose([self.E, self.A], small=40)
+        if base == "dense" and self.order > 40 and nf > self.order // 2 and self.e_invertible:
+            return "modal"
+        return base
+
+    def _modal(self, s):
+        if not self.e_invertible:
+            raise ValueError("the modal method needs an invertible E")
+        lam, V = scipy.linalg.eig(np.linalg.solve(self.E, self.A))
+        CV = self.C @ V
+        WB = np.linalg.solve(V, np.linalg.solve(self.E, self.B))
+        H = np.einsum("pk,fk,km->fpm", CV, 1.0 / (s[:, None] - lam[None, :]), WB)
+        # check: dense solves at the largest response and at a spread of points
+        check = np.unique(np.r_[np.linspace(0, len(s) - 1, 5).astype(int),
+                                np.argmax(np.abs(H).reshape(len(s), -1).max(axis=1))])
+        Xc = solve_sum([self.E, self.A], np.array([s[check], -np.ones(len(check))]), self.B, "dense")
+        Hc = np.einsum("pn,fnm->fpm", self.C, Xc)
+        err = np.abs(H[check] - Hc).max() / max(np.abs(Hc).max(), 1e-300)
+        if not err < 1e-10:
+            raise np.linalg.LinAlgError(f"modal frequency response not accurate ({err:.1e}); use 'dense' or 'banded'")
+        return H
+
+    def poles(self) -> np.ndarray:
+        """Finite generalized eigenvalues of (A, E), rad/s, sorted by magnitude."""
+        alpha, beta = scipy.linalg.eig(self.A, self.E, right=False, homogeneous_eigvals=True)
+        scale = max(np.abs(self.A).max(), 1e-300) / max(np.abs(self.E).max(), 1e-300)
+        finite = np.abs(beta) * 1e10 * scale > np.abs(alpha)
+        p = alpha[finite] / beta[finite]
+        return p[np.argsort(np.abs(p))]
+
+    def is_stable(self) -> bool:
+        """All finite poles in the open left half plane."""
+        p = self.poles()
+        return bool(np.all(p.real < 0))
+
+    def dc_gain(self) -> np.ndarray:
+        """``C (-A)^-1 B + D`` (the response at s = 0)."""
+        try:
+            return self.C @ np.linalg.solve(-self.A, self.B) + self.D
+        except np.linalg.LinAlgError:
+            raise np.linalg.LinAlgError("A is singular: the system has a pole at s = 0") from None
+
+    # -- building -----------------------------------------------------------------
+    def select(self, inputs=None, outputs=None) -> "DescriptorSystem":
+        """The subsystem from the named inputs to the named outputs."""
+        ii = self._index(self.inputs, inputs, "input")
+        oo = self._index(self.outputs, outputs, "output")
+        return DescriptorSystem(self.E, self.A, self.B[:, ii], self.C[oo], self.D[np.ix_(oo, ii)],
+                                self.states, [self.inputs[i] for i in ii], [self.outputs[i] for i in oo])
+
+    @staticmethod
+    def _index(names, wanted, what):
+        if wanted is None:
+            return list(range(len(names)))
+        if isinstance(wanted, str):
+            wanted = [wanted]
+        out = []
+        for w in wanted:
+            if w not in names:
+                raise KeyError(f"no {what} '{w}' (there are: {', '.join(names)})")
+            out.append(names.index(w))
+        return out
+
+    def series(self, other: "DescriptorSystem") -> "DescriptorSystem":
+        """``other`` after ``self``: ``self``'s outputs drive ``other``'s inputs."""
+        if self.shape[0] != other.shape[1]:
+            raise ValueError(f"series: {self.shape[0]} outputs cannot drive {other.shape[1]} inputs")
+        n1, n2 = self.order, other.order
+        E = scipy.linalg.block_diag(self.E, other.E)
+        A = np.block([[self.A, np.zeros((n1, n2))], [other.B @ self.C, other.A]])
+        B = np.vstack([self.B, other.B @ self.D])
+        C = np.hstack([other.D @ self.C, other.C])
+        return DescriptorSystem(E, A, B, C, other.D @ self.D, _prefixed(self, other), self.inputs, other.outputs)
+
+    def feedback(self, other: "DescriptorSystem", sign: float = -1.0) -> "DescriptorSystem":
+        """Close the loop ``u = r + sign * other(y)``; inputs ``r``, outputs ``y``."""
+        if other.shape != (self.shape[1], self.shape[0]):
+            raise ValueError("feedback: the controller must map this system's outputs to its inputs")
+        m = self.shape[1]
+        Q = np.eye(m) - sign * other.D @ self.D
+        try:
+            Qi = np.linalg.inv(Q)
+        except np.linalg.LinAlgError:
+            raise np.linalg.LinAlgError("feedback: the algebraic loop (I - sign D2 D1) is singular") from None
+        # u = Qi (r + sign C2 x2 + sign D2 C1 x1),  y = C1 x1 + D1 u
+        Ux1, Ux2, Ur = sign * Qi @ other.D @ self.C, sign * Qi @ other.C, Qi
+        Cy1, Cy2, Dy = self.C + self.D @ Ux1, self.D @ Ux2, self.D @ Ur
+        A = np.block([[self.A + self.B @ Ux1, self.B @ Ux2], [other.B @ Cy1, other.A + other.B @ Cy2]])
+        B = np.vstack([self.B @ Ur, other.B @ Dy])
+        E = scipy.linalg.block_diag(self.E, other.E)
+        return DescriptorSystem(E, A, B, np.hstack([Cy1, Cy2]), Dy, _prefixed(self, other),
+                                self.inputs, self.outputs)
+
+    # -- python-control -------------------------------------------------------------
+    def eliminate_algebraic(self):
+        """Eliminate the algebraic states (zero columns of E, solved from the zero rows).
+
+        Returns
+        -------
+        (DescriptorSystem, tuple of str)
+            A system with invertible E and the names of the eliminated states.
+        """
+        zero_rows = np.nonzero(~np.any(self.E != 0, axis=1))[0]
+        zero_cols = np.nonzero(~np.any(self.E != 0, axis=0))[0]
+        if len(zero_cols) == 0 and self.e_invertible:
+            return self, ()
+        if len(zero_rows) != len(zero_cols):
+            raise ValueError("E is singular but not of the form [[E11, 0], [E21, 0]] with as many zero rows "
+                             "as zero columns; cannot eliminate the algebraic states")
+        r1 = np.setdiff1d(np.arange(self.order), zero_rows)
+        c1 = np.setdiff1d(np.arange(self.order), zero_cols)
+        A22 = self.A[np.ix_(zero_rows, zero_cols)]
+        if np.linalg.cond(A22) > 1e12:
+            raise ValueError("the algebraic part is singular (index > 1): cannot eliminate "
+                             + ", ".join(self.states[i] for i in zero_cols))
+        # x2 = -A22^-1 (A21 x1 + B2 u)
+        T = -np.linalg.solve(A22, self.A[np.ix_(zero_rows, c1)])
+        U = -np.linalg.solve(A22, self.B[zero_rows])
+        A12 = self.A[np.ix_(r1, zero_cols)]
+        A = self.A[np.ix_(r1, c1)] + A12 @ T
+        B = self.B[r1] + A12 @ U
+        C2 = self.C[:, zero_cols]
+        C = self.C[:, c1] + C2 @ T
+        D = self.D + C2 @ U
+        E = self.E[np.ix_(r1, c1)]
+        red = DescriptorSystem(E, A, B, C, D, [self.states[i] for i in c1], self.inputs, self.outputs)
+        if not red.e_invertible:
+            raise ValueError("E is still singular after eliminating the algebraic states")
+        return red, tuple(self.states[i] for i in zero_cols)
+
+    def to_control(self):
+        """A ``control.StateSpace`` (``E^-1`` applied by solving, never formed).
+
+        When E is singular, the algebraic states are eliminated first and an
+        :class:`AlgebraicStatesEliminated` warning names them.
+        """
+        import control
+
+        sys_, gone = self.eliminate_algebraic()
+        if gone:
+            warnings.warn(f"eliminated {len(gone)} algebraic states: {', '.join(gone)}",
+                          AlgebraicStatesEliminated, stacklevel=2)
+        A = np.linalg.solve(sys_.E, sys_.A)
+        B = np.linalg.solve(sys_.E, sys_.B)
+        return control.ss(A, B, sys_.C, sys_.D, states=list(sys_.states), inputs=list(sys_.inputs),
+                          outputs=list(sys_.outputs))
+
+    @classmethod
+    def from_control(cls, sys_) -> "DescriptorSystem":
+        """From a ``control.StateSpace`` (E = I), keeping its signal names."""
+        n = sys_.nstates
+        names = lambda attr, k: [str(x) for x in getattr(sys_, attr)] if hasattr(sys_, attr) else None  # noqa: E731
+        return cls(np.eye(n), sys_.A, sys_.B, sys_.C, sys_.D, names("state_labels", n),
+                   names("input_labels", 0), names("output_labels", 0))
+
+    # -- files -------------------------------------------------------------------------
+    def to_npz(self, path) -> None:
+        """Write ``E, A, B, C, D, states, inputs, outputs`` (no pickle needed to read)."""
+        from pathlib import Path
+        import os
+        import tempfile
+
+        path = Path(path)
+        fd, tmp = tempfile.mkstemp(suffix=".npz", dir=path.parent if str(path.parent) else ".")
+        os.close(fd)
+        try:
+            np.savez(tmp, E=self.E, A=self.A, B=self.B, C=self.C, D=self.D,
+                     states=np.array(self.states, dtype=str), inputs=np.array(self.inputs, dtype=str),
+                     outputs=np.array(self.outputs, dtype=str))
+            os.replace(tmp, path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+
+    @classmethod
+    def from_npz(cls, path) -> "DescriptorSystem":
+        with np.load(path, allow_pickle=False) as z:
+            return cls(z["E"], z["A"], z["B"], z["C"], z["D"], list(z["states"]), list(z["inputs"]),
+                       list(z["outputs"]))
+
+
+def _prefixed(a, b):
+    names = [f"1.{s}" for s in a.states] + [f"2.{s}" for s in b.states]
+    return names
