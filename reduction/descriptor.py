@@ -111,45 +111,20 @@ class DescriptorSystem:
         ----------
         f_hz : array_like
             Frequencies in Hz.
-        method : {"auto", "dense", "banded", "modal"}
-            ``"modal"`` diagonalises ``E^-1 A`` once (only for invertible E); it is
-            checked against a dense solve at the peak and at several frequencies
-            and refused when it is not accurate to 1e-10.
+        method : {"auto", "dense", "banded"}
+            ``"auto"`` takes the band solver when the pencil has a small bandwidth
+            after reverse Cuthill–McKee ordering (stacks do), else dense batched LAPACK.
+            Both are exact to round-off, with one step of iterative refinement. (A
+            modal sum is faster for dense systems but loses the small entries of a
+            response — low-frequency cross-couplings — to cancellation between modes;
+            it is not offered.)
         """
         f = np.atleast_1d(np.asarray(f_hz, dtype=float))
         s = 2j * np.pi * f
         if method == "auto":
-            method = self._choose(len(f))
-        if method == "modal":
-            H = self._modal(s)
-        else:
-            X = solve_sum([self.E, self.A], np.array([s, -np.ones_like(s)]), self.B, method,
-                          labels=f)
-            H = np.einsum("pn,fnm->fpm", self.C, X)
-        return H + self.D
-
-    def _choose(self, nf: int) -> str:
-        base = choose([self.E, self.A], small=40)
-        if base == "dense" and self.order > 40 and nf > self.order // 2 and self.e_invertible:
-            return "modal"
-        return base
-
-    def _modal(self, s):
-        if not self.e_invertible:
-            raise ValueError("the modal method needs an invertible E")
-        lam, V = scipy.linalg.eig(np.linalg.solve(self.E, self.A))
-        CV = self.C @ V
-        WB = np.linalg.solve(V, np.linalg.solve(self.E, self.B))
-        H = np.einsum("pk,fk,km->fpm", CV, 1.0 / (s[:, None] - lam[None, :]), WB)
-        # check: dense solves at the largest response and at a spread of points
-        check = np.unique(np.r_[np.linspace(0, len(s) - 1, 5).astype(int),
-                                np.argmax(np.abs(H).reshape(len(s), -1).max(axis=1))])
-        Xc = solve_sum([self.E, self.A], np.array([s[check], -np.ones(len(check))]), self.B, "dense")
-        Hc = np.einsum("pn,fnm->fpm", self.C, Xc)
-        err = np.abs(H[check] - Hc).max() / max(np.abs(Hc).max(), 1e-300)
-        if not err < 1e-10:
-            raise np.linalg.LinAlgError(f"modal frequency response not accurate ({err:.1e}); use 'dense' or 'banded'")
-        return H
+            method = choose([self.E, self.A], small=40)
+        X = solve_sum([self.E, self.A], np.array([s, -np.ones_like(s)]), self.B, method, labels=f)
+        return np.einsum("pn,fnm->fpm", self.C, X) + self.D
 
     def poles(self) -> np.ndarray:
         """Finite generalized eigenvalues of (A, E), rad/s, sorted by magnitude."""

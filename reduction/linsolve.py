@@ -8,6 +8,12 @@ r"""Solving :math:`Z_k X_k = R_k` at many frequencies, with :math:`Z_k = \sum_j 
   ``O(n b^2)`` per frequency.
 
 ``method="auto"`` takes ``"banded"`` when ``3 b <= n`` and ``n`` is not tiny.
+
+Each solve is followed by ``refine`` steps of iterative refinement (residual in
+working precision, correction with the same factors). One step makes the small
+entries of a response accurate too: a cross-coupling transfer function at low
+frequency can be 1e-12 of the largest state, and without refinement its
+relative error is ``eps * 1e12``.
 """
 
 from __future__ import annotations
@@ -15,7 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg.lapack import zgbsv
+from scipy.linalg.lapack import zgbtrf, zgbtrs
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
@@ -64,7 +70,7 @@ def choose(mats, small: int = 12) -> str:
     return "banded" if 3 * band_ordering(mats).bandwidth <= n else "dense"
 
 
-def solve_sum(mats, coeffs, rhs, method: str = "auto", *, labels=None) -> np.ndarray:
+def solve_sum(mats, coeffs, rhs, method: str = "auto", *, labels=None, refine: int = 1) -> np.ndarray:
     """Solve ``(sum_j coeffs[j, k] mats[j]) X[k] = R[k]`` for every ``k``.
 
     Parameters
@@ -75,6 +81,8 @@ def solve_sum(mats, coeffs, rhs, method: str = "auto", *, labels=None) -> np.nda
     method : {"auto", "dense", "banded"}
     labels : (nf,) array, optional
         Used in the error message of a singular ``Z`` (e.g. frequencies in Hz).
+    refine : int
+        Steps of iterative refinement.
 
     Returns
     -------
@@ -100,31 +108,50 @@ def solve_sum(mats, coeffs, rhs, method: str = "auto", *, labels=None) -> np.nda
             for A, c in zip(mats, coeffs):
                 if np.any(A):
                     Z += c[a:b, None, None] * A
+            R = np.asarray(get(a, b))
             try:
-                X[a:b] = np.linalg.solve(Z, get(a, b))
+                Xc = np.linalg.solve(Z, R)
+                for _ in range(refine):
+                    Xc += np.linalg.solve(Z, R - Z @ Xc)
             except np.linalg.LinAlgError:
                 raise np.linalg.LinAlgError(_singular(Z, labels, a)) from None
+            X[a:b] = Xc
         return X
     if method != "banded":
         raise ValueError(f"unknown method '{method}' (auto, dense or banded)")
     order = band_ordering(mats)
     perm, bw = order.perm, order.bandwidth
     ix = np.ix_(perm, perm)
-    bands = [(to_band(A[ix], bw, extra=bw), c) for A, c in zip(mats, coeffs) if np.any(A)]
-    chunk = max(1, CHUNK_BYTES // (16 * n * m))
+    used = [(A[ix], c) for A, c in zip(mats, coeffs) if np.any(A)]
+    bands = [(to_band(A, bw, extra=bw), c) for A, c in used]
+    sparse = [(csr_matrix(A), c) for A, c in used]
+    chunk = max(1, CHUNK_BYTES // (16 * n * (m + 3 * bw + 1)))
     for a in range(0, nf, chunk):
         b = min(nf, a + chunk)
         R = np.asarray(get(a, b))[:, perm, :]
+        factors = []
+        Xc = np.empty((b - a, n, m), dtype=complex)
         for t in range(b - a):
             k = a + t
             Zb = bands[0][0] * bands[0][1][k]
             for ab, c in bands[1:]:
                 Zb += c[k] * ab
-            _, _, x, info = zgbsv(bw, bw, Zb, R[t], overwrite_ab=1)
+            lu, piv, info = zgbtrf(Zb, bw, bw, overwrite_ab=1)
             if info > 0:
                 where = f" at {labels[k]:g}" if labels is not None else f" at point {k}"
                 raise np.linalg.LinAlgError(f"the system matrix is singular{where}")
-            X[k][perm] = x
+            Xc[t], _ = zgbtrs(lu, bw, bw, R[t], piv)
+            factors.append((lu, piv))
+        for _ in range(refine):
+            # residual of the whole chunk at once: one sparse product per matrix
+            flat = Xc.transpose(1, 0, 2).reshape(n, -1)
+            res = R.copy()
+            for S, c in sparse:
+                res -= c[a:b, None, None] * (S @ flat).reshape(n, b - a, m).transpose(1, 0, 2)
+            for t, (lu, piv) in enumerate(factors):
+                d, _ = zgbtrs(lu, bw, bw, res[t], piv)
+                Xc[t] += d
+        X[a:b][:, perm, :] = Xc
     return X
 
 

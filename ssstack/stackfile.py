@@ -22,11 +22,11 @@ from . import units
 from .errors import StackError, StackFileError
 from .geometry import AXIS_VECTORS, DOF_NAMES
 from .io_utils import atomic_write
-from .model import (GROUND, Axis, Body, GroundMotion, PointLoad, Sensor, Spring, Stack,
+from .model import (GROUND, Axis, Body, GroundMotion, Node, PointLoad, Sensor, Spring, Stack,
                     TransferFunction)
 from .shapes import Box, Composite, Horseshoe
 
-_TOP_KEYS = {"stack", "stiffness", "spring_type", "body", "spring", "excitation", "sensor"}
+_TOP_KEYS = {"stack", "stiffness", "spring_type", "body", "node", "spring", "excitation", "sensor"}
 _STACK_KEYS = {"name", "description", "notes", "ground_reference", "tfs"}
 _BODY_KEYS = {"name", "mass", "cm", "inertia", "shape", "density", "outline"}
 _AXIS_KEYS = {"k", "kx", "ky", "kz", "c", "cx", "cy", "cz", "eta", "eta_x", "eta_y", "eta_z"}
@@ -255,7 +255,7 @@ class _Reader:
         for b in between:
             if b != GROUND and b not in bodies:
                 raise self.error(f"{key}.between", f"body '{b}' is not defined "
-                                                   f"(bodies: {', '.join(sorted(bodies))}, or 'ground')")
+                                                   f"(bodies and nodes: {', '.join(sorted(bodies))}, or 'ground')")
         if "at" in d:
             if "at_a" in d or "at_b" in d:
                 raise self.error(f"{key}.at", "give at, or at_a and at_b")
@@ -389,7 +389,19 @@ class _Reader:
         if len(names) != len(bodies):
             dup = [b.name for b in bodies if [c.name for c in bodies].count(b.name) > 1][0]
             raise self.error("body", f"body name '{dup}' is used twice")
-        springs = [self.spring(self.table(s, f"spring[{i}]"), f"spring[{i}]", set(names))
+        nodes = []
+        for i, nd in enumerate(self.array(data, "node")):
+            key = f"node[{i}]"
+            nd = self.table(nd, key)
+            self.keys(nd, {"name", "at"}, key)
+            nname = self.string(nd, "name", key)
+            if nname in names or nname in {n.name for n in nodes} or nname == GROUND:
+                raise self.error(f"{key}.name", f"name '{nname}' is used twice (bodies and nodes share names)")
+            if "at" not in nd:
+                raise self.error(f"{key} '{nname}'.at", "missing (where the node is)")
+            nodes.append(self.build(key, Node, nname, self.vec(nd["at"], "length", f"{key} '{nname}'.at")))
+        ends = set(names) | {n.name for n in nodes}
+        springs = [self.spring(self.table(s, f"spring[{i}]"), f"spring[{i}]", ends)
                    for i, s in enumerate(self.array(data, "spring"))]
         excitations = [self.excitation(self.table(e, f"excitation[{i}]"), f"excitation[{i}]", set(names))
                        for i, e in enumerate(self.array(data, "excitation"))]
@@ -397,7 +409,7 @@ class _Reader:
                    for i, s in enumerate(self.array(data, "sensor"))]
         tfs = self.tfs(head.get("tfs", []), "stack.tfs")
         return self.build("", Stack, name, tuple(bodies), tuple(springs), tuple(excitations),
-                          tuple(sensors), tfs, ref, description, tuple(notes))
+                          tuple(sensors), tfs, ref, description, tuple(notes), tuple(nodes))
 
     def array(self, data, key):
         v = data.get(key, [])
@@ -491,6 +503,8 @@ def stack_to_dict(stack: Stack) -> dict:
             d["quantity"] = s.quantity
         sensors.append(d)
     out = {"stack": head, "body": bodies}
+    if stack.nodes:
+        out["node"] = [{"name": n.name, "at": list(n.position)} for n in stack.nodes]
     for k, v in (("spring", springs), ("excitation", excitations), ("sensor", sensors)):
         if v:
             out[k] = v

@@ -56,7 +56,7 @@ def _valid():
 
 @pytest.mark.parametrize("mutate,match", [
     (lambda d: d["spring"][0].update(between=["ground", "horseshoe9"]),
-     r"spring\[0\] 'pad11'\.between: body 'horseshoe9' is not defined"),
+     r"spring\[0\] 'pad11'\.between: body 'horseshoe9' is not defined \(bodies and nodes: horseshoe1"),
     (lambda d: d["body"][0].update(density="-3 kg/m^3"), r"body\[0\] 'horseshoe1'\.density: must be positive"),
     (lambda d: d["body"][0].update(density="3 kg"), r"body\[0\] 'horseshoe1'\.density: .*expected a density"),
     (lambda d: d["spring"][2].update(kz="3 kg"), r"spring\[2\] 'pad13'\.kz: .*expected a stiffness"),

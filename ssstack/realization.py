@@ -1,0 +1,182 @@
+r"""Stacks as descriptor state-space systems, exactly.
+
+For a stack with elastic springs, viscous dampers and four-pole elastomers,
+
+.. math::
+
+    M q'' + C q' + K q = G g + G_c \dot g + F u + V_b K_2 \zeta, \qquad
+    c_b \zeta' = K_2 (V_b^T q + H_b^T g - \zeta),
+
+where ``zeta`` are the dashpot elongations of the four-pole Maxwell branches
+(``k(s) = k1 + k2 c s / (k2 + c s)`` realized exactly, one state per branch) and
+``G_c \dot g`` is the force of viscous dampers to ground. With the generalised
+momentum :math:`p = M q' + C q - G_c g` of the bodies (for a stack without
+dampers, the momentum :math:`M q'`), the system needs no input derivative:
+
+.. math::
+
+    M q' = -C q + p + G_c g, \quad p' = -K q + V_b K_2 \zeta + G g + F u,
+
+and massless nodes keep their force balance :math:`C_n q' = -K_n q + \dots` as
+(differential or algebraic) rows, so ``E = diag(M, I, c_b)`` is singular exactly
+when the stack has massless nodes. Velocity outputs have the feedthrough of
+ground dampers and acceleration outputs the ``M^{-1} (G, F)`` feedthrough that
+physics gives them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from elastomers.models import Constant, FourPole
+from reduction.descriptor import DescriptorSystem
+
+from .assembly import assemble, dof_offsets, spring_rows
+from .errors import StackError
+from .geometry import DOF_NAMES
+from .model import GroundMotion, PointLoad, Stack
+
+
+class NotRealizableError(StackError):
+    """A spring's stiffness has no exact finite-dimensional realization (yet)."""
+
+
+def _classify(stack: Stack, spring, j: int, axis):
+    model = axis.stiffness
+    name = f"spring '{spring.name}', axis {'xyz'[j]}"
+    if axis.loss_factor:
+        raise NotRealizableError(
+            f"{name}: a constant loss factor (eta = {axis.loss_factor:g}) is not causal and has no exact "
+            "realization; fit it with a passive rational model first (elastomers)")
+    if isinstance(model, Constant):
+        if model.value.imag != 0:
+            raise NotRealizableError(f"{name}: a complex constant stiffness {model.value:g} is not causal; "
+                                     "fit a passive rational model first (elastomers)")
+        return "constant", model.value.real
+    if isinstance(model, FourPole):
+        return "four-pole", model
+    raise NotRealizableError(f"{name}: a '{model.kind}' stiffness needs a passive rational fit before it can "
+                             "be realized (elastomers); realize() takes constants, viscous dampers and four-pole models")
+
+
+def realize(stack: Stack) -> DescriptorSystem:
+    """The exact descriptor realization of ``stack``.
+
+    States: DOF displacements ``body.x ... body.rz`` (and ``node.x, .y, .z``),
+    generalised momenta ``body.px ... body.prz`` and one internal state per
+    four-pole axis, ``spring.axis.maxwell``. Inputs: the excitations; outputs: the
+    sensors.
+
+    Raises
+    ------
+    NotRealizableError
+        Naming the spring whose stiffness (table, complex constant, loss factor)
+        has no exact realization, or a sensor/damper combination that is not proper.
+    """
+    asm = assemble(stack)
+    offsets = dof_offsets(stack)
+    n = stack.n_dofs
+    nm = 6 * len(stack.bodies)
+    K = np.zeros((n, n))
+    C = np.zeros((n, n))
+    G = np.zeros((n, 6))
+    Gc = np.zeros((n, 6))
+    branches = []
+    for spring in stack.springs:
+        rows = spring_rows(stack, spring, offsets)
+        for j, (axis, (v, h)) in enumerate(zip(spring.axes, rows)):
+            kind, model = _classify(stack, spring, j, axis)
+            k = model if kind == "constant" else model.k1 + model.k2
+            if k:
+                K += k * np.outer(v, v)
+                G -= k * np.outer(v, h)
+            if axis.damping:
+                C += axis.damping * np.outer(v, v)
+                Gc -= axis.damping * np.outer(v, h)
+                if np.any(h) and np.any(v[nm:]):
+                    raise NotRealizableError(
+                        f"spring '{spring.name}': a viscous damper from ground to a massless node needs the "
+                        "ground velocity as input; model it as a four-pole spring")
+            if kind == "four-pole":
+                branches.append((f"{spring.name}.{'xyz'[j]}.maxwell", v, h, model.k2, model.c))
+    nb = len(branches)
+    Vb = np.array([b[1] for b in branches]).T.reshape(n, nb)
+    Hb = np.array([b[2] for b in branches]).T.reshape(6, nb)
+    k2 = np.array([b[3] for b in branches])
+    cb = np.array([b[4] for b in branches])
+    N = n + nm + nb
+    iq, ip, iz = slice(0, n), slice(n, n + nm), slice(n + nm, N)
+    E = np.zeros((N, N))
+    A = np.zeros((N, N))
+    M = asm.M
+    # body kinematics: M q_b' = -C_b q + p_b + Gc_b g
+    E[:nm, :nm] = M[:nm, :nm]
+    A[:nm, iq] = -C[:nm]
+    A[:nm, ip] = np.eye(nm)
+    # node balance: C_n q' = -K_n q + V_n K2 zeta + G_n g
+    E[nm:n, iq] = C[nm:]
+    A[nm:n, iq] = -K[nm:]
+    A[nm:n, iz] = Vb[nm:] * k2
+    # momentum: p_b' = -K_b q + V_b K2 zeta + G_b g + F_b u
+    E[ip, ip] = np.eye(nm)
+    A[ip, iq] = -K[:nm]
+    A[ip, iz] = Vb[:nm] * k2
+    # Maxwell branches: c zeta' = k2 (V^T q + H^T g - zeta)
+    E[iz, iz] = np.diag(cb)
+    A[iz, iq] = k2[:, None] * Vb.T
+    A[iz, iz] = -np.diag(k2)
+    # inputs
+    ne = len(stack.excitations)
+    B = np.zeros((N, ne))
+    Bg = np.zeros((n, ne))      # force per input on the DOFs (G or F)
+    Bgc = np.zeros((n, ne))     # ground-damper part
+    for col, e in enumerate(stack.excitations):
+        if isinstance(e, GroundMotion):
+            d = DOF_NAMES.index(e.dof)
+            Bg[:, col] = G[:, d]
+            Bgc[:, col] = Gc[:, d]
+            B[iz, col] = k2 * Hb[d]
+        elif isinstance(e, PointLoad):
+            Bg[:, col] = asm.F[:, asm.exc_load[col]]
+    B[:nm, :] = Bgc[:nm]
+    B[nm:n, :] = Bg[nm:]
+    B[ip, :] = Bg[:nm]
+    # outputs
+    Minv = np.zeros((nm, nm))
+    for i in range(len(stack.bodies)):
+        Minv[6 * i:6 * i + 6, 6 * i:6 * i + 6] = np.linalg.inv(M[6 * i:6 * i + 6, 6 * i:6 * i + 6])
+    ns = len(stack.sensors)
+    Cout = np.zeros((ns, N))
+    D = np.zeros((ns, ne))
+    for k, sensor in enumerate(stack.sensors):
+        S = asm.S[k, :nm]
+        power = int(asm.sensor_power[k])
+        if power == 0:
+            Cout[k, :nm] = S
+            continue
+        SM = S @ Minv
+        if power == 1:      # q_b' = Minv (-C_b q + p_b + Gc_b g)
+            Cout[k, iq] = -SM @ C[:nm]
+            Cout[k, ip] = SM
+            D[k] = SM @ Bgc[:nm]
+            continue
+        scale = np.abs(SM).max() * max(np.abs(C).max(), np.abs(Gc).max(), 1e-300)
+        if np.abs(SM @ Gc[:nm]).max(initial=0) > 1e-14 * scale or np.abs(SM @ C[:nm, nm:]).max(initial=0) > 1e-14 * scale:
+            raise NotRealizableError(
+                f"sensor '{sensor.name}': the acceleration of a body held by viscous dampers to ground or to a "
+                "massless node is improper per unit ground displacement; use displacement or velocity")
+        # a = Minv (p_b' - C_bb q_b')
+        Cbb = C[:nm, :nm]
+        Cout[k, iq] = SM @ (-K[:nm] + Cbb @ Minv @ C[:nm])
+        Cout[k, ip] = -SM @ Cbb @ Minv
+        Cout[k, iz] = SM @ (Vb[:nm] * k2)
+        D[k] = SM @ (Bg[:nm] - Cbb @ Minv @ Bgc[:nm])
+    body_dofs = stack.dof_names
+    states = list(body_dofs) + [f"{b.name}.p{d}" for b in stack.bodies for d in DOF_NAMES] + [b[0] for b in branches]
+    return DescriptorSystem(E, A, B, Cout, D, states, [e.name for e in stack.excitations],
+                            [s.name for s in stack.sensors])
+
+
+def internal_states(sys_: DescriptorSystem) -> tuple[str, ...]:
+    """The elastomers' internal (Maxwell-branch) states of a realization."""
+    return tuple(s for s in sys_.states if s.endswith(".maxwell"))
