@@ -15,6 +15,7 @@ import numpy as np
 import scipy.linalg
 
 from .linsolve import choose, solve_sum
+from .structured import structured_solve
 
 
 class AlgebraicStatesEliminated(UserWarning):
@@ -53,6 +54,11 @@ class DescriptorSystem:
     C : (p, n) array
     D : (p, m) array
     states, inputs, outputs : sequences of str, optional
+    plan : sequence of (rows, states) pairs, optional
+        An elimination plan for fast frequency responses: stage by stage, states
+        and the equations that pivot on them (e.g. the elastomers' internal
+        states, then the momenta, of a realized stack); see
+        :mod:`reduction.structured`. It changes no result, only the speed.
     """
 
     E: np.ndarray
@@ -63,23 +69,32 @@ class DescriptorSystem:
     states: tuple = None
     inputs: tuple = None
     outputs: tuple = None
+    plan: tuple = ()
 
     def __post_init__(self):
         A = np.asarray(self.A)
         if A.ndim != 2 or A.shape[0] != A.shape[1]:
             raise ValueError("A must be square")
         n = A.shape[0]
-        B, C = np.atleast_2d(np.asarray(self.B)), np.atleast_2d(np.asarray(self.C))
-        m = B.shape[1] if B.size or B.ndim == 2 else 0
-        p = C.shape[0]
+        D = np.atleast_2d(np.asarray(self.D, dtype=float))
+        p, m = D.shape
         object.__setattr__(self, "E", _frozen(self.E, (n, n), "E"))
         object.__setattr__(self, "A", _frozen(A, (n, n), "A"))
-        object.__setattr__(self, "B", _frozen(B.reshape(n, m), (n, m), "B"))
-        object.__setattr__(self, "C", _frozen(C.reshape(p, n), (p, n), "C"))
-        object.__setattr__(self, "D", _frozen(self.D, (p, m), "D"))
+        object.__setattr__(self, "B", _frozen(np.asarray(self.B, dtype=float).reshape(-1, m) if n == 0 else self.B, (n, m), "B"))
+        object.__setattr__(self, "C", _frozen(np.asarray(self.C, dtype=float).reshape(p, -1) if n == 0 else self.C, (p, n), "C"))
+        object.__setattr__(self, "D", _frozen(D, (p, m), "D"))
         object.__setattr__(self, "states", _names(self.states, n, "x"))
         object.__setattr__(self, "inputs", _names(self.inputs, m, "u"))
         object.__setattr__(self, "outputs", _names(self.outputs, p, "y"))
+        plan = tuple((tuple(int(i) for i in rows), tuple(int(i) for i in cols))
+                     for rows, cols in (self.plan or ()) if len(cols))
+        for key in (0, 1):
+            flat = [i for stage in plan for i in stage[key]]
+            if any(not 0 <= i < n for i in flat) or len(set(flat)) != len(flat):
+                raise ValueError("plan: indices out of range or repeated")
+        if any(len(r) != len(c) for r, c in plan):
+            raise ValueError("plan: each stage pairs as many rows as states")
+        object.__setattr__(self, "plan", plan)
 
     # -- sizes -----------------------------------------------------------------
     @property
@@ -111,20 +126,30 @@ class DescriptorSystem:
         ----------
         f_hz : array_like
             Frequencies in Hz.
-        method : {"auto", "dense", "banded"}
-            ``"auto"`` takes the band solver when the pencil has a small bandwidth
-            after reverse Cuthill–McKee ordering (stacks do), else dense batched LAPACK.
-            Both are exact to round-off, with one step of iterative refinement. (A
+        method : {"auto", "structured", "dense", "banded"}
+            ``"auto"`` eliminates the stages of :attr:`plan` when there is one
+            (``"structured"``), else takes the band solver when the pencil has a
+            small bandwidth after reverse Cuthill–McKee ordering, else dense batched LAPACK.
+            All are exact to round-off (the band and dense solvers with one step
+            of iterative refinement). (A
             modal sum is faster for dense systems but loses the small entries of a
             response — low-frequency cross-couplings — to cancellation between modes;
             it is not offered.)
         """
+        return np.einsum("pn,fnm->fpm", self.C, self.state_response(f_hz, method)) + self.D
+
+    def state_response(self, f_hz, method: str = "auto") -> np.ndarray:
+        """The states per unit input, ``(i w E - A)^-1 B``, shape (nf, n, m); methods as
+        :meth:`freqresp`."""
         f = np.atleast_1d(np.asarray(f_hz, dtype=float))
         s = 2j * np.pi * f
         if method == "auto":
-            method = choose([self.E, self.A], small=40)
-        X = solve_sum([self.E, self.A], np.array([s, -np.ones_like(s)]), self.B, method, labels=f)
-        return np.einsum("pn,fnm->fpm", self.C, X) + self.D
+            method = "structured" if self.plan else choose([self.E, self.A], small=40)
+        if method == "structured":
+            if not self.plan:
+                raise ValueError("the structured method needs an elimination plan")
+            return structured_solve(self.E, self.A, self.B, s, self.plan, labels=f)
+        return solve_sum([self.E, self.A], np.array([s, -np.ones_like(s)]), self.B, method, labels=f)
 
     def poles(self) -> np.ndarray:
         """Finite generalized eigenvalues of (A, E), rad/s, sorted by magnitude."""
@@ -152,7 +177,8 @@ class DescriptorSystem:
         ii = self._index(self.inputs, inputs, "input")
         oo = self._index(self.outputs, outputs, "output")
         return DescriptorSystem(self.E, self.A, self.B[:, ii], self.C[oo], self.D[np.ix_(oo, ii)],
-                                self.states, [self.inputs[i] for i in ii], [self.outputs[i] for i in oo])
+                                self.states, [self.inputs[i] for i in ii], [self.outputs[i] for i in oo],
+                                self.plan)
 
     @staticmethod
     def _index(names, wanted, what):
@@ -261,7 +287,9 @@ class DescriptorSystem:
 
     # -- files -------------------------------------------------------------------------
     def to_npz(self, path) -> None:
-        """Write ``E, A, B, C, D, states, inputs, outputs`` (no pickle needed to read)."""
+        """Write ``E, A, B, C, D, states, inputs, outputs`` (no pickle needed to read),
+        and the plan as ``elimination_stage`` (stage of each state, -1 if kept) and
+        ``pivot_row`` (the equation that gives it)."""
         from pathlib import Path
         import os
         import tempfile
@@ -270,9 +298,15 @@ class DescriptorSystem:
         fd, tmp = tempfile.mkstemp(suffix=".npz", dir=path.parent if str(path.parent) else ".")
         os.close(fd)
         try:
+            stage = np.full(self.order, -1, dtype=int)      # per state: its stage
+            pivot_row = np.full(self.order, -1, dtype=int)  # per state: the row that gives it
+            for k, (rows, cols) in enumerate(self.plan):
+                stage[list(cols)] = k
+                pivot_row[list(cols)] = rows
             np.savez(tmp, E=self.E, A=self.A, B=self.B, C=self.C, D=self.D,
                      states=np.array(self.states, dtype=str), inputs=np.array(self.inputs, dtype=str),
-                     outputs=np.array(self.outputs, dtype=str))
+                     outputs=np.array(self.outputs, dtype=str), elimination_stage=stage,
+                     pivot_row=pivot_row)
             os.replace(tmp, path)
         except BaseException:
             if os.path.exists(tmp):
@@ -282,8 +316,13 @@ class DescriptorSystem:
     @classmethod
     def from_npz(cls, path) -> "DescriptorSystem":
         with np.load(path, allow_pickle=False) as z:
+            plan = ()
+            if "elimination_stage" in z.files and "pivot_row" in z.files:
+                st, pr = z["elimination_stage"], z["pivot_row"]
+                plan = tuple((tuple(pr[st == k]), tuple(np.nonzero(st == k)[0]))
+                             for k in range(int(st.max(initial=-1)) + 1))
             return cls(z["E"], z["A"], z["B"], z["C"], z["D"], list(z["states"]), list(z["inputs"]),
-                       list(z["outputs"]))
+                       list(z["outputs"]), plan)
 
 
 def _prefixed(a, b):

@@ -9,8 +9,9 @@ from .assembly import Assembly, assemble
 from .errors import SsstackError, StackError, StackFileError, UnrestrainedError
 from .examples import example, example_names, load
 from .frf import FRF
-from .model import (Axis, Body, GroundMotion, PointLoad, Sensor, Spring, Stack,
+from .model import (Axis, Body, GroundMotion, Node, PointLoad, Sensor, Spring, Stack,
                     TransferFunction)
+from .realization import NotRealizableError, realize, state_space_frf
 from .modes import Modes, modes
 from .solve import frequency_response
 from .stackfile import read_stack, stack_from_dict, stack_to_dict, write_stack
@@ -19,7 +20,8 @@ __version__ = "0.1.0"
 
 __all__ = [
     "Assembly", "assemble", "SsstackError", "StackError", "StackFileError", "UnrestrainedError",
-    "example", "example_names", "load", "FRF", "Axis", "Body", "GroundMotion", "PointLoad",
+    "example", "example_names", "load", "FRF", "Axis", "Body", "GroundMotion", "Node", "PointLoad",
+    "NotRealizableError", "realize", "state_space_frf",
     "Sensor", "Spring", "Stack", "TransferFunction", "Modes", "modes", "frequency_response",
     "read_stack", "stack_from_dict", "stack_to_dict", "write_stack",
 ]

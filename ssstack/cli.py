@@ -32,6 +32,10 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("--n", type=int, default=500, help="log-spaced frequencies (default 500)")
     f.add_argument("--tf", nargs="+", metavar="NAME", help="TFs (declared names or sensor/excitation)")
     f.add_argument("--out", metavar="FILE.csv", help="write CSV here (default: standard output)")
+    ss = sub.add_parser("ss", help="descriptor state-space realization E x' = A x + B u, y = C x + D u")
+    ss.add_argument("stack")
+    ss.add_argument("--out", metavar="FILE.npz", help="write E, A, B, C, D, states, inputs, outputs")
+    ss.add_argument("--json", action="store_true", help="print order, internal and algebraic states, stability")
     r = sub.add_parser("report", help="modes table, Bode plots and an HTML summary")
     r.add_argument("stack", nargs="?", default="40m-cubes")
     r.add_argument("--out", default="ssstack-report", metavar="DIR")
@@ -77,6 +81,23 @@ def run(argv=None) -> int:
             print(f"wrote {len(names)} TFs x {len(frf.freq_hz)} frequencies to {args.out}", file=sys.stderr)
         else:
             frf.write_csv(sys.stdout, names)
+        return 0
+    if args.command == "ss":
+        from .realization import internal_states, realize
+
+        sys_ = realize(stack)
+        if args.out:
+            sys_.to_npz(args.out)
+        info = {"stack": stack.name, "order": sys_.order, "internal_states": len(internal_states(sys_)),
+                "algebraic_states": len(sys_.algebraic_states), "stable": sys_.is_stable(),
+                "inputs": list(sys_.inputs), "outputs": list(sys_.outputs)}
+        if args.json:
+            print(json.dumps(info, indent=1))
+        else:
+            print(f"{stack.name}: order {info['order']} ({info['internal_states']} elastomer internal states, "
+                  f"{info['algebraic_states']} algebraic), {'stable' if info['stable'] else 'NOT stable'}; "
+                  f"{len(sys_.inputs)} inputs, {len(sys_.outputs)} outputs"
+                  + (f"; wrote {args.out}" if args.out else ""))
         return 0
     if args.command == "report":
         from .report import write_report

@@ -9,19 +9,24 @@ For a stack with elastic springs, viscous dampers and four-pole elastomers,
 
 where ``zeta`` are the dashpot elongations of the four-pole Maxwell branches
 (``k(s) = k1 + k2 c s / (k2 + c s)`` realized exactly, one state per branch) and
-``G_c \dot g`` is the force of viscous dampers to ground. With the generalised
-momentum :math:`p = M q' + C q - G_c g` of the bodies (for a stack without
-dampers, the momentum :math:`M q'`), the system needs no input derivative:
+``G_c \dot g`` is the force of viscous dampers to ground. The states are the
+displacements ``q``, the body velocities
+
+.. math:: v = q' + M^{-1} (C q - G_c g)
+
+(the velocity itself for a stack without viscous dampers, as the bundled ones;
+shifted by the damper terms otherwise, so that no input derivative is needed)
+and ``zeta``:
 
 .. math::
 
-    M q' = -C q + p + G_c g, \quad p' = -K q + V_b K_2 \zeta + G g + F u,
+    q' = v - M^{-1} C q + M^{-1} G_c g, \quad M v' = -K q + V_b K_2 \zeta + G g + F u,
 
 and massless nodes keep their force balance :math:`C_n q' = -K_n q + \dots` as
-(differential or algebraic) rows, so ``E = diag(M, I, c_b)`` is singular exactly
-when the stack has massless nodes. Velocity outputs have the feedthrough of
-ground dampers and acceleration outputs the ``M^{-1} (G, F)`` feedthrough that
-physics gives them.
+(differential or algebraic) rows, so ``E = diag(I, M, c_b)`` is singular exactly
+when the stack has massless nodes without dampers. Velocity outputs have the
+feedthrough of ground dampers, and acceleration outputs the ``M^{-1} (G, F)``
+feedthrough, that physics gives them.
 """
 
 from __future__ import annotations
@@ -63,8 +68,8 @@ def realize(stack: Stack) -> DescriptorSystem:
     """The exact descriptor realization of ``stack``.
 
     States: DOF displacements ``body.x ... body.rz`` (and ``node.x, .y, .z``),
-    generalised momenta ``body.px ... body.prz`` and one internal state per
-    four-pole axis, ``spring.axis.maxwell``. Inputs: the excitations; outputs: the
+    body velocities ``body.vx ... body.vrz`` and one internal state per four-pole
+    axis, ``spring.axis.maxwell``. Inputs: the excitations; outputs: the
     sensors.
 
     Raises
@@ -105,22 +110,25 @@ def realize(stack: Stack) -> DescriptorSystem:
     k2 = np.array([b[3] for b in branches])
     cb = np.array([b[4] for b in branches])
     N = n + nm + nb
-    iq, ip, iz = slice(0, n), slice(n, n + nm), slice(n + nm, N)
+    iq, iv, iz = slice(0, n), slice(n, n + nm), slice(n + nm, N)
     E = np.zeros((N, N))
     A = np.zeros((N, N))
     M = asm.M
-    # body kinematics: M q_b' = -C_b q + p_b + Gc_b g
-    E[:nm, :nm] = M[:nm, :nm]
-    A[:nm, iq] = -C[:nm]
-    A[:nm, ip] = np.eye(nm)
+    Minv = np.zeros((nm, nm))
+    for i in range(len(stack.bodies)):
+        Minv[6 * i:6 * i + 6, 6 * i:6 * i + 6] = np.linalg.inv(M[6 * i:6 * i + 6, 6 * i:6 * i + 6])
+    # body kinematics: q_b' = v_b - Minv C_b q + Minv Gc_b g
+    E[:nm, :nm] = np.eye(nm)
+    A[:nm, iq] = -Minv @ C[:nm]
+    A[:nm, iv] = np.eye(nm)
     # node balance: C_n q' = -K_n q + V_n K2 zeta + G_n g
     E[nm:n, iq] = C[nm:]
     A[nm:n, iq] = -K[nm:]
     A[nm:n, iz] = Vb[nm:] * k2
-    # momentum: p_b' = -K_b q + V_b K2 zeta + G_b g + F_b u
-    E[ip, ip] = np.eye(nm)
-    A[ip, iq] = -K[:nm]
-    A[ip, iz] = Vb[:nm] * k2
+    # dynamics: M_b v_b' = -K_b q + V_b K2 zeta + G_b g + F_b u
+    E[iv, iv] = M[:nm, :nm]
+    A[iv, iq] = -K[:nm]
+    A[iv, iz] = Vb[:nm] * k2
     # Maxwell branches: c zeta' = k2 (V^T q + H^T g - zeta)
     E[iz, iz] = np.diag(cb)
     A[iz, iq] = k2[:, None] * Vb.T
@@ -138,13 +146,10 @@ def realize(stack: Stack) -> DescriptorSystem:
             B[iz, col] = k2 * Hb[d]
         elif isinstance(e, PointLoad):
             Bg[:, col] = asm.F[:, asm.exc_load[col]]
-    B[:nm, :] = Bgc[:nm]
+    B[:nm, :] = Minv @ Bgc[:nm]
     B[nm:n, :] = Bg[nm:]
-    B[ip, :] = Bg[:nm]
+    B[iv, :] = Bg[:nm]
     # outputs
-    Minv = np.zeros((nm, nm))
-    for i in range(len(stack.bodies)):
-        Minv[6 * i:6 * i + 6, 6 * i:6 * i + 6] = np.linalg.inv(M[6 * i:6 * i + 6, 6 * i:6 * i + 6])
     ns = len(stack.sensors)
     Cout = np.zeros((ns, N))
     D = np.zeros((ns, ne))
@@ -155,9 +160,9 @@ def realize(stack: Stack) -> DescriptorSystem:
             Cout[k, :nm] = S
             continue
         SM = S @ Minv
-        if power == 1:      # q_b' = Minv (-C_b q + p_b + Gc_b g)
+        if power == 1:      # q_b' = v_b - Minv C_b q + Minv Gc_b g
             Cout[k, iq] = -SM @ C[:nm]
-            Cout[k, ip] = SM
+            Cout[k, iv] = S
             D[k] = SM @ Bgc[:nm]
             continue
         scale = np.abs(SM).max() * max(np.abs(C).max(), np.abs(Gc).max(), 1e-300)
@@ -165,16 +170,28 @@ def realize(stack: Stack) -> DescriptorSystem:
             raise NotRealizableError(
                 f"sensor '{sensor.name}': the acceleration of a body held by viscous dampers to ground or to a "
                 "massless node is improper per unit ground displacement; use displacement or velocity")
-        # a = Minv (p_b' - C_bb q_b')
+        # a = v_b' - Minv C_bb q_b'  (no ground or node dampers on the sensed body)
         Cbb = C[:nm, :nm]
         Cout[k, iq] = SM @ (-K[:nm] + Cbb @ Minv @ C[:nm])
-        Cout[k, ip] = -SM @ Cbb @ Minv
+        Cout[k, iv] = -SM @ Cbb
         Cout[k, iz] = SM @ (Vb[:nm] * k2)
         D[k] = SM @ (Bg[:nm] - Cbb @ Minv @ Bgc[:nm])
     body_dofs = stack.dof_names
-    states = list(body_dofs) + [f"{b.name}.p{d}" for b in stack.bodies for d in DOF_NAMES] + [b[0] for b in branches]
+    states = list(body_dofs) + [f"{b.name}.v{d}" for b in stack.bodies for d in DOF_NAMES] + [b[0] for b in branches]
+    # fast frequency responses: eliminate the Maxwell states (from their own
+    # equations), then the velocities (from the kinematic equations, pivot -1),
+    # leaving the banded second-order system in the displacements
+    plan = ((tuple(range(n + nm, N)), tuple(range(n + nm, N))), (tuple(range(nm)), tuple(range(n, n + nm))))
     return DescriptorSystem(E, A, B, Cout, D, states, [e.name for e in stack.excitations],
-                            [s.name for s in stack.sensors])
+                            [s.name for s in stack.sensors], plan)
+
+
+def state_space_frf(sys_: DescriptorSystem, f_hz, title: str = "", method: str = "auto"):
+    """The frequency response of a realization as an :class:`~ssstack.frf.FRF`."""
+    from .frf import FRF
+
+    f = np.atleast_1d(np.asarray(f_hz, dtype=float))
+    return FRF(f, sys_.outputs, sys_.inputs, sys_.freqresp(f, method), title)
 
 
 def internal_states(sys_: DescriptorSystem) -> tuple[str, ...]:

@@ -1,0 +1,169 @@
+r"""Frequency response of a sparse descriptor pencil by structured elimination.
+
+``(sE - A) x = B u`` is written as :math:`Z(s) = \sum_t c_t(s) M_t` with sparse
+``M_t``. Each stage of an elimination plan is a set ``J`` of states and a set ``R`` of
+equations, paired one to one, with ``Z[R, J]`` diagonal for every ``s``; it is
+eliminated exactly by the Schur complement
+
+.. math:: Z' = Z_{\bar R \bar J} - Z_{\bar R J} \,\mathrm{diag}(d(s))^{-1} Z_{R \bar J},
+
+which stays a short sum of sparse matrices with scalar coefficient functions of
+``s``: states with the same diagonal ``d_j(s)`` are handled together. For a
+realized stack the internal states of the elastomers go first (pivot
+``c s + k2``), then the velocities, each from its body's kinematic equation ``q' = v + ...``
+(pivot ``-1``: recovering a velocity from its own equation ``s M v = ...`` would
+divide by ``s`` and lose it to cancellation at low frequency), and what remains is the
+stack's second-order, banded system ``s^2 M + s C + K`` in the displacements, solved by :func:`reduction.linsolve.solve_sum`; the eliminated
+states are recovered by back substitution. The plan comes with the system
+(``DescriptorSystem.plan``; :func:`ssstack.realization.realize` writes it): a
+system without one is solved whole. Everything is vectorised over
+frequencies; no state space is ever inverted, so the result is exact to
+round-off (with iterative refinement on the reduced system).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import sparse
+
+from .linsolve import solve_sum
+
+
+@dataclass
+class _Stage:
+    rows: np.ndarray        # pivot rows (local indices at this stage)
+    cols: np.ndarray        # eliminated states, paired with ``rows``
+    keep_rows: np.ndarray
+    keep_cols: np.ndarray
+    d: np.ndarray           # (|J|, nf) pivots Z[rows[k], cols[k]]
+    ZJr: list               # [(sparse |J| x |keep_cols|, coeff (nf,))]
+    bJ: list                # [(dense |J| x m, coeff (nf,))]
+
+
+def _merge(terms):
+    """Add up terms whose coefficient arrays are identical; drop empty ones."""
+    out: dict = {}
+    for M, c in terms:
+        if M.nnz == 0 if sparse.issparse(M) else not np.any(M):
+            continue
+        key = c.tobytes()
+        if key in out:
+            out[key] = (out[key][0] + M, c)
+        else:
+            out[key] = (M, c)
+    return list(out.values())
+
+
+def structured_solve(E, A, B, s, plan, *, labels=None):
+    """``(sE - A)^-1 B`` at every ``s`` by eliminating the stages of ``plan``.
+
+    Parameters
+    ----------
+    E, A, B : arrays
+    s : (nf,) complex
+    plan : sequence of (rows, states) pairs of index sequences
+        Stage by stage, the states to eliminate and the equations (rows) that
+        give them: ``Z[rows, states]`` must be diagonal (row ``rows[k]`` pivots on
+        state ``states[k]``) once the earlier stages are gone, with a pivot that
+        does not vanish on the frequency grid.
+
+    Returns
+    -------
+    (nf, n, m) complex array
+    """
+    s = np.asarray(s, dtype=complex)
+    nf = len(s)
+    n = E.shape[0]
+    terms = _merge([(sparse.csr_matrix(E), s.copy()), (sparse.csr_matrix(A), -np.ones(nf, dtype=complex))])
+    rhs = [(np.asarray(B, dtype=float), np.ones(nf, dtype=complex))]
+    row_index = np.arange(n)
+    col_index = np.arange(n)
+    stages: list[_Stage] = []
+    for stage_rows, stage_cols in plan:
+        stage_rows, stage_cols = np.asarray(stage_rows, dtype=int), np.asarray(stage_cols, dtype=int)
+        pos_r = {g: k for k, g in enumerate(row_index)}
+        pos_c = {g: k for k, g in enumerate(col_index)}
+        try:
+            R = np.array([pos_r[g] for g in stage_rows], dtype=int)
+            J = np.array([pos_c[g] for g in stage_cols], dtype=int)
+        except KeyError:
+            raise ValueError("elimination plan: a stage names a row or state that is not there") from None
+        if len(R) != len(J) or len(set(R)) != len(R) or len(set(J)) != len(J):
+            raise ValueError("elimination plan: a stage needs as many distinct rows as states")
+        piv = []
+        for M, _ in terms:
+            sub = M[R][:, J].toarray()
+            dg = np.diag(sub).copy()
+            np.fill_diagonal(sub, 0.0)
+            if np.any(sub):
+                raise ValueError("elimination plan: a stage's pivots are coupled to each other")
+            piv.append(dg)
+        diag = np.array(piv)                                            # (T, |J|)
+        coef = np.array([c for _, c in terms])                          # (T, nf)
+        d = diag.T @ coef                                               # (|J|, nf)
+        if not np.all(np.abs(d) > 0):
+            raise np.linalg.LinAlgError("elimination plan: a pivot vanishes on the frequency grid")
+        kr = np.setdiff1d(np.arange(len(row_index)), R)
+        kc = np.setdiff1d(np.arange(len(col_index)), J)
+        keys: dict = {}
+        for k in range(len(J)):
+            keys.setdefault(diag[:, k].tobytes(), []).append(k)
+        ZrJ = [(M[kr][:, J], c) for M, c in terms]
+        ZJr = [(M[R][:, kc], c) for M, c in terms]
+        new = [(M[kr][:, kc], c) for M, c in terms]
+        new_rhs = [(Rm[kr], c) for Rm, c in rhs]
+        for group in keys.values():
+            g = np.asarray(group)
+            inv_d = 1.0 / d[g[0]]
+            for Mt, ct in ZrJ:
+                Mt_g = Mt[:, g]
+                if Mt_g.nnz == 0:
+                    continue
+                for Mu, cu in ZJr:
+                    prod = (Mt_g @ Mu[g]).tocsr()
+                    if prod.nnz:
+                        new.append((-prod, ct * cu * inv_d))
+                for Rm, cr in rhs:
+                    prod = Mt_g @ Rm[R[g]]
+                    if np.any(prod):
+                        new_rhs.append((-np.asarray(prod), ct * cr * inv_d))
+        stages.append(_Stage(R, J, kr, kc, d, ZJr, [(Rm[R], c) for Rm, c in rhs]))
+        terms = _merge(new)
+        rhs = _merge_dense(new_rhs)
+        row_index, col_index = row_index[kr], col_index[kc]
+    mats = [M.toarray() for M, _ in terms]
+    coeffs = np.array([c for _, c in terms])
+
+    def rhs_chunk(a, b):
+        out = np.zeros((b - a, len(row_index), B.shape[1]), dtype=complex)
+        for R, c in rhs:
+            out += c[a:b, None, None] * R
+        return out
+
+    X = solve_sum(mats, coeffs, rhs_chunk, labels=labels)           # (nf, kept, m)
+    for st in reversed(stages):
+        m = X.shape[2]
+        full = np.empty((nf, len(st.cols) + len(st.keep_cols), m), dtype=complex)
+        full[:, st.keep_cols] = X
+        xr = X.transpose(1, 0, 2).reshape(len(st.keep_cols), -1)
+        acc = np.zeros((len(st.cols), nf, m), dtype=complex)
+        for Rm, c in st.bJ:
+            acc += c[None, :, None] * Rm[:, None, :]
+        for M, c in st.ZJr:
+            if M.nnz:
+                acc -= c[None, :, None] * (M @ xr).reshape(len(st.cols), nf, m)
+        full[:, st.cols] = (acc / st.d[:, :, None]).transpose(1, 0, 2)
+        X = full
+    return X
+
+
+def _merge_dense(terms):
+    out: dict = {}
+    for R, c in terms:
+        if not np.any(R):
+            continue
+        key = c.tobytes()
+        out[key] = (out[key][0] + R, c) if key in out else (np.asarray(R, dtype=float), c)
+    return list(out.values())
