@@ -148,7 +148,13 @@ class DescriptorSystem:
         if method == "structured":
             if not self.plan:
                 raise ValueError("the structured method needs an elimination plan")
-            return structured_solve(self.E, self.A, self.B, s, self.plan, labels=f)
+            # in chunks of frequencies, so that the temporaries stay in cache
+            X = np.empty((len(f), self.order, self.B.shape[1]), dtype=complex)
+            step = max(64, int(2**22 // max(self.order * max(self.B.shape[1], 1), 1)))
+            for a in range(0, len(f), step):
+                X[a:a + step] = structured_solve(self.E, self.A, self.B, s[a:a + step], self.plan,
+                                                 labels=f[a:a + step])
+            return X
         return solve_sum([self.E, self.A], np.array([s, -np.ones_like(s)]), self.B, method, labels=f)
 
     def poles(self) -> np.ndarray:

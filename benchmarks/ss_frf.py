@@ -1,0 +1,119 @@
+"""Frequency response of realizations of growing stacks, in one run.
+
+Stacks: chains of N lead-horseshoe-like bodies on four-pole pads (4 per stage,
+like 40m-cubes), realized by ``ssstack.realize``: 24 N states (12 N displacements
+and velocities, 12 N Maxwell states). For 1000 and 10000 frequencies:
+
+* ssstack: ``DescriptorSystem.freqresp`` with the realization's elimination plan
+  (Maxwell states, then velocities, eliminated exactly; banded solve of the rest);
+* python-control: ``control.frequency_response`` of ``to_control()`` (slycot TB05AD:
+  one Hessenberg reduction, then O(n^2) per frequency);
+* a per-frequency dense solve of (sE - A) X = B;
+* the direct second-order solve of the stack (``ssstack.frequency_response``).
+
+Times are medians of repeats; for the slow peers they are measured on fewer
+frequencies and fitted as setup + per-frequency cost (stated in the table), since
+10000 frequencies of a 2000-state system would take python-control many minutes.
+Accuracy of each is checked against the direct solve on a common subset.
+
+Run: ``python benchmarks/ss_frf.py``
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from elastomers.models import FourPole
+from ssstack import Axis, Body, GroundMotion, Sensor, Spring, Stack, frequency_response, realize
+from ssstack.shapes import Horseshoe
+
+SHEAR = FourPole(2.05e4 / 4, 5.79e4 / 4, 18.8 / 4)
+COMP = FourPole(2.17e5 / 4, 2.52e5 / 4, 75.0 / 4)
+
+
+def chain(n):
+    bodies, springs, lower = [], [], "ground"
+    for i in range(n):
+        z = 0.0445 * i
+        b = Body.from_shape(f"h{i}", Horseshoe(0.2794, 0.0381, 0.01905, "+x", (0.0, 0.0, z + 0.0349)),
+                            density=11340.0)
+        bodies.append(b)
+        for k, (x, y) in enumerate([(0.12, 0.12), (-0.12, 0.12), (-0.12, -0.12), (0.12, -0.12)]):
+            p = (x, y, z + 0.0127)
+            springs.append(Spring(f"p{i}_{k}", lower, b.name, p, p, (Axis(SHEAR), Axis(SHEAR), Axis(COMP))))
+        lower = b.name
+    top = bodies[-1]
+    return Stack(f"chain{n}", tuple(bodies), tuple(springs),
+                 (GroundMotion("x_g", "x"), GroundMotion("z_g", "z")),
+                 (Sensor.dof("x_top", top, "x"), Sensor.dof("z_top", top, "z")))
+
+
+def median(fn, repeats):
+    ts = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+    return float(np.median(ts))
+
+
+def fitted(fn, nf_small, nf_large, repeats=1):
+    """(setup, per-frequency) from timings at two grid sizes."""
+    t1 = median(lambda: fn(nf_small), repeats)
+    t2 = median(lambda: fn(nf_large), repeats)
+    per = max((t2 - t1) / (nf_large - nf_small), 1e-12)
+    return max(t1 - per * nf_small, 0.0), per
+
+
+def main():
+    import control
+
+    print("frequency response of realizations: time (s) for 1000 and 10000 frequencies, ratios to ssstack")
+    header = (f"{'states':>6} {'nf':>6} {'ssstack':>9} {'control':>9} {'dense':>9} {'direct':>9} "
+              f"{'control/ss':>10} {'dense/ss':>9} {'direct/ss':>9}  max rel err ss, control, dense")
+    print(header)
+    for nb in (5, 21, 83):
+        st = chain(nb)
+        sys_ = realize(st)
+        ctrl = sys_.to_control()
+        n = sys_.order
+        f_check = np.logspace(-1, 2.5, 40)
+        ref = frequency_response(st, f_check).values
+        def err(H):
+            m = np.abs(ref) > 1e-9 * np.abs(ref).max(axis=0, keepdims=True)
+            return float((np.abs(H - ref)[m] / np.abs(ref)[m]).max())
+        e_ss = err(sys_.freqresp(f_check))
+        e_ctrl = err(np.asarray(control.frequency_response(ctrl, 2 * np.pi * f_check).frdata).transpose(2, 0, 1))
+        def dense(nf):
+            for fk in np.logspace(-1, 2.5, nf):
+                sys_.C @ np.linalg.solve(2j * np.pi * fk * sys_.E - sys_.A, sys_.B)
+        e_dense = err(np.array([sys_.C @ np.linalg.solve(2j * np.pi * fk * sys_.E - sys_.A, sys_.B) + sys_.D
+                                for fk in f_check]))
+        pyctrl = lambda nf: control.frequency_response(ctrl, 2 * np.pi * np.logspace(-1, 2.5, nf))  # noqa: E731
+        c_fit = fitted(pyctrl, 100, 400) if n > 600 else None
+        d_fit = fitted(dense, 10, 40) if n > 200 else None
+        for nf in (1000, 10000):
+            f = np.logspace(-1, 2.5, nf)
+            reps = 3 if nf == 1000 else 1
+            t_ss = median(lambda: sys_.freqresp(f), reps)
+            t_dir = median(lambda: frequency_response(st, f), reps)
+            if c_fit is None and (nf == 1000 or n <= 200):
+                t_c, mark_c = median(lambda: pyctrl(nf), reps), " "
+            else:
+                c_fit = c_fit or fitted(pyctrl, 500, 2000)
+                t_c, mark_c = c_fit[0] + c_fit[1] * nf, "*"
+            if d_fit is None and nf == 1000:
+                t_d, mark_d = median(lambda: dense(nf), 1), " "
+            else:
+                d_fit = d_fit or fitted(dense, 100, 400)
+                t_d, mark_d = d_fit[0] + d_fit[1] * nf, "*"
+            print(f"{n:6d} {nf:6d} {t_ss:9.3f} {t_c:8.3f}{mark_c} {t_d:8.3f}{mark_d} {t_dir:9.3f} "
+                  f"{t_c / t_ss:10.1f} {t_d / t_ss:9.1f} {t_dir / t_ss:9.2f}  {e_ss:.1e}, {e_ctrl:.1e}, {e_dense:.1e}")
+    print("* fitted as setup + per-frequency cost from shorter runs (a full run would take minutes);"
+          " errors against the direct solve where |T| > 1e-9 of its peak (0.1-316 Hz)")
+
+
+if __name__ == "__main__":
+    main()
