@@ -78,7 +78,7 @@ def main():
 
         def pyctrl():
             r = control.frequency_response(sys_, w)
-            H = r.fresp  # (1, 2, nf)
+            H = np.asarray(r.frdata)  # (1, 2, nf)
             return H[0, 0] + 1j * w * H[0, 1]
 
         ref = direct()[:, 0, 0]
