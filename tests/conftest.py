@@ -1,6 +1,15 @@
 """Shared helpers: small stacks built in Python with known closed-form answers."""
 
+import os
+
 import numpy as np
+from hypothesis import settings
+
+# CI runs the property tests on a fixed set of examples (reproducible landings);
+# locally they draw new examples every run.
+settings.register_profile("ci", derandomize=True, print_blob=True)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 from elastomers.models import Constant
 from ssstack import Axis, Body, GroundMotion, PointLoad, Sensor, Spring, Stack

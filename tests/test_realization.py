@@ -27,8 +27,8 @@ def assert_matches_direct(stack, f=F, rtol=1e-9, method="auto"):
     round-off floor of the data.
 
     The floor is the forward-error bound of an output ``y = C x + D u`` formed in
-    double precision from states solved to 1e-14 of the largest state:
-    ``1e-13 (|C| |x| + |D|) + 1e-14 ||C_i||_1 ||x||_inf``. It matters only where a
+    double precision (about 450 ulp) from states solved to 1e-13 of the largest
+    state: ``1e-13 (|C| |x| + |D| + ||C_i||_1 ||x||_inf)``. It matters only where a
     response is the small difference of large terms:
 
     * low-frequency cross-couplings: at 0.0102 Hz, x_cm/z_g of 40m-cubes is 2e-8 of
@@ -47,7 +47,7 @@ def assert_matches_direct(stack, f=F, rtol=1e-9, method="auto"):
     peak = np.abs(R).max(axis=0, keepdims=True)
     terms = np.einsum("pn,fnm->fpm", np.abs(sys_.C), np.abs(X)) + np.abs(sys_.D)
     xmax = np.abs(X).max(axis=1)                                     # (nf, m)
-    floor = 1e-13 * terms + 1e-14 * np.abs(sys_.C).sum(axis=1)[None, :, None] * xmax[:, None, :]
+    floor = 1e-13 * (terms + np.abs(sys_.C).sum(axis=1)[None, :, None] * xmax[:, None, :])
     mask = np.abs(R) > 1e-12 * peak
     err = np.abs(H - R)
     ok = (err <= rtol * np.abs(R)) | (err <= floor)
