@@ -36,6 +36,22 @@ def _parser() -> argparse.ArgumentParser:
     ss.add_argument("stack")
     ss.add_argument("--out", metavar="FILE.npz", help="write E, A, B, C, D, states, inputs, outputs")
     ss.add_argument("--json", action="store_true", help="print order, internal and algebraic states, stability")
+    ss.add_argument("--fit-order", type=int, help="order of the passive rational fits of table/loss-factor springs")
+    ss.add_argument("--fit-tol", type=float, help="max relative error of those fits (default 0.05, best passive fit)")
+    ss.add_argument("--fit-method", choices=("vf", "maxwell"), default="vf",
+                    help="vector fitting (complex poles) or generalized Maxwell (real springs and dashpots)")
+    fs = sub.add_parser("fit-stiffness", help="passive rational fit of a complex stiffness table")
+    fs.add_argument("table", nargs="?", help="CSV with columns freq_hz,re,im or freq_hz,k1,k2")
+    fs.add_argument("--viton", action="store_true", help="fit the bundled VITON Table 1 (K0 = 1)")
+    fs.add_argument("--K0", default="1", help="scale of freq_hz,k1,k2 tables (a stiffness, e.g. '1709.1 lbf/in')")
+    g = fs.add_mutually_exclusive_group()
+    g.add_argument("--order", type=int, help="number of poles")
+    g.add_argument("--tol", type=float, help="lowest order reaching this max relative error")
+    fs.add_argument("--fmin", type=float, help="Hz")
+    fs.add_argument("--fmax", type=float, help="Hz")
+    fs.add_argument("--trust", choices=("k1", "k2", "both"), default="both")
+    fs.add_argument("--method", choices=("vf", "maxwell"), default="vf")
+    fs.add_argument("--json", action="store_true")
     r = sub.add_parser("report", help="modes table, Bode plots and an HTML summary")
     r.add_argument("stack", nargs="?", default="40m-cubes")
     r.add_argument("--out", default="ssstack-report", metavar="DIR")
@@ -58,6 +74,8 @@ def run(argv=None) -> int:
         for name in example_names():
             print(f"{name:22s} {example(name).description}")
         return 0
+    if args.command == "fit-stiffness":
+        return _fit_stiffness(args)
     stack = load(args.stack)
     if args.command == "modes":
         from .modes import modes
@@ -83,14 +101,19 @@ def run(argv=None) -> int:
             frf.write_csv(sys.stdout, names)
         return 0
     if args.command == "ss":
+        from .fitted import fit_springs
         from .realization import internal_states, realize
 
-        sys_ = realize(stack)
+        fitted, fits = fit_springs(stack, order=args.fit_order, tol=args.fit_tol, method=args.fit_method)
+        sys_ = realize(fitted)
         if args.out:
             sys_.to_npz(args.out)
         info = {"stack": stack.name, "order": sys_.order, "internal_states": len(internal_states(sys_)),
                 "algebraic_states": len(sys_.algebraic_states), "stable": sys_.is_stable(),
-                "inputs": list(sys_.inputs), "outputs": list(sys_.outputs)}
+                "inputs": list(sys_.inputs), "outputs": list(sys_.outputs),
+                "fits": [{"stiffness": ft.source, "used_by": len(ft.used_by), "order": ft.result.order,
+                          "max_rel_error": ft.result.max_rel_error, "passive": ft.result.passive}
+                         for ft in fits]}
         if args.json:
             print(json.dumps(info, indent=1))
         else:
@@ -98,6 +121,9 @@ def run(argv=None) -> int:
                   f"{info['algebraic_states']} algebraic), {'stable' if info['stable'] else 'NOT stable'}; "
                   f"{len(sys_.inputs)} inputs, {len(sys_.outputs)} outputs"
                   + (f"; wrote {args.out}" if args.out else ""))
+            for ft in fits:
+                print(f"  fitted {ft.source} ({len(ft.used_by)} spring axes): order {ft.result.order}, "
+                      f"max rel error {ft.result.max_rel_error:.3g}, passive {ft.result.passive}")
         return 0
     if args.command == "report":
         from .report import write_report
@@ -106,6 +132,68 @@ def run(argv=None) -> int:
         print(f"wrote {rep.html} ({len(rep.figures)} Bode plots)")
         return 0
     return 2
+
+
+def _read_table(path: str, K0: float):
+    import csv
+    import math
+
+    with open(path, newline="") as fh:
+        reader = csv.DictReader(fh)
+        cols = set(reader.fieldnames or ())
+        if {"freq_hz", "re", "im"} <= cols:
+            kind = "re"
+        elif {"freq_hz", "k1", "k2"} <= cols:
+            kind = "k"
+        else:
+            raise SsstackError(f"{path}: expected the columns freq_hz,re,im or freq_hz,k1,k2")
+        f, K = [], []
+        for line, row in enumerate(reader, start=2):
+            try:
+                a = float(row["freq_hz"])
+                b, c = (float(row["re"]), float(row["im"])) if kind == "re" else (float(row["k1"]), float(row["k2"]))
+            except (TypeError, ValueError):
+                raise SsstackError(f"{path}: line {line}: expected numbers") from None
+            if not all(math.isfinite(x) for x in (a, b, c)):
+                raise SsstackError(f"{path}: line {line}: NaN or infinite value")
+            f.append(a)
+            K.append(complex(b, c) * (K0 if kind == "k" else 1.0))
+    f = np.array(f)
+    if len(f) < 2 or np.any(np.diff(f) <= 0) or f[0] < 0:
+        raise SsstackError(f"{path}: freq_hz must be >= 0 and strictly increasing, with at least two rows")
+    return f, np.array(K)
+
+
+def _fit_stiffness(args) -> int:
+    from elastomers.fitting import fit_stiffness
+
+    from .units import QuantityError, quantity
+
+    try:
+        K0 = quantity(args.K0, "stiffness") if any(c.isalpha() for c in args.K0) else float(args.K0)
+    except (QuantityError, ValueError) as exc:
+        raise SsstackError(f"--K0: {exc}") from None
+    if args.viton:
+        from elastomers.viton import viton_table1
+
+        fv, k1, k2 = viton_table1()
+        f, K = np.array(fv), (np.array(k1) + 1j * np.array(k2)) * K0
+    elif args.table:
+        f, K = _read_table(args.table, K0)
+    else:
+        raise SsstackError("give a TABLE.csv or --viton")
+    if np.any(np.abs(K) == 0):
+        raise SsstackError("the table has a zero stiffness; a relative fit needs |K| > 0")
+    res = fit_stiffness(f, K, order=args.order, tol=args.tol, method=args.method, trust=args.trust,
+                        fmin=args.fmin, fmax=args.fmax)
+    if args.json:
+        print(json.dumps(res.to_json(), indent=1))
+    else:
+        print(f"{res.method}, order {res.order}, trust {res.trust}: max rel error {res.max_rel_error:.4g} "
+              f"(storage {res.max_rel_error_storage:.3g}, loss {res.max_rel_error_loss:.3g}), "
+              f"rms {res.rms_rel_error:.4g}; stable {res.stable}, passive {res.passive}"
+              + (f" (enforcing passivity cost {res.passivity_cost:.3g} rms)" if res.passivity_cost else ""))
+    return 0
 
 
 def main(argv=None) -> int:

@@ -34,6 +34,7 @@ from __future__ import annotations
 import numpy as np
 
 from elastomers.models import Constant, FourPole
+from elastomers.rational import RationalStiffness
 from reduction.descriptor import DescriptorSystem
 
 from .assembly import assemble, dof_offsets, spring_rows
@@ -60,6 +61,12 @@ def _classify(stack: Stack, spring, j: int, axis):
         return "constant", model.value.real
     if isinstance(model, FourPole):
         return "four-pole", model
+    if isinstance(model, RationalStiffness):
+        if not model.stable:
+            raise NotRealizableError(f"{name}: the rational stiffness has unstable poles")
+        if model.e < 0:
+            raise NotRealizableError(f"{name}: the rational stiffness has a negative viscous term e")
+        return "rational", model
     raise NotRealizableError(f"{name}: a '{model.kind}' stiffness needs a passive rational fit before it can "
                              "be realized (elastomers); realize() takes constants, viscous dampers and four-pole models")
 
@@ -86,29 +93,66 @@ def realize(stack: Stack) -> DescriptorSystem:
     C = np.zeros((n, n))
     G = np.zeros((n, 6))
     Gc = np.zeros((n, 6))
-    branches = []
+    # internal states: each block has E (diag), A, the coupling from the DOFs (rows
+    # Bq z' <- Bq q + Bg g) and the force it puts back on the DOFs (columns Fz)
+    zE, zA, zBq, zBg, zF, znames, first, second = [], [], [], [], [], [], [], []
     for spring in stack.springs:
         rows = spring_rows(stack, spring, offsets)
         for j, (axis, (v, h)) in enumerate(zip(spring.axes, rows)):
             kind, model = _classify(stack, spring, j, axis)
-            k = model if kind == "constant" else model.k1 + model.k2
+            tag = f"{spring.name}.{'xyz'[j]}"
+            if kind == "constant":
+                k = model
+            elif kind == "four-pole":
+                k = model.k1 + model.k2
+            else:
+                k = model.d
             if k:
                 K += k * np.outer(v, v)
                 G -= k * np.outer(v, h)
-            if axis.damping:
-                C += axis.damping * np.outer(v, v)
-                Gc -= axis.damping * np.outer(v, h)
+            damping = axis.damping + (model.e if kind == "rational" else 0.0)
+            if damping:
+                C += damping * np.outer(v, v)
+                Gc -= damping * np.outer(v, h)
                 if np.any(h) and np.any(v[nm:]):
                     raise NotRealizableError(
                         f"spring '{spring.name}': a viscous damper from ground to a massless node needs the "
                         "ground velocity as input; model it as a four-pole spring")
             if kind == "four-pole":
-                branches.append((f"{spring.name}.{'xyz'[j]}.maxwell", v, h, model.k2, model.c))
-    nb = len(branches)
-    Vb = np.array([b[1] for b in branches]).T.reshape(n, nb)
-    Hb = np.array([b[2] for b in branches]).T.reshape(6, nb)
-    k2 = np.array([b[3] for b in branches])
-    cb = np.array([b[4] for b in branches])
+                # dashpot elongation zeta: c zeta' = k2 (delta - zeta); force k2 (delta - zeta)
+                first.append(len(znames))
+                znames.append(f"{tag}.maxwell")
+                zE.append(np.array([model.c]))
+                zA.append(np.array([[-model.k2]]))
+                zBq.append(model.k2 * v[None, :])
+                zBg.append(model.k2 * h[None, :])
+                zF.append(model.k2 * v[:, None])
+            elif kind == "rational" and model.order:
+                Ak, bk, ck = model.realization()
+                base = len(znames)
+                k_ = 0
+                while k_ < len(bk):
+                    pair = k_ + 1 < len(bk) and Ak[k_, k_ + 1] != 0
+                    first.append(base + k_)
+                    if pair:
+                        second.append(base + k_ + 1)
+                        znames += [f"{tag}.pole{k_}.re", f"{tag}.pole{k_}.im"]
+                        k_ += 2
+                    else:
+                        znames.append(f"{tag}.pole{k_}")
+                        k_ += 1
+                zE.append(np.ones(len(bk)))
+                zA.append(Ak)
+                zBq.append(np.outer(bk, v))
+                zBg.append(np.outer(bk, h))
+                zF.append(-np.outer(v, ck))
+    nb = len(znames)
+    from scipy.linalg import block_diag
+    Ez = np.concatenate(zE) if zE else np.zeros(0)
+    Az = block_diag(*zA) if zA else np.zeros((0, 0))
+    Bqz = np.vstack(zBq) if zBq else np.zeros((0, n))
+    Bgz = np.vstack(zBg) if zBg else np.zeros((0, 6))
+    Fz = np.hstack(zF) if zF else np.zeros((n, 0))
     N = n + nm + nb
     iq, iv, iz = slice(0, n), slice(n, n + nm), slice(n + nm, N)
     E = np.zeros((N, N))
@@ -121,18 +165,18 @@ def realize(stack: Stack) -> DescriptorSystem:
     E[:nm, :nm] = np.eye(nm)
     A[:nm, iq] = -Minv @ C[:nm]
     A[:nm, iv] = np.eye(nm)
-    # node balance: C_n q' = -K_n q + V_n K2 zeta + G_n g
+    # node balance: C_n q' = -K_n q + F_z z + G_n g
     E[nm:n, iq] = C[nm:]
     A[nm:n, iq] = -K[nm:]
-    A[nm:n, iz] = Vb[nm:] * k2
+    A[nm:n, iz] = Fz[nm:]
     # dynamics: M_b v_b' = -K_b q + V_b K2 zeta + G_b g + F_b u
     E[iv, iv] = M[:nm, :nm]
     A[iv, iq] = -K[:nm]
-    A[iv, iz] = Vb[:nm] * k2
-    # Maxwell branches: c zeta' = k2 (V^T q + H^T g - zeta)
-    E[iz, iz] = np.diag(cb)
-    A[iz, iq] = k2[:, None] * Vb.T
-    A[iz, iz] = -np.diag(k2)
+    A[iv, iz] = Fz[:nm]
+    # internal states: E_z z' = A_z z + B_q q + B_g g
+    E[iz, iz] = np.diag(Ez)
+    A[iz, iq] = Bqz
+    A[iz, iz] = Az
     # inputs
     ne = len(stack.excitations)
     B = np.zeros((N, ne))
@@ -143,7 +187,7 @@ def realize(stack: Stack) -> DescriptorSystem:
             d = DOF_NAMES.index(e.dof)
             Bg[:, col] = G[:, d]
             Bgc[:, col] = Gc[:, d]
-            B[iz, col] = k2 * Hb[d]
+            B[iz, col] = Bgz[:, d]
         elif isinstance(e, PointLoad):
             Bg[:, col] = asm.F[:, asm.exc_load[col]]
     B[:nm, :] = Minv @ Bgc[:nm]
@@ -174,14 +218,16 @@ def realize(stack: Stack) -> DescriptorSystem:
         Cbb = C[:nm, :nm]
         Cout[k, iq] = SM @ (-K[:nm] + Cbb @ Minv @ C[:nm])
         Cout[k, iv] = -SM @ Cbb
-        Cout[k, iz] = SM @ (Vb[:nm] * k2)
+        Cout[k, iz] = SM @ Fz[:nm]
         D[k] = SM @ (Bg[:nm] - Cbb @ Minv @ Bgc[:nm])
     body_dofs = stack.dof_names
-    states = list(body_dofs) + [f"{b.name}.v{d}" for b in stack.bodies for d in DOF_NAMES] + [b[0] for b in branches]
+    states = list(body_dofs) + [f"{b.name}.v{d}" for b in stack.bodies for d in DOF_NAMES] + znames
     # fast frequency responses: eliminate the Maxwell states (from their own
     # equations), then the velocities (from the kinematic equations, pivot -1),
     # leaving the banded second-order system in the displacements
-    plan = ((tuple(range(n + nm, N)), tuple(range(n + nm, N))), (tuple(range(nm)), tuple(range(n, n + nm))))
+    z1 = tuple(n + nm + i for i in first)
+    z2 = tuple(n + nm + i for i in second)
+    plan = ((z1, z1), (z2, z2), (tuple(range(nm)), tuple(range(n, n + nm))))
     return DescriptorSystem(E, A, B, Cout, D, states, [e.name for e in stack.excitations],
                             [s.name for s in stack.sensors], plan)
 
@@ -195,5 +241,5 @@ def state_space_frf(sys_: DescriptorSystem, f_hz, title: str = "", method: str =
 
 
 def internal_states(sys_: DescriptorSystem) -> tuple[str, ...]:
-    """The elastomers' internal (Maxwell-branch) states of a realization."""
-    return tuple(s for s in sys_.states if s.endswith(".maxwell"))
+    """The elastomers' internal states of a realization (Maxwell branches, rational poles)."""
+    return tuple(s for s in sys_.states if s.endswith(".maxwell") or ".pole" in s)

@@ -232,6 +232,41 @@ def test_ss_cli_json(capsys):
     assert out["stable"] is True
 
 
-def test_ss_cli_error_names_the_spring():
-    r = subprocess.run([sys.executable, "-m", "ssstack.cli", "ss", "mit-stack-a"], capture_output=True, text=True)
-    assert r.returncode == 2 and "spring 'leg1_s1_1'" in r.stderr and r.stderr.count("\n") == 1
+def test_ss_cli_error_names_the_sensor(tmp_path):
+    """A stack that cannot be realized exits with a one-line error naming why."""
+    p = tmp_path / "s.toml"
+    p.write_text("""
+[stack]
+name = "damped"
+[[body]]
+name = "m"
+mass = 2
+cm = [0, 0, 0]
+inertia = [1, 1, 1]
+[spring_type.d]
+between = ["ground", "m"]
+k = [1e4, 1e4, 1e4]
+c = [5, 5, 5]
+[[spring]]
+name = "a"
+type = "d"
+at = [0.1, 0, 0]
+[[spring]]
+name = "b"
+type = "d"
+at = [-0.1, 0.1, 0]
+[[spring]]
+name = "c"
+type = "d"
+at = [0, -0.1, 0]
+[[excitation]]
+name = "z_g"
+ground = "z"
+[[sensor]]
+name = "acc"
+body = "m"
+dof = "z"
+quantity = "acceleration"
+""")
+    r = subprocess.run([sys.executable, "-m", "ssstack.cli", "ss", str(p)], capture_output=True, text=True)
+    assert r.returncode == 2 and "sensor 'acc'" in r.stderr and r.stderr.count("\n") == 1
