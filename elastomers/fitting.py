@@ -138,7 +138,12 @@ def fit_stiffness(f_hz, K, *, order: int | None = None, tol: float | None = None
     best = None
     for n in orders:
         if method == "vf":
-            model = vector_fit(f, K, n, weights=weights)
+            # start from complex and from real poles (relaxation spectra want real
+            # ones); keep the better weighted fit
+            cands = [vector_fit(f, K, n, weights=weights, pole_kind=kind) for kind in ("complex", "real")]
+            werr = [np.sum((weights[0] * (c.at(f) - K).real) ** 2 + (weights[1] * (c.at(f) - K).imag) ** 2)
+                    for c in cands]
+            model = cands[int(np.argmin(werr))]
             cost = 0.0
             rep = check(model)
             if not rep.passive:

@@ -195,4 +195,13 @@ def model_from_dict(d: dict) -> StiffnessModel:
         return FrequencyTable(tuple(d["freq_hz"]), tuple(d["re"]), tuple(d["im"]))
     if kind == "four-pole":
         return FourPole(d["k1"], d["k2"], d["c"])
+    if kind == "fractional-zener":
+        from .fractional import FractionalZener
+
+        return FractionalZener(d["k0"], d["kinf"], d["tau"], d["a"])
+    if kind == "rational":
+        from .rational import RationalStiffness
+
+        return RationalStiffness(d["d"], d["e"], tuple(complex(a, b) for a, b in d["poles"]),
+                                 tuple(complex(a, b) for a, b in d["residues"]))
     raise ValueError(f"unknown stiffness model '{kind}'")

@@ -15,7 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
+from elastomers.fractional import FractionalZener
 from elastomers.models import Constant, FourPole, FrequencyTable, StiffnessModel
+from elastomers.rational import RationalStiffness
 from elastomers.viton import viton_table
 
 from . import units
@@ -156,8 +158,32 @@ class _Reader:
             re_ = self.vec(d["re"], "stiffness", f"{key}.re", len(f))
             im_ = self.vec(d["im"], "stiffness", f"{key}.im", len(f))
             return self.build(key, FrequencyTable, freq, re_, im_)
+        if kind == "fractional-zener":
+            self.keys(d, {"model", "k0", "kinf", "tau", "a"}, key)
+            for k in ("k0", "kinf", "tau", "a"):
+                if k not in d:
+                    raise self.error(f"{key}.{k}", "missing (fractional Zener needs k0, kinf, tau and a)")
+            try:
+                tau = units.quantity(d["tau"], "time")
+            except units.QuantityError as exc:
+                raise self.error(f"{key}.tau", str(exc)) from None
+            return self.build(key, FractionalZener, self.q(d["k0"], "stiffness", f"{key}.k0"),
+                              self.q(d["kinf"], "stiffness", f"{key}.kinf"), tau,
+                              self.q(d["a"], "dimensionless", f"{key}.a"))
+        if kind == "rational":
+            self.keys(d, {"model", "d", "e", "poles", "residues"}, key)
+            pr = []
+            for k in ("poles", "residues"):
+                v = d.get(k, [])
+                if not isinstance(v, list) or not all(isinstance(x, list) and len(x) == 2 and
+                                                      all(isinstance(c, (int, float)) and not isinstance(c, bool)
+                                                          for c in x) for x in v):
+                    raise self.error(f"{key}.{k}", "expected a list of [re, im] pairs (rad/s)")
+                pr.append(tuple(complex(a, b) for a, b in v))
+            return self.build(key, RationalStiffness, self.q(d.get("d", 0.0), "stiffness", f"{key}.d"),
+                              self.q(d.get("e", 0.0), "damping", f"{key}.e"), pr[0], pr[1])
         raise self.error(f"{key}.model", f"unknown model {kind!r}; expected constant, table, "
-                                         "four-pole or viton-table1")
+                                         "four-pole, viton-table1, fractional-zener or rational")
 
     # -- sections -------------------------------------------------------------
     def body(self, d: dict, key: str) -> Body:

@@ -23,6 +23,7 @@ DIMENSIONS = {
     "inertia": "[mass] * [length] ** 2",
     "density": "[mass] / [length] ** 3",
     "frequency": "1 / [time]",
+    "time": "[time]",
     "angle": "",
     "dimensionless": "",
 }
@@ -35,6 +36,7 @@ _EXAMPLE_UNIT = {
     "inertia": "kg m^2, lb in^2",
     "density": "kg/m^3, g/cm^3",
     "frequency": "Hz",
+    "time": "s, ms",
     "angle": "rad, deg",
     "dimensionless": "no unit",
 }

@@ -176,3 +176,97 @@ def test_ss_cli_fits_mit_stack(capsys):
     assert main(["ss", "mit-stack-a", "--json", "--fit-order", "4"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["stable"] and len(out["fits"]) == 2 and all(f["passive"] for f in out["fits"])
+
+
+def test_rational_block_equals_its_k_to_1e12():
+    m = RationalStiffness(2.0, 0.1, (-1 + 5j, -1 - 5j, -3.0), (2 + 1j, 2 - 1j, 4.0))
+    A, b, c = m.realization()
+    s = 2j * np.pi * np.logspace(-3, 3, 50)
+    H = np.array([m.d + m.e * x + c @ np.linalg.solve(x * np.eye(len(b)) - A, b) for x in s])
+    np.testing.assert_allclose(H, m.k(s), rtol=1e-12)
+
+
+def test_fractional_zener_fit_recovers_parameters_within_uncertainties():
+    from elastomers.fractional import FractionalZener, fit_fractional_zener, rational_approximation
+    true = FractionalZener(1.0, 6.0, 1e-3, 0.45)
+    f = np.logspace(-1, 3, 40)
+    rng = np.random.default_rng(0)
+    K = true.at(f) * (1 + 0.01 * (rng.normal(size=40) + 1j * rng.normal(size=40)))
+    fit = fit_fractional_zener(f, K)
+    for name in ("k0", "kinf", "tau", "a"):
+        assert abs(getattr(fit.model, name) - getattr(true, name)) < 4 * fit.stderr[name]
+        assert fit.stderr[name] < 0.1 * getattr(true, name)
+    rat, err = rational_approximation(true, 0.1, 1000, order=8)
+    assert err < 0.01 and check(rat).passive
+    # the fractional material in a stack becomes internal states through its fit
+    from dataclasses import replace
+    from ssstack import Axis
+    st = example("single-stage-viton")
+    st = replace(st, springs=tuple(replace(s, axes=tuple(Axis(true.scaled(3e5)) for _ in range(3)))
+                                   for s in st.springs))
+    fst, fits = fit_springs(st, fmin=0.1, fmax=1000)
+    assert len(fits) == 1 and fits[0].result.passive and realize(fst).is_stable()
+
+
+def test_loss_factor_approximation_error_is_the_causality_floor():
+    """A constant loss factor eta is not causal: a causal model with flat loss over a band
+    has a storage that rises by about (2 eta / pi) ln(fmax / fmin) across it, so the best
+    band fit errs by about half that, (eta / pi) ln(fmax / fmin)."""
+    from elastomers.fractional import loss_factor_approximation
+    eta = 0.2
+    rat, err = loss_factor_approximation(1.0, eta, 1.0, 100.0, order=8)
+    assert check(rat).passive
+    floor = eta / np.pi * np.log(100.0)
+    assert 0.3 * floor < err < 0.7 * floor
+    rat, err_small = loss_factor_approximation(1.0, 0.02, 1.0, 100.0, order=8)
+    assert err_small < 0.02
+
+
+def test_four_pole_from_single_stage_data():
+    """The 40 m report's Fig. 7(a) cubes-in-compression fit (CGS, per stage; 6.3 kg,
+    5-400 Hz): synthetic data with 1% noise gives the parameters back within their
+    standard errors."""
+    from elastomers.from_data import fit_four_pole, fit_maxwell_from_transmissibility
+    rng = np.random.default_rng(1)
+    f = np.logspace(np.log10(5), np.log10(400), 120)
+    s = 2j * np.pi * f
+    true = FourPole(2.17e5, 2.52e5, 75.0)
+    T = true.k(s) / (6.3 * s * s + true.k(s))
+    Tn = T * np.exp(0.01 * (rng.normal(size=len(f)) + 1j * rng.normal(size=len(f))))
+    fit = fit_four_pole(f, Tn, 6.3)
+    assert fit.identifiable and not fit.warnings
+    for name in ("k1", "k2", "c"):
+        assert abs(getattr(fit.model, name) - getattr(true, name)) < 4 * fit.stderr[name]
+    gm = fit_maxwell_from_transmissibility(f, T, 6.3, 2)
+    assert check(gm).passive
+    np.testing.assert_allclose(gm.at(f), true.at(f), rtol=1e-3)
+
+
+def test_four_pole_warns_when_the_corner_is_outside_the_band():
+    """Fig. 7(d), cars in shear: k2/(2 pi c) = 0.12 Hz for a 5-300 Hz fit band."""
+    from elastomers.from_data import fit_four_pole
+    f = np.logspace(np.log10(5), np.log10(300), 100)
+    s = 2j * np.pi * f
+    true = FourPole(6.77e5, 6.36e5, 8.66e5)
+    T = true.k(s) / (5.9 * s * s + true.k(s))
+    fit = fit_four_pole(f, T * np.exp(1e-3 * np.random.default_rng(2).normal(size=len(f))), 5.9)
+    assert not fit.identifiable
+    # the corner lands wherever the noise puts it, below the band: it is flagged
+    # directly, or through the standard errors of k2 and c
+    assert any("not separately identifiable (only k1 + k2 is)" in w for w in fit.warnings) or \
+        {w.split()[0] for w in fit.warnings if "poorly determined" in w} >= {"k2", "c"}
+    assert fit.model.corner_hz < 5.0
+    assert fit.model.k1 + fit.model.k2 == pytest.approx(true.k1 + true.k2, rel=0.02)
+
+
+def test_fractional_and_rational_models_in_stack_files():
+    from ssstack.stackfile import stack_from_dict, stack_to_dict
+    d = {"stack": {"name": "t"},
+         "body": [{"name": "b", "mass": 2, "cm": [0, 0, 0], "inertia": [1, 1, 1]}],
+         "spring": [{"name": "s", "between": ["ground", "b"], "at": [0, 0, 0],
+                     "kx": {"model": "fractional-zener", "k0": "1e4 N/m", "kinf": "6e4 N/m", "tau": "1 ms", "a": 0.45},
+                     "ky": {"model": "rational", "d": 3.0, "e": 0.0, "poles": [[-30.0, 0.0]], "residues": [[-20.0, 0.0]]},
+                     "kz": 1e4}]}
+    st = stack_from_dict(d)
+    assert st.springs[0].axes[0].stiffness.tau == pytest.approx(1e-3)
+    assert stack_from_dict(stack_to_dict(st)) == st
