@@ -14,18 +14,11 @@ import numpy as np
 from scipy.optimize import least_squares, nnls
 
 from .rational import RationalStiffness
+from .vectfit import relative_weights
 
 
 def _columns(s, a):
     return np.column_stack([np.ones_like(s)] + [s / (s + ai) for ai in a])
-
-
-def _weights(K, weights):
-    if weights is None:
-        w = 1.0 / np.maximum(np.abs(K), 1e-300)
-        return w, w
-    wt = np.asarray(weights, float)
-    return (wt, wt) if wt.ndim == 1 else (wt[0], wt[1])
 
 
 def _solve(s, K, a, wr, wi):
@@ -47,7 +40,7 @@ def maxwell_fit(f_hz, K, order: int, *, weights=None, refine: bool = True) -> Ra
     f = np.asarray(f_hz, float)
     K = np.asarray(K, complex)
     s = 2j * np.pi * f
-    wr, wi = _weights(K, weights)
+    wr, wi = relative_weights(K, weights)
     fpos = f[f > 0]
     a0 = 2 * np.pi * np.logspace(np.log10(fpos.min() / 3), np.log10(fpos.max() * 3), order)
 

@@ -82,6 +82,16 @@ def initial_poles(order: int, fmin: float, fmax: float, kind: str = "complex") -
     return np.array(poles)
 
 
+def relative_weights(K, weights=None):
+    """Weights of the real and imaginary parts: ``1/|K|`` (relative error) by default,
+    one array for both, or a (2, n) array for each."""
+    if weights is None:
+        w = 1.0 / np.maximum(np.abs(K), 1e-300)
+        return w, w
+    wt = np.asarray(weights, float)
+    return (wt, wt) if wt.ndim == 1 else (wt[0], wt[1])
+
+
 def _design(s, real, pairs, asymptote):
     Phi = _basis(s, real, pairs)
     extra = [np.ones_like(s)]
@@ -119,12 +129,7 @@ def vector_fit(f_hz, K, order: int, *, weights=None, asymptote: str = "d", n_ite
     f = np.asarray(f_hz, float)
     K = np.asarray(K, complex)
     s = 2j * np.pi * f
-    if weights is None:
-        w = 1.0 / np.maximum(np.abs(K), 1e-300)
-        wr = wi = w
-    else:
-        wt = np.asarray(weights, float)
-        wr, wi = (wt, wt) if wt.ndim == 1 else (wt[0], wt[1])
+    wr, wi = relative_weights(K, weights)
     fpos = f[f > 0]
     p0 = poles if poles is not None else initial_poles(order, fpos.min(), fpos.max(), pole_kind)
     real, pairs = _split(np.asarray(p0, complex))
@@ -165,11 +170,7 @@ def residues_for(f_hz, K, poles, *, asymptote: str = "d", weights=None) -> Ratio
     f = np.asarray(f_hz, float)
     K = np.asarray(K, complex)
     s = 2j * np.pi * f
-    if weights is None:
-        w = 1.0 / np.maximum(np.abs(K), 1e-300)
-        wr = wi = w
-    else:
-        wr, wi = weights
+    wr, wi = relative_weights(K, None if weights is None else np.asarray(weights, float))
     real, pairs = _split(np.asarray(poles, complex))
     Phi, X = _design(s, real, pairs, asymptote)
     Asys = np.hstack([Phi, X])

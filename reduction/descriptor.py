@@ -296,28 +296,19 @@ class DescriptorSystem:
         """Write ``E, A, B, C, D, states, inputs, outputs`` (no pickle needed to read),
         and the plan as ``elimination_stage`` (stage of each state, -1 if kept) and
         ``pivot_row`` (the equation that gives it)."""
+        import io
         from pathlib import Path
-        import os
-        import tempfile
 
-        path = Path(path)
-        fd, tmp = tempfile.mkstemp(suffix=".npz", dir=path.parent if str(path.parent) else ".")
-        os.close(fd)
-        try:
-            stage = np.full(self.order, -1, dtype=int)      # per state: its stage
-            pivot_row = np.full(self.order, -1, dtype=int)  # per state: the row that gives it
-            for k, (rows, cols) in enumerate(self.plan):
-                stage[list(cols)] = k
-                pivot_row[list(cols)] = rows
-            np.savez(tmp, E=self.E, A=self.A, B=self.B, C=self.C, D=self.D,
-                     states=np.array(self.states, dtype=str), inputs=np.array(self.inputs, dtype=str),
-                     outputs=np.array(self.outputs, dtype=str), elimination_stage=stage,
-                     pivot_row=pivot_row)
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+        stage = np.full(self.order, -1, dtype=int)      # per state: its stage
+        pivot_row = np.full(self.order, -1, dtype=int)  # per state: the row that gives it
+        for k, (rows, cols) in enumerate(self.plan):
+            stage[list(cols)] = k
+            pivot_row[list(cols)] = rows
+        buf = io.BytesIO()      # serialise first: a failure never leaves a partial file
+        np.savez(buf, E=self.E, A=self.A, B=self.B, C=self.C, D=self.D,
+                 states=np.array(self.states, dtype=str), inputs=np.array(self.inputs, dtype=str),
+                 outputs=np.array(self.outputs, dtype=str), elimination_stage=stage, pivot_row=pivot_row)
+        Path(path).write_bytes(buf.getvalue())
 
     @classmethod
     def from_npz(cls, path) -> "DescriptorSystem":
