@@ -52,6 +52,23 @@ def _parser() -> argparse.ArgumentParser:
     fs.add_argument("--trust", choices=("k1", "k2", "both"), default="both")
     fs.add_argument("--method", choices=("vf", "maxwell"), default="vf")
     fs.add_argument("--json", action="store_true")
+    rd = sub.add_parser("reduce", help="balanced truncation of the stack's realization")
+    rd.add_argument("stack")
+    g2 = rd.add_mutually_exclusive_group(required=True)
+    g2.add_argument("--order", type=int)
+    g2.add_argument("--tol", type=float, help="bound relative to the H-infinity norm")
+    rd.add_argument("--band", nargs=2, type=float, metavar=("FMIN", "FMAX"))
+    rd.add_argument("--method", choices=("truncate", "matchdc"), default="truncate")
+    rd.add_argument("--out", metavar="FILE.npz")
+    rd.add_argument("--json", action="store_true")
+    sg = sub.add_parser("sigma", help="SVD worst and best case over frequency of a block of TFs")
+    sg.add_argument("stack")
+    sg.add_argument("--inputs", nargs="+", required=True)
+    sg.add_argument("--outputs", nargs="+", required=True)
+    sg.add_argument("--fmin", type=float, default=0.1)
+    sg.add_argument("--fmax", type=float, default=1000.0)
+    sg.add_argument("--n", type=int, default=500)
+    sg.add_argument("--out", metavar="FILE.csv")
     r = sub.add_parser("report", help="modes table, Bode plots and an HTML summary")
     r.add_argument("stack", nargs="?", default="40m-cubes")
     r.add_argument("--out", default="ssstack-report", metavar="DIR")
@@ -124,6 +141,56 @@ def run(argv=None) -> int:
             for ft in fits:
                 print(f"  fitted {ft.source} ({len(ft.used_by)} spring axes): order {ft.result.order}, "
                       f"max rel error {ft.result.max_rel_error:.3g}, passive {ft.result.passive}")
+        return 0
+    if args.command in ("reduce", "sigma"):
+        from .fitted import fit_springs
+        from .realization import realize
+
+        sys_ = realize(fit_springs(stack)[0])
+        if args.command == "reduce":
+            from reduction.balanced import balanced_truncation
+
+            if args.band:
+                raise SsstackError("--band (frequency-limited balanced truncation) is not available yet")
+            if args.order is not None and args.order < 1:
+                raise SsstackError("--order must be >= 1")
+            try:
+                res = balanced_truncation(sys_, order=args.order, tol=args.tol, method=args.method)
+            except ValueError as exc:
+                raise SsstackError(str(exc)) from None
+            if args.out:
+                res.reduced.to_npz(args.out)
+            if args.json:
+                print(json.dumps(res.to_json()))
+            else:
+                print(f"{stack.name}: order {res.order} of {res.full_order} ({res.method}); bound {res.bound:.4g}, "
+                      f"achieved H-infinity error {res.achieved_error:.4g}" + (f"; wrote {args.out}" if args.out else ""))
+            return 0
+        from reduction.norms import sigma
+
+        for name in args.inputs:
+            if name not in sys_.inputs:
+                raise SsstackError(f"no excitation '{name}' (excitations: {', '.join(sys_.inputs)})")
+        for name in args.outputs:
+            if name not in sys_.outputs:
+                raise SsstackError(f"no sensor '{name}' (sensors: {', '.join(sys_.outputs)})")
+        f = _frequencies(args)
+        smax, smin = sigma(sys_, f, args.inputs, args.outputs)
+        import csv
+        import io
+
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(["freq_hz", "sigma_max", "sigma_min"])
+        for row in zip(f, smax, smin):
+            w.writerow([repr(float(x)) for x in row])
+        if args.out:
+            from .io_utils import atomic_write
+
+            with atomic_write(args.out) as fh:
+                fh.write(buf.getvalue())
+        else:
+            sys.stdout.write(buf.getvalue())
         return 0
     if args.command == "report":
         from .report import write_report

@@ -1,0 +1,98 @@
+r"""System norms and worst-case gains of descriptor systems.
+
+* :func:`hinf_norm` — the H-infinity norm ``sup_w sigma_max(G(i w))`` with its peak
+  frequency: a grid built from the poles (each lightly damped pole's frequency, plus a
+  log grid), several candidate peaks refined by bounded scalar optimisation (nearly
+  equal x/y pairs defeat single-peak refinement), and the limits at 0 and infinity.
+* :func:`hinf_norm_ab13dd` — slycot's AB13DD, the certified check.
+* :func:`h2_norm` — from the controllability Gramian.
+* :func:`sigma` — ``sigma_max`` and ``sigma_min`` over frequency of a block of G: the SVD
+  worst (and best) case of an isotropic excitation, as in the 40 m report's Fig. 9.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+from scipy.optimize import minimize_scalar
+
+from .descriptor import DescriptorSystem
+
+
+def _smax(sys_: DescriptorSystem, w) -> np.ndarray:
+    H = sys_.freqresp(np.asarray(w) / (2 * np.pi))
+    return np.linalg.svd(H, compute_uv=False)[:, 0]
+
+
+def hinf_norm(sys_: DescriptorSystem, *, candidates: int = 6, rtol: float = 1e-10):
+    """H-infinity norm and peak frequency (Hz) of a stable system.
+
+    Raises
+    ------
+    ValueError
+        If the system is not stable (the norm is then infinite).
+    """
+    p = sys_.poles()
+    if len(p) and not np.all(p.real < 0):
+        raise ValueError("the H-infinity norm of an unstable system is infinite")
+    mags = np.abs(p[np.abs(p) > 0]) if len(p) else np.array([1.0])
+    lo, hi = mags.min() / 10, mags.max() * 10
+    grid = np.concatenate([np.logspace(np.log10(lo), np.log10(hi), 400),
+                           np.abs(p.imag[(p.imag > 0)]), mags])
+    grid = np.unique(grid[grid > 0])
+    vals = _smax(sys_, grid)
+    best = (float(np.linalg.svd(sys_.dc_gain(), compute_uv=False)[0]) if sys_.shape[0] and sys_.shape[1] else 0.0, 0.0)
+    dinf = float(np.linalg.svd(sys_.D, compute_uv=False)[0]) if sys_.D.size else 0.0
+    if dinf > best[0]:
+        best = (dinf, np.inf)
+    # local maxima of the grid, largest first
+    idx = [i for i in range(len(grid)) if (i == 0 or vals[i] >= vals[i - 1]) and
+           (i == len(grid) - 1 or vals[i] >= vals[i + 1])]
+    idx = sorted(idx, key=lambda i: -vals[i])[:candidates]
+    for i in idx:
+        a = np.log(grid[max(i - 1, 0)])
+        b = np.log(grid[min(i + 1, len(grid) - 1)])
+        if b <= a:
+            b = a + 1e-6
+        res = minimize_scalar(lambda lw: -_smax(sys_, [np.exp(lw)])[0], bounds=(a, b), method="bounded",
+                              options={"xatol": rtol})
+        val, w = -res.fun, np.exp(res.x)
+        if vals[i] > val:
+            val, w = vals[i], grid[i]
+        if val > best[0]:
+            best = (float(val), float(w))
+    return best[0], best[1] / (2 * np.pi)
+
+
+def hinf_norm_ab13dd(sys_: DescriptorSystem, tol: float = 1e-10):
+    """H-infinity norm and peak frequency (Hz) by slycot's AB13DD (descriptor form)."""
+    import slycot
+
+    n, (p, m) = sys_.order, sys_.shape
+    g, fpeak = slycot.ab13dd("C", "G", "S", "D", n, m, p, np.array(sys_.A), np.array(sys_.E),
+                             np.array(sys_.B), np.array(sys_.C), np.array(sys_.D), tol)
+    return float(g), float(fpeak) / (2 * np.pi)
+
+
+def h2_norm(sys_: DescriptorSystem) -> float:
+    """H2 norm of a stable, strictly proper system (invertible E)."""
+    if np.any(sys_.D):
+        raise ValueError("the H2 norm of a system with feedthrough D is infinite")
+    A = np.linalg.solve(sys_.E, sys_.A)
+    B = np.linalg.solve(sys_.E, sys_.B)
+    P = scipy.linalg.solve_continuous_lyapunov(A, -B @ B.T)
+    return float(np.sqrt(max(np.trace(sys_.C @ P @ sys_.C.T), 0.0)))
+
+
+def sigma(sys_: DescriptorSystem, f_hz, inputs=None, outputs=None):
+    """``(sigma_max, sigma_min)`` over frequency of the block from ``inputs`` to ``outputs``."""
+    sub = sys_.select(inputs=inputs, outputs=outputs)
+    H = sub.freqresp(f_hz)
+    s = np.linalg.svd(H, compute_uv=False)
+    return s[:, 0], s[:, -1]
+
+
+def quadrature_sum(tfs) -> np.ndarray:
+    """The measured counterpart of the worst case: ``sqrt(sum |T_i|^2)`` of measured TFs
+    (the 40 m report's dashed lines in Fig. 9)."""
+    return np.sqrt(np.sum(np.abs(np.asarray(tfs)) ** 2, axis=0))
