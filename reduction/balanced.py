@@ -2,10 +2,9 @@ r"""Balanced truncation (square root) with its error bound, and the DC-matching 
 
 For a stable system (E invertible, or made so by eliminating algebraic states) the
 Gramians ``P, Q`` solve ``A P + P A^T + B B^T = 0`` and ``A^T Q + Q A + C^T C = 0``
-(with ``A, B`` of ``E^{-1} A, E^{-1} B``, applied by solving). Their factors come from
-symmetric eigendecompositions with the round-off negatives clipped, so they stay
-correct when the Gramians are numerically semidefinite (a plain Cholesky of the
-Gramian fails there). The Hankel singular values are the singular values of
+(with ``A, B`` of ``E^{-1} A, E^{-1} B``, applied by solving). Their Cholesky factors come directly
+from Hammarling's method (slycot SB03OD), so they stay correct when the Gramians are
+numerically semidefinite (a plain Cholesky of the Gramian fails there). The Hankel singular values are the singular values of
 ``L_Q^T L_P``; the reduced model keeps the largest, and
 
 .. math:: \| G - G_r \|_\infty \le 2 \sum_{i > r} \sigma_i .
@@ -64,6 +63,19 @@ def _factor(G):
     return V * np.sqrt(lam)
 
 
+def _hammarling(A, B):
+    """Cholesky factor L (P = L L^T) of ``A P + P A^T + B B^T = 0``, computed directly by
+    Hammarling's method (slycot SB03OD), never forming P: correct also when P is
+    numerically semidefinite."""
+    import slycot
+
+    n, m = B.shape
+    Bt = np.zeros((max(m, n), n))
+    Bt[:m] = B.T
+    U, scale, _ = slycot.sb03od(n, m, np.array(A.T, order="F"), np.zeros((n, n)), Bt, "C", fact="N", trans="N")
+    return U.T / scale
+
+
 def gramian_factors(sys_: DescriptorSystem):
     """``(A, B, C, D, L_P, L_Q)`` of the standard form with ``P = L_P L_P^T``, ``Q = L_Q L_Q^T``."""
     A = np.linalg.solve(sys_.E, sys_.A)
@@ -71,9 +83,13 @@ def gramian_factors(sys_: DescriptorSystem):
     ev = np.linalg.eigvals(A)
     if not np.all(ev.real < 0):
         raise ValueError("balanced truncation needs a stable system")
-    P = scipy.linalg.solve_continuous_lyapunov(A, -B @ B.T)
-    Q = scipy.linalg.solve_continuous_lyapunov(A.T, -sys_.C.T @ sys_.C)
-    return A, B, np.array(sys_.C), np.array(sys_.D), _factor(P), _factor(Q)
+    try:
+        LP, LQ = _hammarling(A, B), _hammarling(A.T, np.array(sys_.C).T)
+    except ImportError:      # without slycot: Bartels-Stewart, factored by clipped eigh
+        P = scipy.linalg.solve_continuous_lyapunov(A, -B @ B.T)
+        Q = scipy.linalg.solve_continuous_lyapunov(A.T, -sys_.C.T @ sys_.C)
+        LP, LQ = _factor(P), _factor(Q)
+    return A, B, np.array(sys_.C), np.array(sys_.D), LP, LQ
 
 
 def error_system(full: DescriptorSystem, reduced: DescriptorSystem) -> DescriptorSystem:
