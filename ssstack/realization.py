@@ -71,8 +71,14 @@ def _classify(stack: Stack, spring, j: int, axis):
                              "be realized (elastomers); realize() takes constants, viscous dampers and four-pole models")
 
 
-def realize(stack: Stack) -> DescriptorSystem:
-    """The exact descriptor realization of ``stack``.
+def realize(stack: Stack, *, fit: bool = True) -> DescriptorSystem:
+    """The descriptor realization of ``stack``: exact for constant, viscous, four-pole and
+    rational springs.
+
+    With ``fit=True`` (default) table, complex-constant, loss-factor and fractional springs
+    are first replaced by passive rational fits (:func:`ssstack.fitted.fit_springs`, with
+    its defaults; call it yourself to choose the order or see the fits' errors); with
+    ``fit=False`` they raise :class:`NotRealizableError`.
 
     States: DOF displacements ``body.x ... body.rz`` (and ``node.x, .y, .z``),
     body velocities ``body.vx ... body.vrz`` and one internal state per four-pole
@@ -85,6 +91,10 @@ def realize(stack: Stack) -> DescriptorSystem:
         Naming the spring whose stiffness (table, complex constant, loss factor)
         has no exact realization, or a sensor/damper combination that is not proper.
     """
+    if fit:
+        from .fitted import fit_springs
+
+        stack = fit_springs(stack)[0]
     asm = assemble(stack)
     offsets = dof_offsets(stack)
     n = stack.n_dofs

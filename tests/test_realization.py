@@ -168,14 +168,15 @@ def test_improper_acceleration_is_refused():
     ("mit-stack-a", r"spring 'leg1_s1_1', axis x: a 'table' stiffness needs a passive rational fit"),
     ("single-stage-viton", r"spring 'pad1', axis x: a 'table' stiffness"),
 ])
-def test_table_springs_are_not_realizable_yet(name, match):
+def test_table_springs_need_a_fit(name, match):
     with pytest.raises(NotRealizableError, match=match):
-        realize(example(name))
+        realize(example(name), fit=False)
+    assert realize(example(name)).is_stable()     # fitted by default
 
 
-def test_loss_factor_is_not_realizable():
+def test_loss_factor_is_not_realizable_exactly():
     with pytest.raises(NotRealizableError, match="spring 's1', axis x: a constant loss factor"):
-        realize(sdof_stack(eta=0.1))
+        realize(sdof_stack(eta=0.1), fit=False)
 
 
 def _frf_rows(path):
