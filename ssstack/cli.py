@@ -69,6 +69,15 @@ def _parser() -> argparse.ArgumentParser:
     sg.add_argument("--fmax", type=float, default=1000.0)
     sg.add_argument("--n", type=int, default=500)
     sg.add_argument("--out", metavar="FILE.csv")
+    nz = sub.add_parser("noise", help="ground-noise budget of every sensor (ASD)")
+    nz.add_argument("stack")
+    nz.add_argument("--ground", default="nlnm", help="nlnm, nhnm, ligo-ham4 or a CSV freq_hz,asd (m/sqrt(Hz))")
+    nz.add_argument("--fmin", type=float, default=0.1)
+    nz.add_argument("--fmax", type=float, default=10.0)
+    nz.add_argument("--n", type=int, default=300)
+    nz.add_argument("--pendulum", metavar="SENSOR", help="add a test mass hung from this sensor's point")
+    nz.add_argument("--pendulum-length", type=float, default=1.0, help="m (default 1)")
+    nz.add_argument("--out", metavar="FILE.csv")
     r = sub.add_parser("report", help="modes table, Bode plots and an HTML summary")
     r.add_argument("stack", nargs="?", default="40m-cubes")
     r.add_argument("--out", default="ssstack-report", metavar="DIR")
@@ -189,6 +198,30 @@ def run(argv=None) -> int:
 
             with atomic_write(args.out) as fh:
                 fh.write(buf.getvalue())
+        else:
+            sys.stdout.write(buf.getvalue())
+        return 0
+    if args.command == "noise":
+        import csv
+        import io
+
+        from .noise import noise_budget
+
+        nb = noise_budget(stack, _frequencies(args), args.ground, pendulum_on=args.pendulum,
+                          pendulum_length=args.pendulum_length)
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(["freq_hz", "ground_asd", *nb.sensors, "isotropic_worst_case"])
+        for k in range(len(nb.freq_hz)):
+            w.writerow([repr(float(nb.freq_hz[k])), repr(float(nb.ground[k])),
+                        *(repr(float(x)) for x in nb.asd[k]), repr(float(nb.worst_case[k]))])
+        if args.out:
+            from .io_utils import atomic_write
+
+            with atomic_write(args.out) as fh:
+                fh.write(buf.getvalue())
+            for name in nb.sensors:
+                print(f"{name}: rms {nb.rms(name):.3g} over {args.fmin:g}-{args.fmax:g} Hz")
         else:
             sys.stdout.write(buf.getvalue())
         return 0
