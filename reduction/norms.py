@@ -24,23 +24,53 @@ def _smax(sys_: DescriptorSystem, w) -> np.ndarray:
     return np.linalg.svd(H, compute_uv=False)[:, 0]
 
 
+class _Modal:
+    """``G(i w)`` from one eigendecomposition of ``E^-1 A``: cheap at many frequencies.
+    Used to locate peaks; values are then taken from the exact solve."""
+
+    def __init__(self, sys_):
+        A = np.linalg.solve(sys_.E, sys_.A)
+        lam, V = np.linalg.eig(A)
+        self.ok = np.linalg.cond(V) < 1e8
+        self.lam = lam
+        if self.ok:
+            self.CV = sys_.C @ V
+            self.WB = np.linalg.solve(V, np.linalg.solve(sys_.E, sys_.B))
+            self.D = sys_.D
+
+    def smax(self, w):
+        w = np.atleast_1d(np.asarray(w, float))
+        H = np.einsum("pk,fk,km->fpm", self.CV, 1.0 / (1j * w[:, None] - self.lam[None, :]), self.WB) + self.D
+        return np.linalg.svd(H, compute_uv=False)[:, 0]
+
+
 def hinf_norm(sys_: DescriptorSystem, *, candidates: int = 6, rtol: float = 1e-10):
     """H-infinity norm and peak frequency (Hz) of a stable system.
+
+    Peaks are located on a modal evaluation when the eigenvectors are well conditioned
+    (one eigendecomposition, then cheap at any frequency), and the norm is the exact
+    ``sigma_max`` at the located peaks.
 
     Raises
     ------
     ValueError
         If the system is not stable (the norm is then infinite).
     """
-    p = sys_.poles()
+    E_ok = sys_.e_invertible
+    modal = _Modal(sys_) if E_ok and sys_.order else None
+    if modal is not None and modal.ok:
+        p = modal.lam
+    else:
+        p = sys_.poles()
     if len(p) and not np.all(p.real < 0):
         raise ValueError("the H-infinity norm of an unstable system is infinite")
+    locate = modal.smax if modal is not None and modal.ok else (lambda w: _smax(sys_, w))
     mags = np.abs(p[np.abs(p) > 0]) if len(p) else np.array([1.0])
     lo, hi = mags.min() / 10, mags.max() * 10
     grid = np.concatenate([np.logspace(np.log10(lo), np.log10(hi), 400),
                            np.abs(p.imag[(p.imag > 0)]), mags])
     grid = np.unique(grid[grid > 0])
-    vals = _smax(sys_, grid)
+    vals = locate(grid)
     best = (float(np.linalg.svd(sys_.dc_gain(), compute_uv=False)[0]) if sys_.shape[0] and sys_.shape[1] else 0.0, 0.0)
     dinf = float(np.linalg.svd(sys_.D, compute_uv=False)[0]) if sys_.D.size else 0.0
     if dinf > best[0]:
@@ -54,13 +84,19 @@ def hinf_norm(sys_: DescriptorSystem, *, candidates: int = 6, rtol: float = 1e-1
         b = np.log(grid[min(i + 1, len(grid) - 1)])
         if b <= a:
             b = a + 1e-6
-        res = minimize_scalar(lambda lw: -_smax(sys_, [np.exp(lw)])[0], bounds=(a, b), method="bounded",
+        res = minimize_scalar(lambda lw: -locate([np.exp(lw)])[0], bounds=(a, b), method="bounded",
                               options={"xatol": rtol})
-        val, w = -res.fun, np.exp(res.x)
-        if vals[i] > val:
-            val, w = vals[i], grid[i]
+        w = np.exp(res.x) if -res.fun >= vals[i] else grid[i]
+        val = float(_smax(sys_, [w])[0])            # the exact value at the located peak
         if val > best[0]:
-            best = (float(val), float(w))
+            best = (val, float(w))
+    if modal is not None and modal.ok and np.isfinite(best[1]) and best[1] > 0:
+        # polish the winning peak on exact evaluations (the modal one may sit a hair off)
+        lw = np.log(best[1])
+        res = minimize_scalar(lambda x: -_smax(sys_, [np.exp(x)])[0], bounds=(lw - 1e-3, lw + 1e-3),
+                              method="bounded", options={"xatol": rtol})
+        if -res.fun > best[0]:
+            best = (float(-res.fun), float(np.exp(res.x)))
     return best[0], best[1] / (2 * np.pi)
 
 
@@ -69,7 +105,7 @@ def hinf_norm_ab13dd(sys_: DescriptorSystem, tol: float = 1e-10):
     import slycot
 
     n, (p, m) = sys_.order, sys_.shape
-    g, fpeak = slycot.ab13dd("C", "G", "S", "D", n, m, p, np.array(sys_.A), np.array(sys_.E),
+    g, fpeak = slycot.ab13dd("C", "G", "N", "D", n, m, p, np.array(sys_.A), np.array(sys_.E),
                              np.array(sys_.B), np.array(sys_.C), np.array(sys_.D), tol)
     return float(g), float(fpeak) / (2 * np.pi)
 

@@ -53,3 +53,63 @@ def bode(frf, tfs=None, axes=None, label_prefix: str = ""):
     axes[0].legend(fontsize="small")
     fig.tight_layout()
     return fig
+
+
+def sigma_plot(f_hz, smax, smin=None, *, label: str = "", unit: str = "", ax=None):
+    """Singular values over frequency (the SVD worst and best case)."""
+    plt = _plt()
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(7, 4))
+    else:
+        fig = ax.figure
+    line, = ax.loglog(f_hz, smax, label=f"{label} sigma_max".strip())
+    if smin is not None:
+        ax.loglog(f_hz, smin, "--", color=line.get_color(), label=f"{label} sigma_min".strip())
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel(f"singular value ({unit})" if unit else "singular value")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize="small")
+    fig.tight_layout()
+    return fig
+
+
+def hsv_plot(result, ax=None):
+    """Hankel singular values of a :class:`reduction.balanced.ReductionResult`, the kept
+    ones marked, with the a-priori bound and the achieved error."""
+    plt = _plt()
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(7, 4))
+    else:
+        fig = ax.figure
+    k = np.arange(1, len(result.hsv) + 1)
+    hsv = np.maximum(result.hsv, 1e-300)
+    ax.semilogy(k, hsv, ".", color="0.6", label="Hankel singular values")
+    ax.semilogy(k[:result.order], hsv[:result.order], "o", label=f"kept ({result.order})")
+    ax.axhline(result.bound, color="C3", ls="--", label=f"bound 2 sum(discarded) = {result.bound:.3g}")
+    ax.axhline(result.achieved_error, color="C2", ls=":", label=f"achieved error = {result.achieved_error:.3g}")
+    ax.set_xlabel("index")
+    ax.set_ylabel("Hankel singular value")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize="small")
+    fig.tight_layout()
+    return fig
+
+
+def noise_plot(budget, sensors=None, ax=None):
+    """ASD of sensors under ground motion, with the ground spectrum and the worst case."""
+    plt = _plt()
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(7, 4.5))
+    else:
+        fig = ax.figure
+    f = budget.freq_hz
+    ax.loglog(f, budget.ground, color="0.5", label="ground (each DOF)")
+    for name in sensors or budget.sensors:
+        ax.loglog(f, budget.asd[:, budget.sensors.index(name)], label=name)
+    ax.loglog(f, budget.worst_case, "k--", lw=1, label="isotropic worst case")
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("ASD (m/sqrt(Hz) or rad/sqrt(Hz))")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize="small")
+    fig.tight_layout()
+    return fig

@@ -87,3 +87,20 @@ def test_reduce_cli_json_and_npz(tmp_path):
     red = DescriptorSystem.from_npz(out)
     full = realize(example("40m-cubes"))
     assert hinf_norm(error_system(full, red))[0] <= data["bound"]
+
+
+def test_plots_of_reduction_sigma_and_noise(cubes, tmp_path):
+    import matplotlib
+    matplotlib.use("Agg")
+    from ssstack.noise import noise_budget
+    from ssstack.plots import hsv_plot, noise_plot, sigma_plot
+    res = balanced_truncation(cubes, order=10)
+    fig = hsv_plot(res)
+    assert "Hankel" in fig.axes[0].get_ylabel()
+    f = np.logspace(0, 2, 50)
+    smax, smin = sigma(cubes, f, inputs=["x_g", "y_g", "z_g"], outputs=["x_cm"])
+    fig2 = sigma_plot(f, smax, smin, label="40m-cubes x_cm", unit="m/m")
+    assert fig2.axes[0].get_xscale() == "log"
+    fig3 = noise_plot(noise_budget(example("40m-cubes"), np.logspace(-1, 1, 40)))
+    fig3.savefig(tmp_path / "n.png")
+    assert (tmp_path / "n.png").stat().st_size > 1000
