@@ -10,15 +10,32 @@ Run: ``python benchmarks/reduction.py``
 
 from __future__ import annotations
 
+import sys
 import time
+from pathlib import Path
+
+# benchmarks/reduction.py would shadow the reduction package: keep this folder off the path
+HERE = Path(__file__).resolve().parent
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != HERE]
 
 import numpy as np
 
 from reduction.balanced import balanced_truncation, error_system
 from reduction.descriptor import DescriptorSystem
 from reduction.norms import hinf_norm
-from ss_frf import chain
 from ssstack import example, realize
+
+
+def _chain():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("ss_frf", HERE / "ss_frf.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.chain
+
+
+chain = _chain()
 
 
 def median_time(fn, repeats):
