@@ -21,7 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+# benchmarks/reduction.py would shadow the reduction package: keep this folder off the path
+HERE = Path(__file__).resolve().parent
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != HERE]
+sys.path.insert(0, str(HERE.parent / "tests"))
 
 from conftest import box_body, four_springs  # noqa: E402
 from ssstack import GroundMotion, Sensor, Stack, assemble, frequency_response  # noqa: E402

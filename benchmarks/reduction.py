@@ -11,12 +11,26 @@ Run: ``python benchmarks/reduction.py``
 from __future__ import annotations
 
 import sys
-import time
 from pathlib import Path
 
 # benchmarks/reduction.py would shadow the reduction package: keep this folder off the path
 HERE = Path(__file__).resolve().parent
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != HERE]
+
+
+def _common():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("_bench_common", HERE / "_common.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+_c = _common()
+median_time, chain = _c.median_time, _c.chain
+
+
 
 import numpy as np
 
@@ -24,27 +38,6 @@ from reduction.balanced import balanced_truncation, error_system
 from reduction.descriptor import DescriptorSystem
 from reduction.norms import hinf_norm
 from ssstack import example, realize
-
-
-def _chain():
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("ss_frf", HERE / "ss_frf.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod.chain
-
-
-chain = _chain()
-
-
-def median_time(fn, repeats):
-    ts, out = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        ts.append(time.perf_counter() - t0)
-    return out, float(np.median(ts))
 
 
 def ab09ad(sys_, order):

@@ -21,48 +21,34 @@ Run: ``python benchmarks/ss_frf.py``
 
 from __future__ import annotations
 
-import time
+import sys
+from pathlib import Path
+
+# benchmarks/reduction.py would shadow the reduction package: keep this folder off the path
+HERE = Path(__file__).resolve().parent
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != HERE]
+
+
+def _common():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("_bench_common", HERE / "_common.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+_c = _common()
+median_time, chain = _c.median_time, _c.chain
 
 import numpy as np
 
-from elastomers.models import FourPole
-from ssstack import Axis, Body, GroundMotion, Sensor, Spring, Stack, frequency_response, realize
-from ssstack.shapes import Horseshoe
-
-SHEAR = FourPole(2.05e4 / 4, 5.79e4 / 4, 18.8 / 4)
-COMP = FourPole(2.17e5 / 4, 2.52e5 / 4, 75.0 / 4)
-
-
-def chain(n):
-    bodies, springs, lower = [], [], "ground"
-    for i in range(n):
-        z = 0.0445 * i
-        b = Body.from_shape(f"h{i}", Horseshoe(0.2794, 0.0381, 0.01905, "+x", (0.0, 0.0, z + 0.0349)),
-                            density=11340.0)
-        bodies.append(b)
-        for k, (x, y) in enumerate([(0.12, 0.12), (-0.12, 0.12), (-0.12, -0.12), (0.12, -0.12)]):
-            p = (x, y, z + 0.0127)
-            springs.append(Spring(f"p{i}_{k}", lower, b.name, p, p, (Axis(SHEAR), Axis(SHEAR), Axis(COMP))))
-        lower = b.name
-    top = bodies[-1]
-    return Stack(f"chain{n}", tuple(bodies), tuple(springs),
-                 (GroundMotion("x_g", "x"), GroundMotion("z_g", "z")),
-                 (Sensor.dof("x_top", top, "x"), Sensor.dof("z_top", top, "z")))
-
-
-def median(fn, repeats):
-    ts = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return float(np.median(ts))
-
+from ssstack import frequency_response, realize
 
 def fitted(fn, nf_small, nf_large, repeats=1):
     """(setup, per-frequency) from timings at two grid sizes."""
-    t1 = median(lambda: fn(nf_small), repeats)
-    t2 = median(lambda: fn(nf_large), repeats)
+    t1 = median_time(lambda: fn(nf_small), repeats)[1]
+    t2 = median_time(lambda: fn(nf_large), repeats)[1]
     per = max((t2 - t1) / (nf_large - nf_small), 1e-12)
     return max(t1 - per * nf_small, 0.0), per
 
@@ -97,15 +83,15 @@ def main():
         for nf in (1000, 10000):
             f = np.logspace(-1, 2.5, nf)
             reps = 3 if nf == 1000 else 1
-            t_ss = median(lambda: sys_.freqresp(f), reps)
-            t_dir = median(lambda: frequency_response(st, f), reps)
+            t_ss = median_time(lambda: sys_.freqresp(f), reps)[1]
+            t_dir = median_time(lambda: frequency_response(st, f), reps)[1]
             if c_fit is None and (nf == 1000 or n <= 200):
-                t_c, mark_c = median(lambda: pyctrl(nf), reps), " "
+                t_c, mark_c = median_time(lambda: pyctrl(nf), reps)[1], " "
             else:
                 c_fit = c_fit or fitted(pyctrl, 500, 2000)
                 t_c, mark_c = c_fit[0] + c_fit[1] * nf, "*"
             if d_fit is None and nf == 1000:
-                t_d, mark_d = median(lambda: dense(nf), 1), " "
+                t_d, mark_d = median_time(lambda: dense(nf), 1)[1], " "
             else:
                 d_fit = d_fit or fitted(dense, 100, 400)
                 t_d, mark_d = d_fit[0] + d_fit[1] * nf, "*"

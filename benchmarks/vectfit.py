@@ -20,7 +20,26 @@ Run: ``python benchmarks/vectfit.py`` (needs scikit-rf: ``pip install scikit-rf`
 
 from __future__ import annotations
 
-import time
+import sys
+from pathlib import Path
+
+# benchmarks/reduction.py would shadow the reduction package: keep this folder off the path
+HERE = Path(__file__).resolve().parent
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != HERE]
+
+
+def _common():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("_bench_common", HERE / "_common.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+_c = _common()
+median_time = _c.median_time
+
 import warnings
 
 import numpy as np
@@ -32,15 +51,6 @@ from elastomers.rational import RationalStiffness
 from elastomers.viton import viton_table1
 
 GRID = np.logspace(-4, 7, 20001)
-
-
-def median_time(fn, repeats=5):
-    ts, out = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        ts.append(time.perf_counter() - t0)
-    return out, float(np.median(ts))
 
 
 def judge(fun, poles, f, K):
