@@ -20,6 +20,7 @@ Run: ``python benchmarks/vectfit.py`` (needs scikit-rf: ``pip install scikit-rf`
 
 from __future__ import annotations
 
+import runpy
 import sys
 from pathlib import Path
 
@@ -27,18 +28,8 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != HERE]
 
-
-def _common():
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("_bench_common", HERE / "_common.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-_c = _common()
-median_time = _c.median_time
+_c = runpy.run_path(str(HERE / "_common.py"))   # by path: this folder stays off sys.path
+median_time = _c["median_time"]
 
 import warnings
 
