@@ -1,16 +1,33 @@
-r"""Balanced truncation (square root) with its error bound, and the DC-matching variant.
+r"""Balanced truncation (square root) with its error bound; DC-matching and frequency-limited variants.
 
-For a stable system (E invertible, or made so by eliminating algebraic states) the
-Gramians ``P, Q`` solve ``A P + P A^T + B B^T = 0`` and ``A^T Q + Q A + C^T C = 0``
-(with ``A, B`` of ``E^{-1} A, E^{-1} B``, applied by solving). Their Cholesky factors come directly
-from Hammarling's method (slycot SB03OD), so they stay correct when the Gramians are
-numerically semidefinite (a plain Cholesky of the Gramian fails there). The Hankel singular values are the singular values of
-``L_Q^T L_P``; the reduced model keeps the largest, and
+For a stable system with invertible ``E`` the Gramians ``P, Q`` solve
+``A P + P A^T + B B^T = 0`` and ``A^T Q + Q A + C^T C = 0`` (with ``A, B`` of
+``E^{-1} A, E^{-1} B``, applied by solving, never by forming ``E^{-1}``). One real Schur
+factorization of ``A`` serves both; the Cholesky factors come directly from Hammarling's
+method (slycot SB03OD with the factorization supplied), so they stay correct when the
+Gramians are numerically semidefinite (a plain Cholesky of the Gramian fails there). The
+Hankel singular values are the singular values of ``L_Q^T L_P``; the reduced model keeps
+the largest, and
 
 .. math:: \| G - G_r \|_\infty \le 2 \sum_{i > r} \sigma_i .
 
 ``method="matchdc"`` residualizes instead of truncating (singular perturbation): the
 same bound holds and the DC gain is kept exactly.
+
+Singular ``E``: algebraic states of index 1 (massless nodes) are eliminated exactly
+(:meth:`DescriptorSystem.eliminate_algebraic`). Otherwise the pencil is split by an ordered
+QZ decomposition and a coupled generalized Sylvester equation into a proper part (reduced)
+and a polynomial part (the infinite eigenvalues; kept exactly, so ``G - G_r`` is the
+error of the proper part alone).
+
+``band=(fmin, fmax)`` is frequency-limited balanced truncation (Gawronski and Juang):
+the Gramians are the integrals of ``X X^H``, ``X = (i w - A)^{-1} B``, over the band only,
+computed exactly in modal coordinates. When that truncation is unstable (it can be) the
+stability-preserving variant of Gugercin and Antoulas is taken instead (the indefinite
+right-hand sides of the band Lyapunov equations replaced by their absolute values); the
+result says which. The a-priori bound then is not guaranteed (it is reported with
+``bound_guaranteed = False``), and the achieved error is given both over the band and over
+all frequencies; a reduced model that is not stable is an error, never a result.
 """
 
 from __future__ import annotations
@@ -21,7 +38,11 @@ import numpy as np
 import scipy.linalg
 
 from .descriptor import DescriptorSystem
-from .norms import hinf_norm
+from .norms import _Modal, hinf_norm
+
+
+class ReductionError(ValueError):
+    """Balanced truncation could not give a valid reduced model (unstable system or result)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -31,16 +52,30 @@ class ReductionResult:
     Attributes
     ----------
     reduced : DescriptorSystem
+        The reduced proper part, plus the polynomial part of the full model when it has one.
     hsv : ndarray
-        Hankel singular values of the full model, descending.
+        Hankel singular values of the full model (of its proper part), descending;
+        frequency-limited ones when a band was given.
     order, full_order : int
+        Orders of the reduced proper part and of the full model.
     bound : float
         ``2 * sum`` of the discarded Hankel singular values.
     achieved_error : float
-        ``||G - G_r||_inf``, computed.
+        ``||G - G_r||_inf`` over all frequencies, computed.
     method : str
     eliminated : tuple of str
         Algebraic states eliminated before reduction.
+    band : (float, float) or None
+        The band (Hz) of a frequency-limited reduction.
+    band_error : float
+        ``sup sigma_max(G - G_r)`` over the band (equal to ``achieved_error`` without a band).
+    bound_guaranteed : bool
+        Whether ``achieved_error <= bound`` is a theorem (False for a band).
+    polynomial_order : int
+        Size of the exactly kept polynomial part (0 for proper systems).
+    variant : str
+        ``"square-root"``; for a band ``"gawronski-juang"`` (exact band Gramians) or, when
+        that truncation came out unstable, ``"gugercin-antoulas"`` (stability-preserving).
     """
 
     reduced: DescriptorSystem
@@ -51,45 +86,211 @@ class ReductionResult:
     achieved_error: float
     method: str
     eliminated: tuple = ()
+    band: tuple | None = None
+    band_error: float = float("nan")
+    bound_guaranteed: bool = True
+    polynomial_order: int = 0
+    variant: str = "square-root"
 
     def to_json(self) -> dict:
-        return {"order": self.order, "full_order": self.full_order, "hsv": [float(x) for x in self.hsv],
-                "bound": self.bound, "achieved_error": self.achieved_error, "method": self.method}
+        out = {"order": self.order, "full_order": self.full_order, "hsv": [float(x) for x in self.hsv],
+               "bound": self.bound, "achieved_error": self.achieved_error, "method": self.method,
+               "bound_guaranteed": self.bound_guaranteed}
+        if self.band is not None:
+            out["band_hz"] = [float(x) for x in self.band]
+            out["band_error"] = self.band_error
+            out["variant"] = self.variant
+        if self.polynomial_order:
+            out["polynomial_order"] = self.polynomial_order
+        return out
 
 
-def _factor(G):
-    lam, V = np.linalg.eigh(0.5 * (G + G.T))
-    lam = np.clip(lam, 0.0, None)
-    return V * np.sqrt(lam)
+def _hammarling(T, Z, B, trans):
+    """Cholesky factor L of a Lyapunov solution by Hammarling's method (slycot SB03OD) on the
+    real Schur form ``A = Z T Z^T``; never forms the Gramian, so it is correct also when the
+    Gramian is numerically semidefinite.
 
-
-def _hammarling(A, B):
-    """Cholesky factor L (P = L L^T) of ``A P + P A^T + B B^T = 0``, computed directly by
-    Hammarling's method (slycot SB03OD), never forming P: correct also when P is
-    numerically semidefinite."""
+    ``trans="T"``: ``A P + P A^T + B B^T = 0`` with ``B`` (n, m), returns L with P = L L^T.
+    ``trans="N"``: ``A^T Q + Q A + B^T B = 0`` with ``B`` (p, n), returns L with Q = L L^T.
+    """
     import slycot
 
-    n, m = B.shape
-    Bt = np.zeros((max(m, n), n))
-    Bt[:m] = B.T
-    U, scale, _ = slycot.sb03od(n, m, np.array(A.T, order="F"), np.zeros((n, n)), Bt, "C", fact="N", trans="N")
-    return U.T / scale
+    n = T.shape[0]
+    if trans == "T":
+        m = B.shape[1]
+        Bt = np.zeros((n, max(m, n)))
+        Bt[:, :m] = B
+    else:
+        m = B.shape[0]
+        Bt = np.zeros((max(m, n), n))
+        Bt[:m] = B
+    U, scale, _ = slycot.sb03od(n, m, np.array(T, order="F"), np.array(Z, order="F"), np.array(Bt, order="F"),
+                                "C", fact="F", trans=trans)
+    U = np.triu(U[:n, :n])
+    # trans T: P = U U^T; trans N: Q = U^T U
+    return (U if trans == "T" else U.T) / scale
+
+
+def _band_gramian(lam, V, W, B, band_w):
+    """The band-limited Gramian ``(1/pi) Re int_band X X^H dw``, ``X = V diag(1/(i w - lam)) W B``,
+    integrated exactly in modal coordinates (Gawronski and Juang)."""
+    w1, w2 = band_w
+    a = lam[:, None]
+    bb = np.conj(lam)[None, :]
+
+    def prim(w):   # primitive of 1/((i w - a)(-i w - conj b)) in w
+        return -(-1j * np.log(1j * w - a) + 1j * np.log(-1j * w - bb)) / (a + bb)
+
+    M = W @ B
+    P = (V @ ((prim(w2) - prim(w1)) * (M @ M.conj().T)) @ V.conj().T).real / np.pi
+    return 0.5 * (P + P.T)
+
+
+def _band_factor(lam, V, W, B, band_w):
+    """Factor L (``P = L L^T``) of the band-limited Gramian, by a clipped eigendecomposition."""
+    lamP, U = np.linalg.eigh(_band_gramian(lam, V, W, B, band_w))
+    keep = lamP > lamP.max() * 1e-15 if lamP.max() > 0 else np.zeros(len(lamP), bool)
+    return U[:, keep] * np.sqrt(lamP[keep])
+
+
+def _abs_factor(X):
+    """``F`` with ``F F^T = |X|`` (the eigenvalues of the symmetric X made positive)."""
+    lam, U = np.linalg.eigh(0.5 * (X + X.T))
+    keep = np.abs(lam) > np.abs(lam).max() * 1e-14
+    return U[:, keep] * np.sqrt(np.abs(lam[keep]))
+
+
+def _band_factors_stable(A, T, Z, lam, V, W, B, C, band_w):
+    """Stability-preserving frequency-limited Gramian factors (Gugercin and Antoulas): the
+    band Gramians satisfy ``A P_w + P_w A^T + B_w = 0`` with an indefinite ``B_w``; replacing
+    ``B_w`` by ``|B_w|`` gives Lyapunov equations with positive semidefinite right-hand
+    sides, so the truncated model is stable, and Hammarling's method gives the factors."""
+    Pw = _band_gramian(lam, V, W, B, band_w)
+    Qw = _band_gramian(lam, W.T, V.T, C.T, band_w)
+    Bh = _abs_factor(-(A @ Pw + Pw @ A.T))
+    Ch = _abs_factor(-(A.T @ Qw + Qw @ A)).T
+    return _hammarling(T, Z, Bh, "T"), _hammarling(T, Z, Ch, "N")
+
+
+def _deflate_infinite(E, A):
+    """Orthogonal ``Q, Z`` and the size ``n1`` of the finite part such that
+    ``Q^T (sE - A) Z = [[s E11 - A11, s E12 - A12], [0, s E22 - A22]]`` with ``E11``
+    invertible, ``E22`` strictly upper triangular (nilpotent) and ``A22`` upper triangular
+    and invertible: the staircase of rank decisions on ``E`` (Van Dooren), one Jordan
+    level of the infinite eigenvalues per step."""
+    n = E.shape[0]
+    Q, Z = np.eye(n), np.eye(n)
+    E, A = E.copy(), A.copy()
+    k = n                                    # size of the leading block still to deflate
+    # rank decisions: the rounding of a deflation step carries eps * |A| into E, so zero
+    # singular values of the next level come out near 1e-11 |E| for stiff stacks
+    tol = max(n, 1) * 1e-10 * max(np.linalg.norm(E, 2), 1e-300)
+    while k:
+        U, sv, _ = np.linalg.svd(E[:k, :k])
+        r = int(np.sum(sv > tol))
+        if r == k:
+            break
+        # rows: the last k - r rows of U^T E[:k, :k] vanish
+        E[:k], A[:k], Q[:, :k] = U.T @ E[:k], U.T @ A[:k], Q[:, :k] @ U
+        E[r:k, :k] = 0.0
+        # columns: compress those rows of A to [0, R] (RQ), R upper triangular and invertible
+        R, Zk = scipy.linalg.rq(A[r:k, :k])          # A[r:k, :k] = R Zk, R is (k-r, k)
+        Zt = Zk.T
+        E[:, :k], A[:, :k], Z[:, :k] = E[:, :k] @ Zt, A[:, :k] @ Zt, Z[:, :k] @ Zt
+        A[r:k, :r] = 0.0
+        E[r:k, :k] = 0.0
+        if np.min(np.abs(np.diag(A[r:k, r:k]))) <= tol * max(np.abs(A).max(), 1.0) / max(np.linalg.norm(E, 2), 1e-300):
+            raise ReductionError("the pencil (A, E) is singular (det(sE - A) = 0 for all s): no transfer function")
+        k = r
+    return Q, Z, k, E, A
+
+
+def proper_polynomial_split(sys_: DescriptorSystem):
+    """Split a descriptor system with singular ``E`` into proper and polynomial parts.
+
+    A staircase of rank decisions on ``E`` (:func:`_deflate_infinite`) separates the
+    infinite eigenvalues at any index; a coupled generalized Sylvester equation (solved
+    column by column on the triangular infinite block) decouples them.
+
+    Returns
+    -------
+    proper : DescriptorSystem
+        Invertible ``E``; carries the constant part in ``D``.
+    polynomial : DescriptorSystem or None
+        Nilpotent ``E``, zero ``D``: ``G = proper + polynomial`` exactly. None when the
+        infinite part is only a constant (index 1), which is then folded into ``D``.
+    """
+    Q, Z, n1, BB, AA = _deflate_infinite(np.array(sys_.E), np.array(sys_.A))
+    n2 = sys_.order - n1
+    A11, A12, A22 = AA[:n1, :n1], AA[:n1, n1:], np.triu(AA[n1:, n1:])
+    E11, E12, E22 = BB[:n1, :n1], BB[:n1, n1:], np.triu(BB[n1:, n1:], 1)
+    Y = np.zeros((n1, n2))
+    Zs = np.zeros((n1, n2))
+    lu = scipy.linalg.lu_factor(E11) if n1 else None
+    for j in range(n2):    # E11 Y + Zs E22 + E12 = 0 and A11 Y + Zs A22 + A12 = 0, column j
+        Y[:, j] = -scipy.linalg.lu_solve(lu, E12[:, j] + Zs[:, :j] @ E22[:j, j]) if n1 else 0.0
+        Zs[:, j] = -(A12[:, j] + A11 @ Y[:, j] + Zs[:, :j] @ A22[:j, j]) / A22[j, j]
+    Bq = Q.T @ np.array(sys_.B)
+    Cz = np.array(sys_.C) @ Z
+    B1 = Bq[:n1] + Zs @ Bq[n1:]
+    B2 = Bq[n1:]
+    C1 = Cz[:, :n1]
+    C2 = Cz[:, :n1] @ Y + Cz[:, n1:]
+    D = np.array(sys_.D)
+    poly = None
+    if n2:
+        if not np.any(E22):                     # index 1: a constant
+            D = D - C2 @ np.linalg.solve(A22, B2)
+        else:
+            poly = DescriptorSystem(E22, A22, B2, C2, np.zeros_like(D), [f"p{i}" for i in range(n2)],
+                                    sys_.inputs, sys_.outputs)
+    proper = DescriptorSystem(E11, A11, B1, C1, D, [f"f{i}" for i in range(n1)], sys_.inputs, sys_.outputs)
+    return proper, poly
+
+
+def _proper(sys_: DescriptorSystem):
+    """(proper part with invertible E, polynomial part or None, eliminated state names)."""
+    if sys_.e_invertible:
+        return sys_, None, ()
+    try:
+        std, gone = sys_.eliminate_algebraic()
+        return std, None, gone
+    except ValueError:
+        proper, poly = proper_polynomial_split(sys_)
+        return proper, poly, ()
 
 
 def gramian_factors(sys_: DescriptorSystem):
     """``(A, B, C, D, L_P, L_Q)`` of the standard form with ``P = L_P L_P^T``, ``Q = L_Q L_Q^T``."""
     A = np.linalg.solve(sys_.E, sys_.A)
     B = np.linalg.solve(sys_.E, sys_.B)
-    ev = np.linalg.eigvals(A)
-    if not np.all(ev.real < 0):
-        raise ValueError("balanced truncation needs a stable system")
-    try:
-        LP, LQ = _hammarling(A, B), _hammarling(A.T, np.array(sys_.C).T)
-    except ImportError:      # without slycot: Bartels-Stewart, factored by clipped eigh
-        P = scipy.linalg.solve_continuous_lyapunov(A, -B @ B.T)
-        Q = scipy.linalg.solve_continuous_lyapunov(A.T, -sys_.C.T @ sys_.C)
-        LP, LQ = _factor(P), _factor(Q)
-    return A, B, np.array(sys_.C), np.array(sys_.D), LP, LQ
+    C = np.array(sys_.C)
+    T, Z = scipy.linalg.schur(A, output="real")
+    _check_stable(_schur_eigs(T))
+    return A, B, C, np.array(sys_.D), _hammarling(T, Z, B, "T"), _hammarling(T, Z, C, "N")
+
+
+def _schur_eigs(T):
+    return scipy.linalg.eigvals(T) if T.shape[0] < 2 else _quasi_triangular_eigs(T)
+
+
+def _quasi_triangular_eigs(T):
+    n = T.shape[0]
+    out, i = [], 0
+    while i < n:
+        if i + 1 < n and T[i + 1, i] != 0:
+            out.extend(np.linalg.eigvals(T[i:i + 2, i:i + 2]))
+            i += 2
+        else:
+            out.append(T[i, i])
+            i += 1
+    return np.array(out, dtype=complex)
+
+
+def _check_stable(ev):
+    if len(ev) and not np.all(ev.real < 0):
+        worst = ev[np.argmax(ev.real)]
+        raise ReductionError(f"balanced truncation needs a stable system (pole at {worst:.4g} rad/s)")
 
 
 def error_system(full: DescriptorSystem, reduced: DescriptorSystem) -> DescriptorSystem:
@@ -101,37 +302,97 @@ def error_system(full: DescriptorSystem, reduced: DescriptorSystem) -> Descripto
 
 
 def balanced_truncation(sys_: DescriptorSystem, order: int | None = None, tol: float | None = None,
-                        method: str = "truncate") -> ReductionResult:
+                        method: str = "truncate", band=None) -> ReductionResult:
     """Reduce ``sys_`` by square-root balanced truncation.
 
     Parameters
     ----------
     order : int, optional
-        Order of the reduced model.
+        Order of the reduced (proper) model.
     tol : float, optional
-        Else the smallest order whose bound is below ``tol * ||G||_inf``.
+        Else the smallest order whose bound is below ``tol * ||G||`` (H-infinity norm of
+        the proper part, over the band when one is given).
     method : {"truncate", "matchdc"}
+    band : (fmin, fmax), optional
+        Frequency-limited balanced truncation for this band (Hz).
+
+    Raises
+    ------
+    ReductionError
+        When the system is unstable, or a frequency-limited reduction came out unstable.
     """
     if method not in ("truncate", "matchdc"):
         raise ValueError("method must be truncate or matchdc")
-    std, gone = sys_.eliminate_algebraic()
-    A, B, C, D, LP, LQ = gramian_factors(std)
-    U, hsv, Vt = np.linalg.svd(LQ.T @ LP)
-    n = len(hsv)
-    tails = 2 * np.concatenate([np.cumsum(hsv[::-1])[::-1][1:], [0.0]])   # bound if keeping r = 1..n
+    if band is not None:
+        band = (float(band[0]), float(band[1]))
+        if not 0 < band[0] < band[1] < np.inf:
+            raise ValueError(f"band must be 0 < fmin < fmax, got {band}")
+    std, poly, gone = _proper(sys_)
+    A = np.linalg.solve(std.E, std.A)
+    B = np.linalg.solve(std.E, std.B)
+    C, D = np.array(std.C), np.array(std.D)
+    lam, V = np.linalg.eig(A)
+    _check_stable(lam)
+    condV = np.linalg.cond(V)
+    modal_ok = condV < 1e8
+    Wm = np.linalg.inv(V) if modal_ok else None
+    full_modal = _Modal(parts=(lam, C @ V, Wm @ B, D)) if modal_ok else None
+    T, Zs = scipy.linalg.schur(A, output="real")
+    norm = hinf_norm(std, modal=full_modal, band=band)[0] if order is None else None
+    if order is None and tol is None:
+        raise ValueError("give an order or a tolerance")
+    variant = "square-root"
+    if band is None:
+        LP, LQ = _hammarling(T, Zs, B, "T"), _hammarling(T, Zs, C, "N")
+        red, hsv, r = _project(A, B, C, D, LP, LQ, order, tol, norm, method, std)
+    else:
+        if not modal_ok:
+            raise ReductionError(f"frequency-limited truncation needs diagonalizable A (eigenvector condition {condV:.2g})")
+        bw = (2 * np.pi * band[0], 2 * np.pi * band[1])
+        # observability: the same integral for the dual system (A^T, C^T), eigenvectors W^T
+        LP, LQ = _band_factor(lam, V, Wm, B, bw), _band_factor(lam, Wm.T, V.T, C.T, bw)
+        red, hsv, r = _project(A, B, C, D, LP, LQ, order, tol, norm, method, std)
+        variant = "gawronski-juang"
+        if not np.all(np.linalg.eigvals(red.A).real < 0):
+            LP, LQ = _band_factors_stable(A, T, Zs, lam, V, Wm, B, C, bw)
+            red, hsv, r = _project(A, B, C, D, LP, LQ, order, tol, norm, method, std)
+            variant = "gugercin-antoulas"
+    lam_r, V_r = np.linalg.eig(red.A)
+    if not np.all(lam_r.real < 0):
+        raise ReductionError(f"the reduced model of order {r} is unstable (pole at "
+                             f"{lam_r[np.argmax(lam_r.real)]:.4g} rad/s)")
+    bound = float(2 * hsv[r:].sum())
+    exact = lambda f: std.freqresp(f) - red.freqresp(f)  # noqa: E731
+    modal = None
+    if modal_ok and np.linalg.cond(V_r) < 1e8:
+        modal = full_modal.combined(_Modal(parts=(lam_r, red.C @ V_r, np.linalg.solve(V_r, red.B), red.D)))
+    err_sys = error_system(std, red)
+    achieved = hinf_norm(err_sys, modal=modal, exact=exact)[0]
+    band_err = hinf_norm(err_sys, modal=modal, exact=exact, band=band)[0] if band is not None else achieved
+    if poly is not None:        # the polynomial part is kept exactly
+        red = DescriptorSystem(scipy.linalg.block_diag(red.E, poly.E), scipy.linalg.block_diag(red.A, poly.A),
+                               np.vstack([red.B, poly.B]), np.hstack([red.C, poly.C]), red.D,
+                               list(red.states) + list(poly.states), red.inputs, red.outputs)
+    return ReductionResult(red, hsv, r, sys_.order, bound, float(achieved), method, gone, band,
+                           float(band_err), band is None, 0 if poly is None else poly.order, variant)
+
+
+def _project(A, B, C, D, LP, LQ, order, tol, norm, method, std):
+    """Square-root projection on the Gramian factors: (reduced system, HSVs, order)."""
+    U, hsv, Vt = np.linalg.svd(LQ.T @ LP, full_matrices=False)
+    n = A.shape[0]
+    hsv = np.concatenate([hsv, np.zeros(max(n - len(hsv), 0))])[:n]
     if order is None:
-        if tol is None:
-            raise ValueError("give an order or a tolerance")
-        norm = hinf_norm(std)[0]
+        tails = 2 * np.concatenate([np.cumsum(hsv[::-1])[::-1][1:], [0.0]])   # bound if keeping r = 1..n
         ok = np.nonzero(tails <= tol * norm)[0]
         order = int(ok[0]) + 1 if len(ok) else n
-    order = int(min(max(order, 1), n))
-    keep = hsv > hsv[0] * 1e-14 if method == "matchdc" else np.arange(n) < order
-    k = int(np.sum(keep)) if method == "matchdc" else order
+    nz = int(np.sum(hsv > hsv[0] * 1e-14)) if len(hsv) and hsv[0] > 0 else 0
+    order = int(min(max(order, 1), max(nz, 1)))
+    k = nz if method == "matchdc" else order
     s = hsv[:k] ** -0.5
-    T = LP @ Vt[:k].T * s
-    W = LQ @ U[:, :k] * s
-    Ab, Bb, Cb = W.T @ A @ T, W.T @ B, C @ T
+    Tp = LP @ Vt[:k].T * s
+    Wp = LQ @ U[:, :k] * s
+    Ab, Bb, Cb = Wp.T @ A @ Tp, Wp.T @ B, C @ Tp
     if method == "matchdc" and order < k:
         r = order
         A11, A12, A21, A22 = Ab[:r, :r], Ab[:r, r:], Ab[r:, :r], Ab[r:, r:]
@@ -143,6 +404,4 @@ def balanced_truncation(sys_: DescriptorSystem, order: int | None = None, tol: f
     else:
         Ar, Br, Cr, Dr = Ab[:order, :order], Bb[:order], Cb[:, :order], D
     red = DescriptorSystem(np.eye(order), Ar, Br, Cr, Dr, [f"z{i}" for i in range(order)], std.inputs, std.outputs)
-    bound = float(2 * hsv[order:].sum())
-    achieved = hinf_norm(error_system(std, red))[0]
-    return ReductionResult(red, hsv, order, sys_.order, bound, float(achieved), method, gone)
+    return red, hsv, order

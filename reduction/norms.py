@@ -19,16 +19,15 @@ from scipy.optimize import minimize_scalar
 from .descriptor import DescriptorSystem
 
 
-def _smax(sys_: DescriptorSystem, w) -> np.ndarray:
-    H = sys_.freqresp(np.asarray(w) / (2 * np.pi))
-    return np.linalg.svd(H, compute_uv=False)[:, 0]
-
-
 class _Modal:
     """``G(i w)`` from one eigendecomposition of ``E^-1 A``: cheap at many frequencies.
     Used to locate peaks; values are then taken from the exact solve."""
 
-    def __init__(self, sys_):
+    def __init__(self, sys_=None, *, parts=None):
+        if parts is not None:                       # (lam, CV, WB, D) given
+            self.lam, self.CV, self.WB, self.D = parts
+            self.ok = True
+            return
         A = np.linalg.solve(sys_.E, sys_.A)
         lam, V = np.linalg.eig(A)
         self.ok = np.linalg.cond(V) < 1e8
@@ -38,43 +37,68 @@ class _Modal:
             self.WB = np.linalg.solve(V, np.linalg.solve(sys_.E, sys_.B))
             self.D = sys_.D
 
+    def combined(self, other: "_Modal", sign: float = -1.0) -> "_Modal":
+        """The modal form of ``self + sign * other`` (e.g. an error system ``G - G_r``)."""
+        return _Modal(parts=(np.concatenate([self.lam, other.lam]), np.hstack([self.CV, sign * other.CV]),
+                             np.vstack([self.WB, other.WB]), self.D + sign * other.D))
+
     def smax(self, w):
         w = np.atleast_1d(np.asarray(w, float))
         H = np.einsum("pk,fk,km->fpm", self.CV, 1.0 / (1j * w[:, None] - self.lam[None, :]), self.WB) + self.D
         return np.linalg.svd(H, compute_uv=False)[:, 0]
 
 
-def hinf_norm(sys_: DescriptorSystem, *, candidates: int = 6, rtol: float = 1e-10):
+def hinf_norm(sys_: DescriptorSystem, *, candidates: int = 6, rtol: float = 1e-10, band=None,
+              modal=None, exact=None):
     """H-infinity norm and peak frequency (Hz) of a stable system.
 
     Peaks are located on a modal evaluation when the eigenvectors are well conditioned
     (one eigendecomposition, then cheap at any frequency), and the norm is the exact
     ``sigma_max`` at the located peaks.
 
+    Parameters
+    ----------
+    band : (fmin, fmax), optional
+        Take the supremum over this band (Hz) only.
+    modal, exact : optional
+        A precomputed modal form (``_Modal``) and an exact evaluator ``f_hz -> G`` (used by
+        balanced truncation for its error system, whose parts are already known).
+
     Raises
     ------
     ValueError
         If the system is not stable (the norm is then infinite).
     """
-    E_ok = sys_.e_invertible
-    modal = _Modal(sys_) if E_ok and sys_.order else None
-    if modal is not None and modal.ok:
-        p = modal.lam
-    else:
-        p = sys_.poles()
+    if modal is None:
+        E_ok = sys_.e_invertible
+        modal = _Modal(sys_) if E_ok and sys_.order else None
+    if exact is None:
+        exact = sys_.freqresp
+    smax_exact = lambda w: np.linalg.svd(exact(np.asarray(w) / (2 * np.pi)), compute_uv=False)[:, 0]  # noqa: E731
+    use_modal = modal is not None and modal.ok
+    p = modal.lam if use_modal else sys_.poles()
     if len(p) and not np.all(p.real < 0):
         raise ValueError("the H-infinity norm of an unstable system is infinite")
-    locate = modal.smax if modal is not None and modal.ok else (lambda w: _smax(sys_, w))
+    locate = modal.smax if use_modal else smax_exact
     mags = np.abs(p[np.abs(p) > 0]) if len(p) else np.array([1.0])
     lo, hi = mags.min() / 10, mags.max() * 10
     grid = np.concatenate([np.logspace(np.log10(lo), np.log10(hi), 400),
                            np.abs(p.imag[(p.imag > 0)]), mags])
+    if band is not None:
+        wlo, whi = 2 * np.pi * float(band[0]), 2 * np.pi * float(band[1])
+        grid = np.concatenate([grid[(grid > wlo) & (grid < whi)], np.geomspace(wlo, whi, 200)])
     grid = np.unique(grid[grid > 0])
     vals = locate(grid)
-    best = (float(np.linalg.svd(sys_.dc_gain(), compute_uv=False)[0]) if sys_.shape[0] and sys_.shape[1] else 0.0, 0.0)
-    dinf = float(np.linalg.svd(sys_.D, compute_uv=False)[0]) if sys_.D.size else 0.0
-    if dinf > best[0]:
-        best = (dinf, np.inf)
+    best = (0.0, float(grid[0]))
+    if band is None:
+        g0 = exact(np.zeros(1))[0] if sys_.order == 0 or np.all(p != 0) else None
+        best = (float(np.linalg.svd(g0, compute_uv=False)[0]) if g0 is not None and g0.size else 0.0, 0.0)
+        dinf = float(np.linalg.svd(modal.D if use_modal else sys_.D, compute_uv=False)[0]) if sys_.D.size else 0.0
+        if dinf > best[0]:
+            best = (dinf, np.inf)
+    else:
+        ends = smax_exact([grid[0], grid[-1]])
+        best = max((float(ends[0]), float(grid[0])), (float(ends[1]), float(grid[-1])))
     # local maxima of the grid, largest first
     idx = [i for i in range(len(grid)) if (i == 0 or vals[i] >= vals[i - 1]) and
            (i == len(grid) - 1 or vals[i] >= vals[i + 1])]
@@ -87,16 +111,20 @@ def hinf_norm(sys_: DescriptorSystem, *, candidates: int = 6, rtol: float = 1e-1
         res = minimize_scalar(lambda lw: -locate([np.exp(lw)])[0], bounds=(a, b), method="bounded",
                               options={"xatol": rtol})
         w = np.exp(res.x) if -res.fun >= vals[i] else grid[i]
-        val = float(_smax(sys_, [w])[0])            # the exact value at the located peak
+        val = float(smax_exact([w])[0])            # the exact value at the located peak
         if val > best[0]:
             best = (val, float(w))
-    if modal is not None and modal.ok and np.isfinite(best[1]) and best[1] > 0:
+    if use_modal and np.isfinite(best[1]) and best[1] > 0:
         # polish the winning peak on exact evaluations (the modal one may sit a hair off)
         lw = np.log(best[1])
-        res = minimize_scalar(lambda x: -_smax(sys_, [np.exp(x)])[0], bounds=(lw - 1e-3, lw + 1e-3),
-                              method="bounded", options={"xatol": rtol})
-        if -res.fun > best[0]:
-            best = (float(-res.fun), float(np.exp(res.x)))
+        lo_b, hi_b = lw - 1e-3, lw + 1e-3
+        if band is not None:
+            lo_b, hi_b = max(lo_b, np.log(grid[0])), min(hi_b, np.log(grid[-1]))
+        if hi_b > lo_b:
+            res = minimize_scalar(lambda x: -smax_exact([np.exp(x)])[0], bounds=(lo_b, hi_b),
+                                  method="bounded", options={"xatol": rtol})
+            if -res.fun > best[0]:
+                best = (float(-res.fun), float(np.exp(res.x)))
     return best[0], best[1] / (2 * np.pi)
 
 

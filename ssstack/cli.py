@@ -159,12 +159,13 @@ def run(argv=None) -> int:
         if args.command == "reduce":
             from reduction.balanced import balanced_truncation
 
-            if args.band:
-                raise SsstackError("--band (frequency-limited balanced truncation) is not available yet")
+            if args.band and not 0 < args.band[0] < args.band[1]:
+                raise SsstackError(f"--band needs 0 < FMIN < FMAX, got {args.band[0]:g} {args.band[1]:g}")
             if args.order is not None and args.order < 1:
                 raise SsstackError("--order must be >= 1")
             try:
-                res = balanced_truncation(sys_, order=args.order, tol=args.tol, method=args.method)
+                res = balanced_truncation(sys_, order=args.order, tol=args.tol, method=args.method,
+                                          band=tuple(args.band) if args.band else None)
             except ValueError as exc:
                 raise SsstackError(str(exc)) from None
             if args.out:
@@ -172,8 +173,15 @@ def run(argv=None) -> int:
             if args.json:
                 print(json.dumps(res.to_json()))
             else:
-                print(f"{stack.name}: order {res.order} of {res.full_order} ({res.method}); bound {res.bound:.4g}, "
-                      f"achieved H-infinity error {res.achieved_error:.4g}" + (f"; wrote {args.out}" if args.out else ""))
+                wrote = f"; wrote {args.out}" if args.out else ""
+                if res.band:
+                    print(f"{stack.name}: order {res.order} of {res.full_order} ({res.method}, frequency-limited to "
+                          f"{res.band[0]:g}-{res.band[1]:g} Hz); 2 x discarded band HSVs {res.bound:.4g} (not a "
+                          f"guaranteed bound); error {res.band_error:.4g} in the band, {res.achieved_error:.4g} "
+                          f"over all frequencies{wrote}")
+                else:
+                    print(f"{stack.name}: order {res.order} of {res.full_order} ({res.method}); bound {res.bound:.4g}, "
+                          f"achieved H-infinity error {res.achieved_error:.4g}{wrote}")
             return 0
         from reduction.norms import sigma
 

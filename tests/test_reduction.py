@@ -104,3 +104,125 @@ def test_plots_of_reduction_sigma_and_noise(cubes, tmp_path):
     fig3 = noise_plot(noise_budget(example("40m-cubes"), np.logspace(-1, 1, 40)))
     fig3.savefig(tmp_path / "n.png")
     assert (tmp_path / "n.png").stat().st_size > 1000
+
+
+def _modal_system(seed=1, n_modes=12, zeta=0.02):
+    """A well-scaled random system with modes at 1..100 Hz, hidden by an orthogonal change of basis."""
+    import scipy.linalg as sl
+    rng = np.random.default_rng(seed)
+    n = 2 * n_modes
+    A = np.zeros((n, n))
+    for i, f in enumerate(np.geomspace(1, 100, n_modes)):
+        w = 2 * np.pi * f
+        A[2 * i:2 * i + 2, 2 * i:2 * i + 2] = [[0, 1], [-w * w, -2 * zeta * w]]
+    T = sl.qr(rng.normal(size=(n, n)))[0]
+    return DescriptorSystem(np.eye(n), T @ A @ T.T, T @ rng.normal(size=(n, 2)), rng.normal(size=(2, n)) @ T.T,
+                            np.zeros((2, 2)))
+
+
+@pytest.mark.parametrize("name", ["single-stage-viton", "40m-cubes", "40m-cars", "mit-stack-a"])
+def test_error_within_bound_on_every_bundled_example(name):
+    from ssstack.fitted import fit_springs
+    sys_ = realize(fit_springs(example(name))[0])
+    res = balanced_truncation(sys_, tol=0.01)
+    assert res.achieved_error <= res.bound * (1 + 1e-8)
+    assert res.bound <= 0.01 * hinf_norm(sys_)[0] and res.reduced.is_stable()
+
+
+def test_hammarling_factors_solve_the_lyapunov_equations():
+    import scipy.linalg as sl
+    from reduction.balanced import _hammarling
+    s = _modal_system()
+    A, B, C = s.A, s.B, s.C
+    T, Z = sl.schur(A, output="real")
+    LP, LQ = _hammarling(T, Z, B, "T"), _hammarling(T, Z, C, "N")
+    P, Q = LP @ LP.T, LQ @ LQ.T
+    # backward-stable: residual at round-off of the terms (|A| |P|)
+    assert np.abs(A @ P + P @ A.T + B @ B.T).max() <= 1e-12 * np.abs(A).max() * np.abs(P).max() * s.order
+    assert np.abs(A.T @ Q + Q @ A + C.T @ C).max() <= 1e-12 * np.abs(A).max() * np.abs(Q).max() * s.order
+
+
+def test_frequency_limited_gramian_is_the_band_integral():
+    from reduction.balanced import _band_factor
+    s = _modal_system()
+    lam, V = np.linalg.eig(s.A)
+    W = np.linalg.inv(V)
+    w = np.linspace(2 * np.pi * 3, 2 * np.pi * 10, 100001)
+    X = np.linalg.solve(1j * w[:, None, None] * np.eye(s.order) - s.A, s.B)
+    Pq = np.trapezoid(np.einsum("fim,fjm->fij", X, X.conj()).real, w, axis=0) / np.pi
+    L = _band_factor(lam, V, W, s.B, (w[0], w[-1]))
+    assert np.abs(L @ L.T - Pq).max() <= 1e-7 * np.abs(Pq).max()
+
+
+def test_frequency_limited_truncation_is_better_in_its_band():
+    s = _modal_system()
+    band = (3.0, 10.0)      # three of the twelve modes
+    fl = balanced_truncation(s, order=6, band=band)
+    std = balanced_truncation(s, order=6)
+    std_band = hinf_norm(error_system(s, std.reduced), band=band)[0]
+    assert fl.band_error < std_band / 3
+    assert fl.reduced.is_stable() and not fl.bound_guaranteed
+    assert fl.band_error <= fl.achieved_error * (1 + 1e-12)
+    f = np.linspace(*band, 300)      # the band error against a dense evaluation in the band
+    assert np.linalg.svd(s.freqresp(f) - fl.reduced.freqresp(f), compute_uv=False)[:, 0].max() <= fl.band_error * (1 + 1e-8)
+
+
+def test_frequency_limited_on_the_40m_stack_against_the_direct_solve(cubes):
+    res = balanced_truncation(cubes, order=10, band=(5, 50))
+    f = np.geomspace(5, 50, 120)
+    R = frequency_response(example("40m-cubes"), f).values
+    smax = np.linalg.svd(R - res.reduced.freqresp(f), compute_uv=False)[:, 0]
+    assert smax.max() <= res.band_error * (1 + 1e-6)
+    assert res.band_error < hinf_norm(error_system(cubes, balanced_truncation(cubes, order=10).reduced),
+                                      band=(5, 50))[0]
+
+
+def test_polynomial_part_is_kept_exactly():
+    """An index-2 block (G contains s * K) and an index-1 block, mixed into a dense pencil."""
+    import scipy.linalg as sl
+    from reduction.balanced import proper_polynomial_split
+    p = _modal_system()
+    N = np.array([[0, 1.0], [0, 0]])
+    Ep, Ap = sl.block_diag(N, N, [[0.0]]), sl.block_diag(np.eye(2), np.eye(2), [[2.0]])
+    B2 = np.array([[0, 0], [-1, 0], [0, 0], [0, -1], [1, 1]]) * 1e-3
+    C2 = np.array([[1, 0, 0.5, 0, 1], [0, 0, 1, 0, 0]])
+    poly_true = DescriptorSystem(Ep, Ap, B2, C2, np.zeros((2, 2)))
+    rng = np.random.default_rng(5)
+    n = p.order + 5
+    Ql, Qr = sl.qr(rng.normal(size=(n, n)))[0], sl.qr(rng.normal(size=(n, n)))[0]
+    full = DescriptorSystem(Ql @ sl.block_diag(p.E, Ep) @ Qr, Ql @ sl.block_diag(p.A, Ap) @ Qr,
+                            Ql @ np.vstack([p.B, B2]), np.hstack([p.C, C2]) @ Qr, np.zeros((2, 2)))
+    assert not full.e_invertible
+    f = np.logspace(-1, 4, 60)
+    truth = p.freqresp(f) + poly_true.freqresp(f, method="dense")
+    proper, poly = proper_polynomial_split(full)
+    assert proper.order == p.order and poly.order == 5   # all infinite eigenvalues
+    np.testing.assert_allclose(proper.freqresp(f) + poly.freqresp(f, method="dense"), truth,
+                               atol=1e-9 * np.abs(truth).max())
+    res = balanced_truncation(full, order=8)
+    assert res.polynomial_order == 5 and res.achieved_error <= res.bound
+    Hr = res.reduced.freqresp(f, method="dense")
+    err = np.linalg.svd(truth - Hr, compute_uv=False)[:, 0]
+    assert err.max() <= res.bound * (1 + 1e-6)
+    # the growing part (s * 1e-3 at 10 MHz is 6e4) is there exactly: the error stays bounded
+    fh = np.array([1e7])
+    Hh = p.freqresp(fh) + poly_true.freqresp(fh, method="dense")
+    assert np.abs(Hh).max() > 100 * res.bound
+    assert np.abs(Hh - res.reduced.freqresp(fh, method="dense")).max() <= res.bound
+
+
+def test_an_unstable_band_truncation_falls_back_to_the_stable_variant(cubes):
+    """Gawronski-Juang truncation of 40m-cubes to 17 states in 5-50 Hz is unstable; the
+    result is the stability-preserving variant, never an unstable model."""
+    from reduction.balanced import _band_factor, _project
+    A = np.linalg.solve(cubes.E, cubes.A)
+    lam, V = np.linalg.eig(A)
+    W = np.linalg.inv(V)
+    bw = (2 * np.pi * 5, 2 * np.pi * 50)
+    red, _, _ = _project(A, np.linalg.solve(cubes.E, cubes.B), cubes.C, cubes.D,
+                         _band_factor(lam, V, W, np.linalg.solve(cubes.E, cubes.B), bw),
+                         _band_factor(lam, W.T, V.T, cubes.C.T, bw), 17, None, None, "truncate", cubes)
+    assert not red.is_stable()
+    res = balanced_truncation(cubes, order=17, band=(5, 50))
+    assert res.variant == "gugercin-antoulas" and res.reduced.is_stable()
+    assert res.band_error <= res.achieved_error * (1 + 1e-12)
