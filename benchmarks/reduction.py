@@ -3,7 +3,9 @@
 Realizations of chains of four-pole stages (72, 288, 600 states), all ground inputs
 to all outputs, reduced to 20 states. Time (median of repeats), the a-priori bound and the
 achieved H-infinity error of each (errors measured by the same hinf_norm on the error
-system). pyMOR is not installed on the test machine; its BTReductor is not compared here.
+system), and pyMOR's BTReductor (default solvers, dense or sparse as pyMOR chooses) when
+pyMOR is installed (``pip install pymor``; it is not a dependency). Our time includes
+computing the achieved error; the column "ours w/o err" is the reduction alone.
 
 Run: ``python benchmarks/reduction.py``
 """
@@ -40,19 +42,87 @@ def ab09ad(sys_, order):
                             None, sys_.inputs, sys_.outputs), hsv
 
 
+class _Warnings:
+    """Counts the warnings pyMOR logs (it reports a non-converged solver only there)."""
+
+    def __init__(self):
+        import logging
+
+        class H(logging.Handler):
+            def __init__(self, outer):
+                super().__init__(logging.WARNING)
+                self.outer = outer
+
+            def emit(self, record):
+                self.outer.count += 1
+
+        self.count = 0
+        from pymor.core.logger import set_log_levels
+        set_log_levels({"pymor": "WARNING"})
+        logging.getLogger("pymor").addHandler(H(self))
+        for name in list(logging.root.manager.loggerDict):
+            if name.startswith("pymor"):
+                lg = logging.getLogger(name)
+                lg.propagate = True
+                for h in list(lg.handlers):
+                    if not isinstance(h, H):
+                        lg.removeHandler(h)
+
+
+def pymor_bt(sys_, order):
+    import scipy.sparse as sp
+    from pymor.models.iosys import LTIModel
+    from pymor.reductors.bt import BTReductor
+
+    fom = LTIModel.from_matrices(sp.csc_matrix(sys_.A), np.array(sys_.B), np.array(sys_.C), np.array(sys_.D),
+                                 sp.csc_matrix(sys_.E))
+    rom = BTReductor(fom).reduce(r=order)
+    A, B, C, D, E = rom.to_matrices()
+    E = np.eye(A.shape[0]) if E is None else E
+    return DescriptorSystem(E, A, B, C, sys_.D, None, sys_.inputs, sys_.outputs)
+
+
+def pymor_error(sys_, red):
+    from reduction.balanced import ReductionError  # noqa: F401
+    try:
+        if not red.is_stable():
+            return "unstable"
+        return f"{hinf_norm(error_system(sys_, red))[0]:.4g}"
+    except Exception as exc:      # report, do not hide
+        return f"failed ({type(exc).__name__})"
+
+
 def main():
     r = 20
     print(f"reduction to {r} states")
-    print(f"{'states':>6} {'ours (s)':>9} {'AB09AD (s)':>10} {'AB09AD/ours':>11} {'bound':>10} "
-          f"{'err ours':>10} {'err AB09AD':>10}")
-    for sys_ in (realize(example("40m-cubes")), realize(chain(12)), realize(chain(25))):
+    try:
+        import pymor  # noqa: F401
+        have_pymor = True
+    except ImportError:
+        have_pymor = False
+    print(f"{'states':>6} {'ours (s)':>9} {'w/o err':>8} {'AB09AD (s)':>10} {'AB09AD/ours':>11} "
+          f"{'pyMOR (s)':>9} {'pyMOR/ours':>10} {'bound':>10} {'err ours':>10} {'err AB09AD':>10} {'err pyMOR':>16}")
+    import reduction.balanced as rb
+    for sys_ in (realize(example("40m-cubes")), realize(chain(12)), realize(chain(25)), realize(chain(50))):
         reps = 3 if sys_.order < 500 else 1
         res, t = median_time(lambda: balanced_truncation(sys_, order=r), reps)
+        real_hinf = rb.hinf_norm
+        rb.hinf_norm = lambda *a, **k: (0.0, 0.0)       # time the reduction alone
+        try:
+            _, t0 = median_time(lambda: balanced_truncation(sys_, order=r), reps)
+        finally:
+            rb.hinf_norm = real_hinf
         (red2, _), t2 = median_time(lambda: ab09ad(sys_, r), reps)
         e2 = hinf_norm(error_system(sys_, red2))[0]
-        print(f"{sys_.order:6d} {t:9.3f} {t2:10.3f} {t2 / t:11.2f} {res.bound:10.4g} "
-              f"{res.achieved_error:10.4g} {e2:10.4g}")
-    print("ours includes computing the achieved error (one H-infinity norm of the error system)")
+        tp, ep = float("nan"), "-"
+        if have_pymor:
+            warned = _Warnings()
+            red3, tp = median_time(lambda: pymor_bt(sys_, r), 1)
+            ep = pymor_error(sys_, red3) + (f" ({warned.count} warn)" if warned.count else "")
+        print(f"{sys_.order:6d} {t:9.3f} {t0:8.3f} {t2:10.3f} {t2 / t:11.2f} {tp:9.2f} {tp / t:10.1f} "
+              f"{res.bound:10.4g} {res.achieved_error:10.4g} {e2:10.4g} {ep:>16}")
+    print("ours includes computing the achieved error (one H-infinity norm of the error system); "
+          "'w/o err' is the reduction alone")
 
 
 if __name__ == "__main__":

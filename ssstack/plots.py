@@ -113,3 +113,32 @@ def noise_plot(budget, sensors=None, ax=None):
     ax.legend(fontsize="small")
     fig.tight_layout()
     return fig
+
+
+def reduced_bode(f_hz, full, reduced, names, *, title: str = "", unit: str = "", ax=None):
+    """Magnitudes of the full and the reduced model and of their difference.
+
+    Parameters
+    ----------
+    f_hz : (nf,) array
+    full, reduced : (nf, k) complex arrays
+        The responses of the k TFs ``names`` (e.g. the direct solve and the reduced model).
+    """
+    plt = _plt()
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(7, 4.5))
+    else:
+        fig = ax.figure
+    full, reduced = np.atleast_2d(np.asarray(full).T).T, np.atleast_2d(np.asarray(reduced).T).T
+    for k, name in enumerate(names):
+        line, = ax.loglog(f_hz, np.abs(full[:, k]), lw=2, alpha=0.6, label=f"{name} full")
+        ax.loglog(f_hz, np.abs(reduced[:, k]), "--", color=line.get_color(), label=f"{name} reduced")
+        ax.loglog(f_hz, np.abs(full[:, k] - reduced[:, k]), ":", color=line.get_color(), label=f"{name} |difference|")
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel(f"magnitude ({unit})" if unit else "magnitude")
+    if title:
+        ax.set_title(title, fontsize="medium")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize="x-small", ncol=2)
+    fig.tight_layout()
+    return fig

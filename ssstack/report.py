@@ -34,7 +34,66 @@ def _png(fig) -> bytes:
     return buf.getvalue()
 
 
-def write_report(stack: Stack, out, *, fmin: float = 0.1, fmax: float = 1000.0, n: int = 600) -> Report:
+def _figure(tmp, out, figures, fname, fig, alt, caption):
+    data = _png(fig)
+    (tmp / fname).write_bytes(data)
+    figures.append(out / fname)
+    return (f'<figure><img alt="{html.escape(alt)}" src="data:image/png;base64,'
+            f'{base64.b64encode(data).decode()}"><figcaption>{html.escape(caption)}</figcaption></figure>')
+
+
+def _analysis_sections(stack, frf, tmp, out, figures, tol):
+    """Reduced model (Hankel singular values, reduced vs full), SVD worst case and ground-noise budget."""
+    from reduction.balanced import balanced_truncation
+    from reduction.norms import sigma
+
+    from .fitted import fit_springs
+    from .noise import noise_budget
+    from .plots import hsv_plot, noise_plot, reduced_bode, sigma_plot
+    from .realization import realize
+
+    parts = []
+    f = frf.freq_hz
+    sys_ = realize(fit_springs(stack)[0])
+    res = balanced_truncation(sys_, tol=tol, method="matchdc")
+    blocks = [_figure(tmp, out, figures, "reduction-hsv.png", hsv_plot(res), "Hankel singular values",
+                      f"Hankel singular values of the {res.full_order}-state realization; {res.order} kept")]
+    names = frf.names[:3]
+    full = np.stack([frf.tf(n) for n in names], axis=1)
+    Hr = res.reduced.freqresp(f)
+    red = np.stack([Hr[:, res.reduced.outputs.index(stack.resolve_tf(n).sensor),
+                       res.reduced.inputs.index(stack.resolve_tf(n).excitation)] for n in names], axis=1)
+    blocks.append(_figure(tmp, out, figures, "reduction-bode.png",
+                          reduced_bode(f, full, red, names, title=f"{stack.name}: direct solve vs order {res.order}"),
+                          "reduced vs full", "direct solve (full) against the reduced model"))
+    parts.append(f"<h2>Reduced model (balanced truncation matching DC, tolerance {tol:g} of the H-infinity "
+                 "norm: the error is absolute, so small TFs need a small tolerance)</h2>"
+                 f"<p>Order {res.order} of {res.full_order}; a-priori bound {res.bound:.4g}, achieved "
+                 f"H-infinity error {res.achieved_error:.4g} (all inputs to all outputs, SI units).</p>"
+                 + "\n".join(blocks))
+    ground = [d for d in ("x_g", "y_g", "z_g") if d in sys_.inputs]
+    sig = []
+    if ground:
+        import matplotlib.pyplot as plt
+        fig, ax = plt.subplots(figsize=(7, 4.5))
+        for out_name in sys_.outputs:
+            smax, smin = sigma(sys_, f, inputs=ground, outputs=[out_name])
+            sigma_plot(f, smax, None, label=f"{stack.name} {out_name}", unit="m/m", ax=ax)
+        ax.set_title(f"isotropic ground ({', '.join(ground)}) to each sensor", fontsize="medium")
+        fig.tight_layout()
+        sig.append(_figure(tmp, out, figures, "sigma.png", fig, "SVD worst case",
+                           "SVD worst case: sigma_max of the ground block to each sensor"))
+        fn = np.geomspace(0.1, 10.0, 300)       # where Peterson's models are defined (periods 0.1 s and up)
+        nb = noise_budget(stack, fn)
+        sig.append(_figure(tmp, out, figures, "noise-budget.png", noise_plot(nb), "ground-noise budget",
+                           "sensor ASDs under Peterson's new low-noise model (NLNM) on every translational "
+                           "ground DOF, 0.1-10 Hz"))
+        parts.append("<h2>Worst case and ground-noise budget</h2>" + "\n".join(sig))
+    return "\n".join(parts)
+
+
+def write_report(stack: Stack, out, *, fmin: float = 0.1, fmax: float = 1000.0, n: int = 600,
+                 tol: float = 1e-4) -> Report:
     """Write the report of ``stack`` into directory ``out`` (replaced whole, never partial).
 
     The page is self-contained (figures embedded); the PNGs are also written beside it.
@@ -61,7 +120,8 @@ def write_report(stack: Stack, out, *, fmin: float = 0.1, fmax: float = 1000.0, 
         notes = "".join(f"<li>{html.escape(s)}</li>" for s in stack.notes)
         bodies = "".join(f"<tr><td>{html.escape(b.name)}</td><td>{b.mass:.4g}</td>"
                          f"<td>{', '.join(f'{c * 1e3:.1f}' for c in b.cm)}</td></tr>" for b in stack.bodies)
-        page = _PAGE.format(
+        analysis = _analysis_sections(stack, frf, tmp, out, figures, tol)
+        page = _PAGE.format(analysis=analysis,
             name=html.escape(stack.name), description=html.escape(stack.description),
             nb=len(stack.bodies), ns=len(stack.springs), rows=rows, figures="\n".join(blocks),
             notes=notes or "<li>none</li>", bodies=bodies, fmin=fmin, fmax=fmax)
@@ -91,6 +151,7 @@ figure{{display:inline-block;margin:0.5em}}img{{max-width:28em}}</style></head>
 {rows}</table>
 <h2>Transfer functions ({fmin:g}–{fmax:g} Hz, direct frequency solve)</h2>
 {figures}
+{analysis}
 <h2>Assumptions</h2><ul>{notes}</ul>
 <p><small>Made by ssstack.</small></p></body></html>
 """
