@@ -42,33 +42,6 @@ def ab09ad(sys_, order):
                             None, sys_.inputs, sys_.outputs), hsv
 
 
-class _Warnings:
-    """Counts the warnings pyMOR logs (it reports a non-converged solver only there)."""
-
-    def __init__(self):
-        import logging
-
-        class H(logging.Handler):
-            def __init__(self, outer):
-                super().__init__(logging.WARNING)
-                self.outer = outer
-
-            def emit(self, record):
-                self.outer.count += 1
-
-        self.count = 0
-        from pymor.core.logger import set_log_levels
-        set_log_levels({"pymor": "WARNING"})
-        logging.getLogger("pymor").addHandler(H(self))
-        for name in list(logging.root.manager.loggerDict):
-            if name.startswith("pymor"):
-                lg = logging.getLogger(name)
-                lg.propagate = True
-                for h in list(lg.handlers):
-                    if not isinstance(h, H):
-                        lg.removeHandler(h)
-
-
 def pymor_bt(sys_, order):
     import scipy.sparse as sp
     from pymor.models.iosys import LTIModel
@@ -96,7 +69,8 @@ def main():
     r = 20
     print(f"reduction to {r} states")
     try:
-        import pymor  # noqa: F401
+        from pymor.core.logger import set_log_levels
+        set_log_levels({"pymor": "WARNING"})       # its warnings (e.g. ADI not converged) still print
         have_pymor = True
     except ImportError:
         have_pymor = False
@@ -116,9 +90,8 @@ def main():
         e2 = hinf_norm(error_system(sys_, red2))[0]
         tp, ep = float("nan"), "-"
         if have_pymor:
-            warned = _Warnings()
-            red3, tp = median_time(lambda: pymor_bt(sys_, r), 1)
-            ep = pymor_error(sys_, red3) + (f" ({warned.count} warn)" if warned.count else "")
+            red3, tp = median_time(lambda: pymor_bt(sys_, r), 1)    # its warnings print above the row
+            ep = pymor_error(sys_, red3)
         print(f"{sys_.order:6d} {t:9.3f} {t0:8.3f} {t2:10.3f} {t2 / t:11.2f} {tp:9.2f} {tp / t:10.1f} "
               f"{res.bound:10.4g} {res.achieved_error:10.4g} {e2:10.4g} {ep:>16}")
     print("ours includes computing the achieved error (one H-infinity norm of the error system); "
