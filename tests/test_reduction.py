@@ -226,3 +226,18 @@ def test_an_unstable_band_truncation_falls_back_to_the_stable_variant(cubes):
     res = balanced_truncation(cubes, order=17, band=(5, 50))
     assert res.variant == "gugercin-antoulas" and res.reduced.is_stable()
     assert res.band_error <= res.achieved_error * (1 + 1e-12)
+
+
+def test_done_when_mit_stack_a_reduced_model_is_within_the_printed_bound(tmp_path):
+    """Issue #5: `ssstack reduce mit-stack-a --tol 0.01 --out r.npz --json`, checked by anyone
+    from the npz and `ssstack ss` (here: a dense grid of plain numpy evaluations)."""
+    r = subprocess.run([sys.executable, "-m", "ssstack.cli", "reduce", "mit-stack-a", "--tol", "0.01", "--out",
+                        str(tmp_path / "r.npz"), "--json"], capture_output=True, text=True, check=True)
+    data = json.loads(r.stdout)
+    subprocess.run([sys.executable, "-m", "ssstack.cli", "ss", "mit-stack-a", "--out", str(tmp_path / "full.npz")],
+                   capture_output=True, text=True, check=True)
+    full, red = DescriptorSystem.from_npz(tmp_path / "full.npz"), DescriptorSystem.from_npz(tmp_path / "r.npz")
+    f = np.concatenate([[0.0], np.logspace(-2, 4, 600)])
+    err = np.linalg.svd(full.freqresp(f) - red.freqresp(f, method="dense"), compute_uv=False)[:, 0]
+    assert err.max() <= data["bound"] and err.max() <= data["achieved_error"] * (1 + 1e-9)
+    assert data["order"] < 40 and data["full_order"] == 1092
