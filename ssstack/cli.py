@@ -78,10 +78,71 @@ def _parser() -> argparse.ArgumentParser:
     nz.add_argument("--pendulum", metavar="SENSOR", help="add a test mass hung from this sensor's point")
     nz.add_argument("--pendulum-length", type=float, default=1.0, help="m (default 1)")
     nz.add_argument("--out", metavar="FILE.csv")
+    pd = sub.add_parser("pad", help="axial and shear stiffness of a bonded pad by finite elements")
+    pd.add_argument("--shape", required=True, choices=("cylinder", "cone", "block", "pyramid"))
+    for flag, what in (("--diameter", "cylinder diameter"), ("--d-bottom", "cone/pyramid size at the fixed base"),
+                       ("--d-top", "cone/pyramid size at the moving plate"), ("--width", "block width"),
+                       ("--depth", "block depth"), ("--height", "pad height"), ("--hole", "central hole diameter")):
+        pd.add_argument(flag, metavar="LENGTH", help=f"{what} (m, or a unit string such as '2 in')")
+    pd.add_argument("--E", required=True, metavar="MODULUS", help="Young's modulus (Pa, or e.g. '13.59 MPa')")
+    pd.add_argument("--nu", required=True, type=float, help="Poisson ratio (up to 0.5)")
+    pd.add_argument("--mesh", type=int, default=None, help="elements through the height (default 16; 4 for 3D shapes)")
+    pd.add_argument("--k-axial", metavar="STIFFNESS",
+                    help="calibrate: find E so that the axial stiffness is this (e.g. '1709.1 lbf/in')")
+    pd.add_argument("--json", action="store_true")
     r = sub.add_parser("report", help="modes table, Bode plots and an HTML summary")
     r.add_argument("stack", nargs="?", default="40m-cubes")
     r.add_argument("--out", default="ssstack-report", metavar="DIR")
     return p
+
+
+def _pad(args) -> int:
+    from elastomers.pad_fe import PadError, PadGeometry, calibrate_modulus, default_mesh, pad_stiffness
+
+    from . import units
+
+    def q(flag, value, kind):
+        try:
+            return units.quantity(value, kind)
+        except units.QuantityError as exc:
+            raise SsstackError(f"--{flag}: {exc}") from None
+
+    L = {}
+    for name in ("diameter", "d_bottom", "d_top", "width", "depth", "height", "hole"):
+        v = getattr(args, name)
+        if v is not None:
+            L[name] = q(name.replace("_", "-"), v, "length")
+    if "height" not in L:
+        raise SsstackError("--height is required")
+    need = {"cylinder": ("diameter",), "cone": ("d_bottom", "d_top"), "pyramid": ("d_bottom", "d_top"),
+            "block": ("width", "depth")}[args.shape]
+    for name in need:
+        if name not in L:
+            raise SsstackError(f"--shape {args.shape} needs --{name.replace('_', '-')}")
+    extra = set(L) - set(need) - {"height", "hole"}
+    if extra:
+        raise SsstackError(f"--shape {args.shape} does not take --{sorted(extra)[0].replace('_', '-')}")
+    if "diameter" in L:
+        L["d_bottom"] = L["d_top"] = L.pop("diameter")
+    E = q("E", args.E, "pressure")
+    try:
+        geom = PadGeometry(args.shape, **L)
+        mesh = args.mesh or default_mesh(geom)
+        if not 2 <= mesh <= 200:
+            raise SsstackError(f"--mesh must be between 2 and 200, got {mesh}")
+        if args.k_axial is not None:
+            res = calibrate_modulus(geom, q("k-axial", args.k_axial, "stiffness"), args.nu, mesh=mesh)
+        else:
+            res = pad_stiffness(geom, E, args.nu, mesh=mesh)
+    except PadError as exc:
+        raise SsstackError(str(exc)) from None
+    if args.json:
+        print(json.dumps(res.to_json()))
+    else:
+        print(f"{args.shape} pad, shape factor {geom.shape_factor():.3g}: k_axial {res.k_axial:.6g} N/m, "
+              f"k_shear {res.k_shear:.6g} N/m (ratio {res.k_shear / res.k_axial:.4f}) at E {res.E:.6g} Pa, "
+              f"nu {res.nu:g}; {res.method}, {res.mesh} elements through the height")
+    return 0
 
 
 def _frequencies(args) -> np.ndarray:
@@ -102,6 +163,8 @@ def run(argv=None) -> int:
         return 0
     if args.command == "fit-stiffness":
         return _fit_stiffness(args)
+    if args.command == "pad":
+        return _pad(args)
     stack = load(args.stack)
     if args.command == "modes":
         from .modes import modes

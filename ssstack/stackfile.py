@@ -32,7 +32,9 @@ _TOP_KEYS = {"stack", "stiffness", "spring_type", "body", "node", "spring", "exc
 _STACK_KEYS = {"name", "description", "notes", "ground_reference", "tfs"}
 _BODY_KEYS = {"name", "mass", "cm", "inertia", "shape", "density", "outline"}
 _AXIS_KEYS = {"k", "kx", "ky", "kz", "c", "cx", "cy", "cz", "eta", "eta_x", "eta_y", "eta_z"}
-_SPRING_KEYS = {"name", "between", "at", "at_a", "at_b", "frame", "type"} | _AXIS_KEYS
+_SPRING_KEYS = {"name", "between", "at", "at_a", "at_b", "frame", "type", "pad"} | _AXIS_KEYS
+_PAD_KEYS = {"shape", "height", "diameter", "d_bottom", "d_top", "width", "depth", "hole", "E", "nu", "mesh",
+             "frequency_dependence"}
 _EXC_KEYS = {"name", "ground", "body", "at", "force", "moment"}
 _SENSOR_KEYS = {"name", "body", "dof", "at", "direction", "rotation", "quantity"}
 
@@ -291,12 +293,15 @@ class _Reader:
             pb = self.vec(d["at_b"], "length", f"{key}.at_b")
         else:
             raise self.error(f"{key}.at", "missing (the attachment point, or at_a and at_b)")
+        pad_k = self.pad(d["pad"], f"{key}.pad", d) if "pad" in d else None
         axes = []
         for i, ax in enumerate("xyz"):
             k = self.axis_value(d, "k", f"k{ax}", i, key)
+            if pad_k is not None:
+                k = None
             c = self.axis_value(d, "c", f"c{ax}", i, key)
             eta = self.axis_value(d, "eta", f"eta_{ax}", i, key)
-            stiff = self.stiffness(k[0], k[1]) if k else Constant(0.0)
+            stiff = self.stiffness(k[0], k[1]) if k else (pad_k[i] if pad_k else Constant(0.0))
             damp = self.q(c[0], "damping", c[1]) if c else 0.0
             loss = self.q(eta[0], "dimensionless", eta[1]) if eta else 0.0
             for v, (kk, what) in ((damp, c or ("", "")), (loss, eta or ("", ""))):
@@ -310,6 +315,51 @@ class _Reader:
             except units.QuantityError as exc:
                 raise self.error(f"{key}.frame", str(exc)) from None
         return self.build(key, Spring, name, between[0], between[1], pa, pb, tuple(axes), frame)
+
+    def pad(self, value, key: str, spring: dict):
+        """Stiffness models (x, y, z) of a pad from its geometry and material: shear on the
+        spring's local x and y, axial on z (``elastomers.pad_fe``)."""
+        from elastomers.pad_fe import PadError, PadGeometry, pad_stiffness
+
+        if not isinstance(value, dict):
+            raise self.error(key, "expected a table: {shape, height, diameter | d_bottom, d_top | width, depth, E, nu}")
+        for k in ("k", "kx", "ky", "kz"):
+            if k in spring:
+                raise self.error(f"{key[:-4]}.{k}", "give either a pad (stiffness from geometry) or k")
+        self.keys(value, _PAD_KEYS, key)
+        for k in ("shape", "height", "E", "nu"):
+            if k not in value:
+                raise self.error(f"{key}.{k}", "missing (a pad needs shape, height, E and nu, and its sizes)")
+        shape = value["shape"]
+        L = {k: self.q(value[k], "length", f"{key}.{k}") for k in ("height", "diameter", "d_bottom", "d_top", "width",
+                                                                  "depth", "hole") if k in value}
+        if "diameter" in L:
+            if "d_bottom" in L or "d_top" in L:
+                raise self.error(f"{key}.diameter", "give diameter (cylinder) or d_bottom and d_top (cone)")
+            L["d_bottom"] = L["d_top"] = L.pop("diameter")
+        E = self.q(value["E"], "pressure", f"{key}.E")
+        nu = self.q(value["nu"], "dimensionless", f"{key}.nu")
+        mesh = value.get("mesh", None)
+        if mesh is not None and (not isinstance(mesh, int) or isinstance(mesh, bool) or not 2 <= mesh <= 200):
+            raise self.error(f"{key}.mesh", f"expected an integer from 2 to 200 (elements through the height), got {mesh!r}")
+        try:
+            geom = PadGeometry(str(shape), **L)
+            ps = pad_stiffness(geom, E, nu, mesh=mesh)
+        except PadError as exc:
+            raise self.error(key, str(exc)) from None
+        dep = value.get("frequency_dependence", "none")
+        if dep == "none":
+            return (Constant(ps.k_shear), Constant(ps.k_shear), Constant(ps.k_axial))
+        if dep == "viton-table1":
+            return (viton_table(ps.k_shear), viton_table(ps.k_shear), viton_table(ps.k_axial))
+        if isinstance(dep, dict) and set(dep) == {"ref"}:
+            base = self.stiffness(dep, f"{key}.frequency_dependence")
+            k0 = abs(base.dc())
+            if not k0 > 0:
+                raise self.error(f"{key}.frequency_dependence", "the referenced model has zero DC stiffness")
+            return tuple(base.scaled(k / k0) for k in (ps.k_shear, ps.k_shear, ps.k_axial))
+        raise self.error(f"{key}.frequency_dependence",
+                         f"expected 'none', 'viton-table1' or {{ref = NAME}} (a [stiffness] model, normalised at DC), got {dep!r}")
 
     def axis_value(self, d, all_key, one_key, i, key):
         """The value for axis ``i`` from ``kx``-style or ``k = [x, y, z]``-style keys."""
