@@ -431,3 +431,22 @@ def shape_factor_compression_modulus(E: float, nu: float, S: float, k: float = 1
         return Ec
     K = E / (3 * (1 - 2 * nu))
     return 1 / (1 / Ec + 1 / K)
+
+
+def stiffness_models(geom: PadGeometry, nu: float, modulus, *, mesh: int | None = None):
+    """The pad's shear and axial stiffness models from a frequency-dependent complex
+    Young's modulus.
+
+    Parameters
+    ----------
+    modulus : elastomers.models.StiffnessModel
+        Any model (table, four-pole, fractional, rational ...) whose values are the complex
+        Young's modulus in Pa. The fine model is linear in the modulus, so the stiffness
+        models are the modulus model scaled by the stiffness per unit modulus (one solve).
+
+    Returns
+    -------
+    (k_shear, k_axial) : StiffnessModel
+    """
+    ps = pad_stiffness(geom, 1.0, nu, mesh=mesh)
+    return modulus.scaled(ps.per_modulus_shear), modulus.scaled(ps.per_modulus_axial)

@@ -169,3 +169,15 @@ frequency_dependence = "viton-table1"
     p.write_text(text.replace('E = "13.59 MPa"', 'E = "13.59 kg"'))
     with pytest.raises(StackFileError, match=r"spring\[0\] 'p1'\.pad\.E: .*expected a pressure"):
         read_stack(p)
+
+
+def test_frequency_dependent_pad_from_a_complex_modulus():
+    """E(f) = 13.59 MPa (k1 + i k2) of VITON Table 1: the axial stiffness is the table scaled
+    by the stiffness per unit modulus, at every frequency."""
+    from elastomers.pad_fe import stiffness_models
+    from elastomers.viton import viton_table
+    ks, ka = stiffness_models(CONE, 0.499, viton_table(13.59e6), mesh=16)
+    f = np.array([0.0, 1.0, 10.0, 100.0])
+    unit = pad_stiffness(CONE, 1.0, 0.499, mesh=16)
+    np.testing.assert_allclose(ka.at(f), viton_table(13.59e6 * unit.per_modulus_axial).at(f), rtol=1e-12)
+    np.testing.assert_allclose(ks.at(f) / ka.at(f), unit.k_shear / unit.k_axial, rtol=1e-12)
