@@ -186,6 +186,47 @@ class FourPole(StiffnessModel):
         return {"model": "four-pole", "k1": self.k1, "k2": self.k2, "c": self.c}
 
 
+@dataclass(frozen=True)
+class DampingScaled(StiffnessModel):
+    """A model whose dissipative (imaginary) part is multiplied by ``factor`` at every
+    frequency, its storage (real) part unchanged: damping higher or lower than modelled.
+
+    Parameters
+    ----------
+    base : StiffnessModel
+    factor : float
+        Positive.
+    """
+
+    base: StiffnessModel
+    factor: float
+    kind = "damping-scaled"
+
+    def __post_init__(self):
+        f = float(self.factor)
+        if not (np.isfinite(f) and f > 0):
+            raise ValueError(f"damping factor must be positive, got {self.factor!r}")
+        object.__setattr__(self, "factor", f)
+
+    @property
+    def is_constant(self):
+        return self.base.is_constant
+
+    def at(self, f_hz):
+        k = np.asarray(self.base.at(f_hz), dtype=complex)
+        return k.real + 1j * self.factor * k.imag
+
+    def dc(self):
+        k = complex(self.base.dc())
+        return complex(k.real, self.factor * k.imag)
+
+    def scaled(self, factor):
+        return DampingScaled(self.base.scaled(factor), self.factor)
+
+    def to_dict(self):
+        return {"model": "damping-scaled", "factor": self.factor, "base": self.base.to_dict()}
+
+
 def model_from_dict(d: dict) -> StiffnessModel:
     """Rebuild a model from :meth:`StiffnessModel.to_dict` output (SI numbers)."""
     kind = d.get("model")
@@ -204,4 +245,6 @@ def model_from_dict(d: dict) -> StiffnessModel:
 
         return RationalStiffness(d["d"], d["e"], tuple(complex(a, b) for a, b in d["poles"]),
                                  tuple(complex(a, b) for a, b in d["residues"]))
+    if kind == "damping-scaled":
+        return DampingScaled(model_from_dict(d["base"]), d["factor"])
     raise ValueError(f"unknown stiffness model '{kind}'")

@@ -29,6 +29,19 @@ def _vec3(v, what: str) -> tuple[float, float, float]:
     return a
 
 
+def _uff(v, what: str):
+    """``(node, direction)`` of a UFF 58 file (direction +-1..6: x, y, z, rx, ry, rz), or None."""
+    if v is None:
+        return None
+    try:
+        node, direction = (int(x) for x in v)
+    except (TypeError, ValueError):
+        raise StackError(f"{what}: uff must be [node, direction] (integers)") from None
+    if node < 0 or direction == 0 or abs(direction) > 6 or any(float(x) != int(x) for x in v):
+        raise StackError(f"{what}: uff must be [node >= 0, direction in +-1..6], got {list(v)}")
+    return (node, direction)
+
+
 @dataclass(frozen=True)
 class Body:
     """A rigid body with six DOFs at its centre of mass.
@@ -203,8 +216,10 @@ class GroundMotion:
 
     name: str
     dof: str
+    uff: tuple | None = None
 
     def __post_init__(self):
+        object.__setattr__(self, "uff", _uff(self.uff, f"excitation '{self.name}'"))
         if self.dof not in DOF_NAMES:
             raise StackError(f"excitation '{self.name}': ground dof must be one of {', '.join(DOF_NAMES)}")
 
@@ -218,8 +233,10 @@ class PointLoad:
     point: tuple[float, float, float]
     direction: tuple[float, float, float]
     kind: str = "force"
+    uff: tuple | None = None
 
     def __post_init__(self):
+        object.__setattr__(self, "uff", _uff(self.uff, f"excitation '{self.name}'"))
         if self.kind not in ("force", "moment"):
             raise StackError(f"excitation '{self.name}': kind must be 'force' or 'moment'")
         object.__setattr__(self, "point", _vec3(self.point, f"excitation '{self.name}': point"))
@@ -252,8 +269,10 @@ class Sensor:
     point: tuple[float, float, float]
     direction: tuple[float, float, float]
     quantity: str = "displacement"
+    uff: tuple | None = None
 
     def __post_init__(self):
+        object.__setattr__(self, "uff", _uff(self.uff, f"sensor '{self.name}'"))
         if self.kind not in ("point", "rotation"):
             raise StackError(f"sensor '{self.name}': kind must be 'point' or 'rotation'")
         if self.quantity not in QUANTITIES:
@@ -321,6 +340,7 @@ class Stack:
     description: str = ""
     notes: tuple[str, ...] = field(default=())
     nodes: tuple[Node, ...] = ()
+    measurement: tuple = ()
 
     def __post_init__(self):
         for name in ("bodies", "springs", "excitations", "sensors", "tfs", "notes", "nodes"):

@@ -125,7 +125,7 @@ def _check_nodes(asm: Assembly, stack: Stack, nm: int):
 def _check_restrained(M, Kr, stack: Stack):
     lam, vec = scipy.linalg.eigh(Kr, M)
     scale = max(abs(lam).max(), 1e-300)
-    bad = np.nonzero(lam <= 1e-10 * scale)[0]
+    bad = np.nonzero(lam <= 1e-12 * scale)[0]
     if len(bad):
         v = vec[:, bad[0]]
         e = np.abs(v * (M @ v)).reshape(len(stack.bodies), 6)

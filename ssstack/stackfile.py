@@ -16,27 +16,28 @@ from pathlib import Path
 import numpy as np
 
 from elastomers.fractional import FractionalZener
-from elastomers.models import Constant, FourPole, FrequencyTable, StiffnessModel
+from elastomers.models import Constant, DampingScaled, FourPole, FrequencyTable, StiffnessModel
 from elastomers.rational import RationalStiffness
 from elastomers.viton import viton_table
 
 from . import units
-from .errors import StackError, StackFileError
+from .errors import SsstackError, StackError, StackFileError
 from .geometry import AXIS_VECTORS, DOF_NAMES
 from .io_utils import atomic_write
 from .model import (GROUND, Axis, Body, GroundMotion, Node, PointLoad, Sensor, Spring, Stack,
                     TransferFunction)
 from .shapes import Box, Composite, Horseshoe
 
-_TOP_KEYS = {"stack", "stiffness", "spring_type", "body", "node", "spring", "excitation", "sensor"}
+_TOP_KEYS = {"stack", "stiffness", "spring_type", "body", "node", "spring", "excitation", "sensor", "measurement",
+             "extension"}
 _STACK_KEYS = {"name", "description", "notes", "ground_reference", "tfs"}
 _BODY_KEYS = {"name", "mass", "cm", "inertia", "shape", "density", "outline"}
 _AXIS_KEYS = {"k", "kx", "ky", "kz", "c", "cx", "cy", "cz", "eta", "eta_x", "eta_y", "eta_z"}
 _SPRING_KEYS = {"name", "between", "at", "at_a", "at_b", "frame", "type", "pad"} | _AXIS_KEYS
 _PAD_KEYS = {"shape", "height", "diameter", "d_bottom", "d_top", "width", "depth", "hole", "E", "nu", "mesh",
              "frequency_dependence"}
-_EXC_KEYS = {"name", "ground", "body", "at", "force", "moment"}
-_SENSOR_KEYS = {"name", "body", "dof", "at", "direction", "rotation", "quantity"}
+_EXC_KEYS = {"name", "ground", "body", "at", "force", "moment", "uff"}
+_SENSOR_KEYS = {"name", "body", "dof", "at", "direction", "rotation", "quantity", "uff"}
 
 
 class _Reader:
@@ -184,8 +185,15 @@ class _Reader:
                 pr.append(tuple(complex(a, b) for a, b in v))
             return self.build(key, RationalStiffness, self.q(d.get("d", 0.0), "stiffness", f"{key}.d"),
                               self.q(d.get("e", 0.0), "damping", f"{key}.e"), pr[0], pr[1])
+        if kind == "damping-scaled":
+            self.keys(d, {"model", "factor", "base"}, key)
+            for k in ("factor", "base"):
+                if k not in d:
+                    raise self.error(f"{key}.{k}", "missing (damping-scaled needs factor and base)")
+            base = self.stiffness(d["base"], f"{key}.base")
+            return self.build(key, DampingScaled, base, self.q(d["factor"], "dimensionless", f"{key}.factor"))
         raise self.error(f"{key}.model", f"unknown model {kind!r}; expected constant, table, "
-                                         "four-pole, viton-table1, fractional-zener or rational")
+                                         "four-pole, viton-table1, fractional-zener, rational or damping-scaled")
 
     # -- sections -------------------------------------------------------------
     def body(self, d: dict, key: str) -> Body:
@@ -375,6 +383,18 @@ class _Reader:
         return None
 
     def excitation(self, d: dict, key: str, bodies: set):
+        return self._with_uff(self._excitation({k: v for k, v in d.items() if k != "uff"}, key, bodies), d, key)
+
+    def sensor(self, d: dict, key: str, bodies: dict):
+        return self._with_uff(self._sensor({k: v for k, v in d.items() if k != "uff"}, key, bodies), d, key)
+
+    def _with_uff(self, obj, d, key):
+        if "uff" not in d:
+            return obj
+        import dataclasses
+        return self.build(f"{key} '{obj.name}'.uff", dataclasses.replace, obj, uff=d["uff"])
+
+    def _excitation(self, d: dict, key: str, bodies: set):
         self.keys(d, _EXC_KEYS, key)
         name = self.string(d, "name", key)
         key = f"{key} '{name}'"
@@ -396,7 +416,7 @@ class _Reader:
         point = self.vec(d.get("at", [0, 0, 0]), "length", f"{key}.at")
         return self.build(key, PointLoad, name, body, point, direction, kind)
 
-    def sensor(self, d: dict, key: str, bodies: dict):
+    def _sensor(self, d: dict, key: str, bodies: dict):
         self.keys(d, _SENSOR_KEYS, key)
         name = self.string(d, "name", key)
         key = f"{key} '{name}'"
@@ -484,8 +504,41 @@ class _Reader:
         sensors = [self.sensor(self.table(s, f"sensor[{i}]"), f"sensor[{i}]", names)
                    for i, s in enumerate(self.array(data, "sensor"))]
         tfs = self.tfs(head.get("tfs", []), "stack.tfs")
-        return self.build("", Stack, name, tuple(bodies), tuple(springs), tuple(excitations),
-                          tuple(sensors), tfs, ref, description, tuple(notes), tuple(nodes))
+        meas = []
+        for i, m in enumerate(self.array(data, "measurement")):
+            meas.append(self.effect(self.table(m, f"measurement[{i}]"), f"measurement[{i}]", measurement=True))
+        stack = self.build("", Stack, name, tuple(bodies), tuple(springs), tuple(excitations),
+                           tuple(sensors), tfs, ref, description, tuple(notes), tuple(nodes), tuple(meas))
+        from .effects import extend
+        for i, x in enumerate(self.array(data, "extension")):
+            key = f"extension[{i}]"
+            eff = self.effect(self.table(x, key), key, measurement=False)
+            stack = self.build(key, extend, stack, eff)
+        return stack
+
+    def effect(self, d: dict, key: str, measurement: bool):
+        """A catalogue effect (:mod:`ssstack.effects`): measurement ones under [[measurement]],
+        physics ones under [[extension]] (applied to the stack as it is read). SI numbers."""
+        from .effects import CAUSES, effect_from_dict, is_measurement
+
+        cause = d.get("cause")
+        if cause not in CAUSES:
+            raise self.error(f"{key}.cause", f"expected one of {', '.join(CAUSES)}, got {cause!r}")
+        cls = CAUSES[cause]
+        self.keys(d, set(cls.__dataclass_fields__) | {"cause"}, key)
+        if getattr(cls, "measurement", False) != measurement:
+            where = "[[measurement]]" if not measurement else "[[extension]]"
+            raise self.error(f"{key}.cause", f"'{cause}' is a {'measurement' if not measurement else 'physics'} "
+                                             f"effect: put it under {where}")
+        try:
+            eff = effect_from_dict(d)
+            for k, v in d.items():
+                if isinstance(v, (int, float)) and not isinstance(v, bool) and not np.isfinite(v):
+                    raise ValueError(f"{k} must be finite")
+        except (SsstackError, ValueError) as exc:
+            raise self.error(key, str(exc)) from None
+        assert is_measurement(eff) == measurement
+        return eff
 
     def array(self, data, key):
         v = data.get(key, [])
@@ -568,6 +621,8 @@ def stack_to_dict(stack: Stack) -> dict:
             excitations.append({"name": e.name, "ground": e.dof})
         else:
             excitations.append({"name": e.name, "body": e.body, "at": list(e.point), e.kind: list(e.direction)})
+        if e.uff is not None:
+            excitations[-1]["uff"] = list(e.uff)
     sensors = []
     for s in stack.sensors:
         d = {"name": s.name, "body": s.body}
@@ -577,6 +632,8 @@ def stack_to_dict(stack: Stack) -> dict:
             d["at"], d["direction"] = list(s.point), list(s.direction)
         if s.quantity != "displacement":
             d["quantity"] = s.quantity
+        if s.uff is not None:
+            d["uff"] = list(s.uff)
         sensors.append(d)
     out = {"stack": head, "body": bodies}
     if stack.nodes:
@@ -584,6 +641,9 @@ def stack_to_dict(stack: Stack) -> dict:
     for k, v in (("spring", springs), ("excitation", excitations), ("sensor", sensors)):
         if v:
             out[k] = v
+    if stack.measurement:
+        from .effects import effect_to_dict
+        out["measurement"] = [effect_to_dict(e) for e in stack.measurement]
     return out
 
 

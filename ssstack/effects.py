@@ -1,0 +1,460 @@
+"""The catalogue of causes: model extensions with physical parameters.
+
+Each cause of a model-vs-measurement difference that the seeds name is a real extension,
+either of the stack's physics (a changed copy of the :class:`~ssstack.model.Stack`) or of the
+measurement (how a measured TF differs from the stack's TF):
+
+========================  ===========  ==========================================================
+cause                     kind         what it is
+========================  ===========  ==========================================================
+``internal_resonance``    physics      an internal mode of a body: a modal mass on a spring
+                                       (frequency, damping ratio, modal mass, direction, point),
+                                       taken out of the body's rigid mass
+``stiffness_scale``       physics      elastomers' complex stiffness off by a factor
+``damping_scale``         physics      elastomers' dissipative part off by a factor
+``spring_nonuniformity``  physics      one pad stiffer or softer by a factor
+``cm_offset``             physics      a body's centre of mass elsewhere
+``sensor_offset``         physics      a sensor not where modelled
+``noise_floor``           measurement  acoustic pickup or sensor noise: ``|H| -> sqrt(|H|^2 + level^2)``
+``support_resonance``     measurement  a resonance between the drive and the stack:
+                                       ``H -> H T_s(f)``, ``T_s`` a single-DOF transmissibility
+``base_rocking``          measurement  the driven base also rotates: ``H(s/x_g) + factor H(s/ry_g)``
+``drive_cross_coupling``  measurement  excitation off its axis: ``H(s/z_g) + factor H(s/x_g)``
+========================  ===========  ==========================================================
+
+Physics extensions become bodies, springs and parameters of the stack (written as such in a
+stack file); measurement extensions are kept in ``Stack.measurement`` and written as
+``[[measurement]]`` tables. :func:`predict` gives what a measurement of a stack shows.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from elastomers.models import DampingScaled
+
+from .errors import SsstackError
+from .geometry import DOF_NAMES
+from .model import GROUND, Axis, Body, GroundMotion, Sensor, Spring, Stack
+
+AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
+GROUND_ROT = {"x_g": "ry_g", "y_g": "rx_g", "z_g": "ry_g"}
+
+
+def _direction(d):
+    if isinstance(d, str):
+        if d not in AXES:
+            raise SsstackError(f"direction must be x, y or z, got {d!r}")
+        return np.array(AXES[d])
+    v = np.asarray(d, float)
+    n = np.linalg.norm(v)
+    if v.shape != (3,) or not n > 0:
+        raise SsstackError(f"direction must be x, y, z or a non-zero 3-vector, got {d!r}")
+    return v / n
+
+
+# -- physics -------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class InternalResonance:
+    """An internal mode of ``body``: modal mass ``modal_mass_kg`` moving along ``direction`` at
+    ``point`` on a spring tuned to ``frequency_hz`` with ``damping_ratio`` (as a loss factor
+    ``2 zeta``). The modal mass is taken out of the body's rigid mass at ``point``, so the
+    stack is unchanged at low frequency.
+
+    Realized with bodies and springs only: a small body at ``point`` (inertia 1e-2 of
+    ``m a^2``, ``a`` = 1 cm) held by four springs at ``point +- a e1, +- a e2`` (e1, e2 normal
+    to ``direction``), each ``k/4`` along ``direction`` and ``100 k/4`` across it: its other
+    five modes lie 7-100 times higher.
+    """
+
+    body: str
+    frequency_hz: float
+    damping_ratio: float = 0.01
+    modal_mass_kg: float = 0.1
+    direction: str = "z"
+    point: tuple | None = None
+    cause = "internal_resonance"
+
+    def parameters(self) -> dict:
+        return {"body": self.body, "frequency_hz": self.frequency_hz, "damping_ratio": self.damping_ratio,
+                "modal_mass_kg": self.modal_mass_kg, "direction": self.direction}
+
+    def names(self):
+        tag = f"{self.body}~mode{self.frequency_hz:.6g}{self.direction}"
+        return tag, [f"{tag}~k{i}" for i in range(1, 5)]
+
+    def apply(self, stack: Stack) -> Stack:
+        b = stack.body(self.body)
+        mi = float(self.modal_mass_kg)
+        f, z = float(self.frequency_hz), float(self.damping_ratio)
+        if not (np.isfinite(f) and f > 0 and np.isfinite(z) and z >= 0 and np.isfinite(mi) and mi > 0):
+            raise SsstackError(f"internal_resonance of '{self.body}': need frequency > 0, damping >= 0, modal mass > 0")
+        if mi >= 0.5 * b.mass:
+            raise SsstackError(f"internal_resonance of '{self.body}': modal mass {mi:g} kg must be below half the "
+                               f"body's {b.mass:g} kg")
+        d = _direction(self.direction)
+        p = np.asarray(b.cm if self.point is None else self.point, float)
+        c = np.asarray(b.cm)
+        m2 = b.mass - mi
+        c2 = (b.mass * c - mi * p) / m2
+        J = np.asarray(b.inertia)
+        r = c - c2
+        J = J + b.mass * (r @ r * np.eye(3) - np.outer(r, r))           # about c2
+        q = p - c2
+        J2 = J - mi * (q @ q * np.eye(3) - np.outer(q, q))
+        if np.linalg.eigvalsh(J2).min() <= 0:
+            raise SsstackError(f"internal_resonance of '{self.body}': the modal mass at {p.tolist()} leaves the body "
+                               "without a positive inertia")
+        parent = Body(b.name, m2, tuple(c2), tuple(map(tuple, J2)), b.outline)
+        a = 0.01
+        tag, spring_names = self.names()
+        sub = Body(tag, mi, tuple(p), tuple(map(tuple, 1e-2 * mi * a * a * np.eye(3))))
+        e1 = np.cross(d, [1.0, 0, 0] if abs(d[0]) < 0.9 else [0, 1.0, 0])
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(d, e1)
+        k = mi * (2 * np.pi * f) ** 2
+        frame = (tuple(e1), tuple(e2), tuple(d))
+        ax = (Axis(_const(100 * k / 4)), Axis(_const(100 * k / 4)), Axis(_const(k / 4), 0.0, 2 * z))
+        springs = [Spring(n, b.name, tag, tuple(p + a * s), tuple(p + a * s), ax, frame)
+                   for n, s in zip(spring_names, (e1, -e1, e2, -e2))]
+        bodies = tuple(parent if x.name == b.name else x for x in stack.bodies) + (sub,)
+        return replace(stack, bodies=bodies, springs=stack.springs + tuple(springs))
+
+
+def _const(k):
+    from elastomers.models import Constant
+    return Constant(float(k))
+
+
+def _select_springs(stack, springs):
+    names = [s.name for s in stack.springs]
+    if not springs:
+        return set(names)
+    for n in springs:
+        if n not in names:
+            raise SsstackError(f"no spring '{n}' in stack '{stack.name}'")
+    return set(springs)
+
+
+def _scale_axes(stack, chosen, axes, fn):
+    out = []
+    for s in stack.springs:
+        if s.name in chosen:
+            new = tuple(fn(a) if "xyz"[j] in axes else a for j, a in enumerate(s.axes))
+            s = replace(s, axes=new)
+        out.append(s)
+    return replace(stack, springs=tuple(out))
+
+
+def _is_internal(spring_name: str) -> bool:
+    return "~mode" in spring_name
+
+
+@dataclass(frozen=True)
+class StiffnessScale:
+    """The springs' complex stiffness (elastic and dissipative alike) times ``factor``, on
+    ``axes`` of ``springs`` (default: every spring but internal-mode ones)."""
+
+    factor: float
+    springs: tuple = ()
+    axes: str = "xyz"
+    cause = "stiffness_scale"
+
+    def parameters(self) -> dict:
+        return {"factor": self.factor, "axes": self.axes, "springs": list(self.springs) or "all"}
+
+    def apply(self, stack: Stack) -> Stack:
+        f = float(self.factor)
+        if not (np.isfinite(f) and f > 0):
+            raise SsstackError(f"stiffness_scale: factor must be positive, got {self.factor!r}")
+        chosen = {n for n in _select_springs(stack, self.springs) if not _is_internal(n)}
+        return _scale_axes(stack, chosen, self.axes,
+                           lambda a: Axis(a.stiffness.scaled(f), a.damping * f, a.loss_factor))
+
+
+@dataclass(frozen=True)
+class DampingScale:
+    """The springs' dissipation times ``factor``: the imaginary part of every model, viscous
+    dampers and loss factors (default: every spring but internal-mode ones)."""
+
+    factor: float
+    springs: tuple = ()
+    axes: str = "xyz"
+    cause = "damping_scale"
+
+    def parameters(self) -> dict:
+        return {"factor": self.factor, "axes": self.axes, "springs": list(self.springs) or "all"}
+
+    def apply(self, stack: Stack) -> Stack:
+        f = float(self.factor)
+        if not (np.isfinite(f) and f > 0):
+            raise SsstackError(f"damping_scale: factor must be positive, got {self.factor!r}")
+        chosen = {n for n in _select_springs(stack, self.springs) if not _is_internal(n)}
+
+        def fn(a):
+            m = a.stiffness
+            if isinstance(m, DampingScaled):
+                m = DampingScaled(m.base, m.factor * f)
+            elif not (m.is_constant and complex(m.dc()).imag == 0):
+                m = DampingScaled(m, f)
+            return Axis(m, a.damping * f, a.loss_factor * f)
+        return _scale_axes(stack, chosen, self.axes, fn)
+
+
+@dataclass(frozen=True)
+class SpringNonuniformity:
+    """One spring (pad) stiffer or softer: its axes' complex stiffness times ``factor``."""
+
+    spring: str
+    factor: float
+    cause = "spring_nonuniformity"
+
+    def parameters(self) -> dict:
+        return {"spring": self.spring, "factor": self.factor}
+
+    def apply(self, stack: Stack) -> Stack:
+        return replace(StiffnessScale(self.factor, (self.spring,)).apply(stack))
+
+
+@dataclass(frozen=True)
+class CmOffset:
+    """``body``'s centre of mass moved by ``offset_m`` (inertia about the CM unchanged;
+    springs, sensors and loads stay at their points)."""
+
+    body: str
+    offset_m: tuple
+    cause = "cm_offset"
+
+    def parameters(self) -> dict:
+        return {"body": self.body, "offset_m": [float(x) for x in self.offset_m]}
+
+    def apply(self, stack: Stack) -> Stack:
+        b = stack.body(self.body)
+        off = np.asarray(self.offset_m, float)
+        if off.shape != (3,) or not np.all(np.isfinite(off)):
+            raise SsstackError(f"cm_offset of '{self.body}': offset_m must be 3 finite numbers")
+        return stack.with_body(self.body, cm=tuple(np.asarray(b.cm) + off))
+
+
+@dataclass(frozen=True)
+class SensorOffset:
+    """A point sensor ``sensor`` that sits ``offset_m`` away from where it is modelled."""
+
+    sensor: str
+    offset_m: tuple
+    cause = "sensor_offset"
+
+    def parameters(self) -> dict:
+        return {"sensor": self.sensor, "offset_m": [float(x) for x in self.offset_m]}
+
+    def apply(self, stack: Stack) -> Stack:
+        off = np.asarray(self.offset_m, float)
+        out = []
+        found = False
+        for s in stack.sensors:
+            if s.name == self.sensor:
+                if s.kind != "point":
+                    raise SsstackError(f"sensor_offset: sensor '{s.name}' measures a rotation (no point to move)")
+                s = replace(s, point=tuple(np.asarray(s.point) + off))
+                found = True
+            out.append(s)
+        if not found:
+            raise SsstackError(f"no sensor '{self.sensor}' in stack '{stack.name}'")
+        return replace(stack, sensors=tuple(out))
+
+
+# -- measurement ----------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class NoiseFloor:
+    """Acoustic pickup or sensor noise: an incoherent ``level`` (the TF's units) under every
+    measured magnitude, ``|H| -> sqrt(|H|^2 + level^2)``, on ``tfs`` (default all)."""
+
+    level: float
+    tfs: tuple = ()
+    cause = "noise_floor"
+    measurement = True
+
+    def parameters(self) -> dict:
+        return {"level": self.level, "tfs": list(self.tfs) or "all"}
+
+    def measure(self, name, f, H, columns):
+        if self.tfs and name not in self.tfs:
+            return H
+        mag = np.abs(H)
+        floor = np.sqrt(mag * mag + self.level ** 2)
+        ph = np.where(mag > 0, H / np.where(mag > 0, mag, 1), 1.0)
+        return floor * ph
+
+
+@dataclass(frozen=True)
+class SupportResonance:
+    """A resonance of the structure between the drive (where the reference is measured) and
+    the stack: ``H -> H T_s``, ``T_s = (1 + 2 i z r) / (1 - r^2 + 2 i z r)``, ``r = f / frequency_hz``,
+    for TFs of ``excitation`` (default every ground excitation)."""
+
+    frequency_hz: float
+    damping_ratio: float = 0.05
+    excitation: str = ""
+    cause = "support_resonance"
+    measurement = True
+
+    def parameters(self) -> dict:
+        return {"frequency_hz": self.frequency_hz, "damping_ratio": self.damping_ratio,
+                "excitation": self.excitation or "ground"}
+
+    def measure(self, name, f, H, columns):
+        exc = name.split("/")[1]
+        if self.excitation and exc != self.excitation:
+            return H
+        if not self.excitation and exc not in columns["_ground"]:
+            return H
+        r = np.asarray(f) / self.frequency_hz
+        z = self.damping_ratio
+        return H * (1 + 2j * z * r) / (1 - r * r + 2j * z * r)
+
+
+@dataclass(frozen=True)
+class BaseRocking:
+    """The driven base also rotates: per unit drive ``excitation`` (a translational ground
+    excitation) the base turns ``factor`` rad/m about ``axis`` (ground DOF, default ry_g
+    for x_g and z_g, rx_g for y_g)."""
+
+    excitation: str
+    factor: float
+    axis: str = ""
+    cause = "base_rocking"
+    measurement = True
+
+    def parameters(self) -> dict:
+        return {"excitation": self.excitation, "factor": self.factor, "axis": self.rot_axis()}
+
+    def rot_axis(self):
+        return self.axis or GROUND_ROT.get(self.excitation, "ry_g")
+
+    def measure(self, name, f, H, columns):
+        s, exc = name.split("/")
+        if exc != self.excitation:
+            return H
+        return H + self.factor * columns[(s, self.rot_axis())]
+
+
+@dataclass(frozen=True)
+class DriveCrossCoupling:
+    """The drive ``excitation`` has a component ``factor`` along ``into`` (another ground
+    DOF, e.g. a vertical drive with a horizontal part): ``H(s/e) + factor H(s/into)``."""
+
+    excitation: str
+    into: str
+    factor: float
+    cause = "drive_cross_coupling"
+    measurement = True
+
+    def parameters(self) -> dict:
+        return {"excitation": self.excitation, "into": self.into, "factor": self.factor}
+
+    def measure(self, name, f, H, columns):
+        s, exc = name.split("/")
+        if exc != self.excitation:
+            return H
+        return H + self.factor * columns[(s, self.into)]
+
+
+CAUSES = {c.cause: c for c in (InternalResonance, StiffnessScale, DampingScale, SpringNonuniformity, CmOffset,
+                               SensorOffset, NoiseFloor, SupportResonance, BaseRocking, DriveCrossCoupling)}
+
+
+def is_measurement(effect) -> bool:
+    return bool(getattr(effect, "measurement", False))
+
+
+def extend(stack: Stack, effect) -> Stack:
+    """``stack`` with ``effect`` applied: physics changed, or the measurement effect recorded."""
+    if is_measurement(effect):
+        return replace(stack, measurement=tuple(stack.measurement) + (effect,))
+    out = effect.apply(stack)
+    note = f"extended: {effect.cause} {effect.parameters()}"
+    return replace(out, notes=tuple(out.notes) + (note,))
+
+
+def effect_from_dict(d: dict):
+    """An effect from a ``[[measurement]]`` or ``[[extension]]`` table (SI numbers)."""
+    d = dict(d)
+    cause = d.pop("cause", None)
+    if cause not in CAUSES:
+        raise SsstackError(f"unknown cause {cause!r}; expected one of {', '.join(CAUSES)}")
+    cls = CAUSES[cause]
+    for k in ("tfs", "springs", "offset_m", "point"):
+        if k in d and isinstance(d[k], list):
+            d[k] = tuple(d[k])
+    try:
+        return cls(**d)
+    except TypeError as exc:
+        raise SsstackError(f"{cause}: {exc}") from None
+
+
+def effect_to_dict(e) -> dict:
+    out = {"cause": e.cause}
+    for k in e.__dataclass_fields__:
+        v = getattr(e, k)
+        if isinstance(v, tuple):
+            if not v:
+                continue
+            v = list(v)
+        if v is None or v == "":
+            continue
+        out[k] = v
+    return out
+
+
+# -- what a measurement shows ------------------------------------------------------------------
+
+def responses(stack: Stack, f_hz, sensors, extra_ground=()):
+    """Direct-solve responses of ``sensors`` to every excitation of the stack and to the ground
+    DOFs ``extra_ground`` (added as ground excitations if the stack lacks them).
+
+    Returns
+    -------
+    dict
+        ``(sensor, excitation) -> (nf,) complex``, and ``"_ground"``: the names of the ground
+        excitations.
+    """
+    from .solve import frequency_response
+
+    have = {e.dof: e.name for e in stack.excitations if isinstance(e, GroundMotion)}
+    extra = [GroundMotion(d, d) for d in extra_ground if d not in have and d not in {e.name for e in stack.excitations}]
+    st = replace(stack, excitations=tuple(stack.excitations) + tuple(extra), tfs=()) if extra else replace(stack, tfs=())
+    frf = frequency_response(st, f_hz)
+    out = {"_ground": tuple(e.name for e in st.excitations if isinstance(e, GroundMotion))}
+    for s in sensors:
+        i = frf.outputs.index(s)
+        for j, e in enumerate(frf.inputs):
+            out[(s, e)] = frf.values[:, i, j]
+    for d, name in have.items():            # ground DOFs by their DOF name too
+        for s in sensors:
+            out.setdefault((s, d), out[(s, name)])
+    return out
+
+
+def predict(stack: Stack, f_hz, tfs, *, columns=None):
+    """What a measurement of ``stack`` shows for the TFs ``tfs`` (``sensor/excitation``):
+    the direct solve with ``stack.measurement`` applied in order. Returns ``name -> (nf,)``."""
+    need = set()
+    for e in stack.measurement:
+        if isinstance(e, BaseRocking):
+            need.add(e.rot_axis())
+        if isinstance(e, DriveCrossCoupling):
+            need.add(e.into)
+    if columns is None:
+        columns = responses(stack, f_hz, sorted({t.split("/")[0] for t in tfs}), sorted(need))
+    out = {}
+    for name in tfs:
+        s, e = name.split("/")
+        H = columns[(s, e)]
+        for eff in stack.measurement:
+            H = eff.measure(name, f_hz, H, columns)
+        out[name] = H
+    return out
