@@ -90,10 +90,53 @@ def _parser() -> argparse.ArgumentParser:
     pd.add_argument("--k-axial", metavar="STIFFNESS",
                     help="calibrate: find E so that the axial stiffness is this (e.g. '1709.1 lbf/in')")
     pd.add_argument("--json", action="store_true")
+    dg = sub.add_parser("diagnose", help="what the model gets wrong about measured data, and why")
+    dg.add_argument("stack")
+    dg.add_argument("data", help="measured TFs: CSV tf,freq_hz,re,im[,coherence][,unit], UFF 58, or a bundled data set")
+    dg.add_argument("--json", metavar="FILE", help="write the diagnosis as JSON here ('-' for standard output)")
+    dg.add_argument("--out", metavar="DIR", default="ssstack-diagnosis",
+                    help="directory for the extended stack file and the comparison plots (default ssstack-diagnosis)")
+    dg.add_argument("--max-findings", type=int, default=6)
     r = sub.add_parser("report", help="modes table, Bode plots and an HTML summary")
     r.add_argument("stack", nargs="?", default="40m-cubes")
     r.add_argument("--out", default="ssstack-report", metavar="DIR")
     return p
+
+
+def _diagnose(args) -> int:
+    from .diagnose import write_diagnosis
+    from .examples import load
+    from .measured import read_measured
+
+    stack = load(args.stack)
+    data = read_measured(args.data, stack)
+    if not 0 <= args.max_findings <= 20:
+        raise SsstackError(f"--max-findings must be between 0 and 20, got {args.max_findings}")
+    res, info = write_diagnosis(stack, data, args.out, max_findings=args.max_findings)
+    if args.json:
+        text = json.dumps(info, indent=1)
+        if args.json == "-":
+            print(text)
+        else:
+            from .io_utils import atomic_write
+            atomic_write(args.json, text + "\n")
+    print(f"{stack.name} against {data.source}: held-out error {res.error_before_db:.3f} dB -> "
+          f"{res.error_after_db:.3f} dB; {len(res.findings)} finding(s)" + ("" if args.json == "-" else ""),
+          file=sys.stderr if args.json == "-" else sys.stdout)
+    for f in res.findings:
+        par = ", ".join(f"{k}={_fmt(v)}" for k, v in f.parameters.items() if k != "tfs")
+        print(f"  {f.cause}: {par}; gain {f.gain_db:.3f} dB on {', '.join(f.tfs[:4])}",
+              file=sys.stderr if args.json == "-" else sys.stdout)
+    print(f"  extended stack: {info['extended_stack']}", file=sys.stderr if args.json == "-" else sys.stdout)
+    return 0
+
+
+def _fmt(v):
+    if isinstance(v, float):
+        return f"{v:.5g}"
+    if isinstance(v, list):
+        return "[" + ", ".join(_fmt(x) for x in v) + "]"
+    return str(v)
 
 
 def _pad(args) -> int:
@@ -165,6 +208,8 @@ def run(argv=None) -> int:
         return _fit_stiffness(args)
     if args.command == "pad":
         return _pad(args)
+    if args.command == "diagnose":
+        return _diagnose(args)
     stack = load(args.stack)
     if args.command == "modes":
         from .modes import modes

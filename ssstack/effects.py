@@ -15,7 +15,7 @@ cause                     kind         what it is
 ``spring_nonuniformity``  physics      one pad stiffer or softer by a factor
 ``cm_offset``             physics      a body's centre of mass elsewhere
 ``sensor_offset``         physics      a sensor not where modelled
-``noise_floor``           measurement  acoustic pickup or sensor noise: ``|H| -> sqrt(|H|^2 + level^2)``
+``noise_floor``           measurement  acoustic pickup or sensor noise: ``|H| -> max(|H|, level)``
 ``support_resonance``     measurement  a resonance between the drive and the stack:
                                        ``H -> H T_s(f)``, ``T_s`` a single-DOF transmissibility
 ``base_rocking``          measurement  the driven base also rotates: ``H(s/x_g) + factor H(s/ry_g)``
@@ -270,8 +270,12 @@ class SensorOffset:
 
 @dataclass(frozen=True)
 class NoiseFloor:
-    """Acoustic pickup or sensor noise: an incoherent ``level`` (the TF's units) under every
-    measured magnitude, ``|H| -> sqrt(|H|^2 + level^2)``, on ``tfs`` (default all)."""
+    """Acoustic pickup or sensor noise: a level (the TF's units) the measurement cannot go
+    below, ``|H| -> max(|H|, level)``, on ``tfs`` (default all).
+
+    Why ``max``: pickup of magnitude ``L`` and random phase adds to the response, and by
+    Jensen's formula ``E[ln |H + L e^{i phi}|] = ln max(|H|, L)`` exactly: the mean of the
+    measured log-magnitude (what a comparison in dB sees) is the larger of the two."""
 
     level: float
     tfs: tuple = ()
@@ -285,7 +289,7 @@ class NoiseFloor:
         if self.tfs and name not in self.tfs:
             return H
         mag = np.abs(H)
-        floor = np.sqrt(mag * mag + self.level ** 2)
+        floor = np.maximum(mag, self.level)
         ph = np.where(mag > 0, H / np.where(mag > 0, mag, 1), 1.0)
         return floor * ph
 
@@ -424,8 +428,9 @@ def responses(stack: Stack, f_hz, sensors, extra_ground=()):
     """
     from .solve import frequency_response
 
-    have = {e.dof: e.name for e in stack.excitations if isinstance(e, GroundMotion)}
-    extra = [GroundMotion(d, d) for d in extra_ground if d not in have and d not in {e.name for e in stack.excitations}]
+    have = {e.dof + "_g": e.name for e in stack.excitations if isinstance(e, GroundMotion)}
+    names = {e.name for e in stack.excitations}
+    extra = [GroundMotion(d, d[:-2]) for d in extra_ground if d not in have and d not in names]
     st = replace(stack, excitations=tuple(stack.excitations) + tuple(extra), tfs=()) if extra else replace(stack, tfs=())
     frf = frequency_response(st, f_hz)
     out = {"_ground": tuple(e.name for e in st.excitations if isinstance(e, GroundMotion))}

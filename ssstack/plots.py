@@ -142,3 +142,32 @@ def reduced_bode(f_hz, full, reduced, names, *, title: str = "", unit: str = "",
     ax.legend(fontsize="x-small", ncol=2)
     fig.tight_layout()
     return fig
+
+
+def comparison_plot(before, after=None, *, title: str = "", unit: str = ""):
+    """Model, data and residual of one TF (:class:`ssstack.compare.TFComparison`), and the
+    extended model's when ``after`` is given.
+
+    Top: magnitudes (data as dots, the model as a line, the extended model dashed). Bottom:
+    the residual ``20 log10 |data / model|`` in dB.
+    """
+    plt = _plt()
+    fig, (a1, a2) = plt.subplots(2, 1, sharex=True, figsize=(7, 5.5), gridspec_kw={"height_ratios": [2, 1]})
+    f = before.freq_hz
+    a1.loglog(f, np.abs(before.data), ".", ms=2, color="0.3", label="measured")
+    a1.loglog(f, np.abs(before.model), color="C0", label=f"model (rms {before.rms_db:.2f} dB)")
+    a2.semilogx(f, before.residual_db, color="C0", lw=0.8, label="model")
+    if after is not None:
+        a1.loglog(f, np.abs(after.model), "--", color="C3", label=f"extended model (rms {after.rms_db:.2f} dB)")
+        a2.semilogx(f, after.residual_db, color="C3", lw=0.8, label="extended model")
+    a2.axhline(0, color="k", lw=0.5)
+    a1.set_ylabel(f"|{before.name}| ({unit})" if unit else f"|{before.name}|")
+    a2.set_ylabel("residual (dB)")
+    a2.set_xlabel("frequency (Hz)")
+    for ax in (a1, a2):
+        ax.grid(True, which="both", alpha=0.3)
+    a1.legend(fontsize="small")
+    if title:
+        a1.set_title(title, fontsize="medium")
+    fig.tight_layout()
+    return fig
