@@ -98,7 +98,9 @@ def _parser() -> argparse.ArgumentParser:
                     help="directory for the extended stack file and the comparison plots (default ssstack-diagnosis)")
     dg.add_argument("--max-findings", type=int, default=6)
     r = sub.add_parser("report", help="modes table, Bode plots and an HTML summary")
-    r.add_argument("stack", nargs="?", default="40m-cubes")
+    r.add_argument("stack", nargs="?", default=None,
+                   help="stack file or bundled example (default: 40m-cubes with its bundled air data)")
+    r.add_argument("--data", metavar="FILE", help="measured TFs to diagnose (CSV, UFF 58 or a bundled data set)")
     r.add_argument("--out", default="ssstack-report", metavar="DIR")
     return p
 
@@ -119,7 +121,8 @@ def _diagnose(args) -> int:
             print(text)
         else:
             from .io_utils import atomic_write
-            atomic_write(args.json, text + "\n")
+            with atomic_write(args.json, encoding="utf-8") as fh:
+                fh.write(text + "\n")
     print(f"{stack.name} against {data.source}: held-out error {res.error_before_db:.3f} dB -> "
           f"{res.error_after_db:.3f} dB; {len(res.findings)} finding(s)" + ("" if args.json == "-" else ""),
           file=sys.stderr if args.json == "-" else sys.stdout)
@@ -210,6 +213,10 @@ def run(argv=None) -> int:
         return _pad(args)
     if args.command == "diagnose":
         return _diagnose(args)
+    if args.command == "report" and args.stack is None:
+        args.stack = "40m-cubes"
+        if args.data is None:
+            args.data = "40m-cubes-air"
     stack = load(args.stack)
     if args.command == "modes":
         from .modes import modes
@@ -342,10 +349,12 @@ def run(argv=None) -> int:
             sys.stdout.write(buf.getvalue())
         return 0
     if args.command == "report":
+        from .measured import read_measured
         from .report import write_report
 
-        rep = write_report(stack, args.out)
-        print(f"wrote {rep.html} ({len(rep.figures)} Bode plots)")
+        data = read_measured(args.data, stack) if args.data else None
+        rep = write_report(stack, args.out, data=data)
+        print(f"wrote {rep.html} ({len(rep.figures)} figures" + (f"; diagnosis of {data.source}" if data else "") + ")")
         return 0
     return 2
 

@@ -83,7 +83,10 @@ def compare(stack: Stack, data: MeasuredData, bands=DEFAULT_BANDS, *, prediction
     for t in data.tfs:
         idx = np.searchsorted(f, t.freq_hz)
         Hm = pred[t.name][idx]
-        r, p = residual_db(Hm, t.values), phase_deg(Hm, t.values)
+        # magnitudes below 1e-10 of the largest measured TF of the same excitation count as zero
+        # (a TF the model keeps zero by symmetry must not give +-3000 dB)
+        fl = 1e-10 * max(float(np.max(np.abs(u.values))) for u in data.tfs if u.excitation == t.excitation)
+        r, p = residual_db(np.abs(Hm) + fl, np.abs(t.values) + fl), phase_deg(Hm, t.values)
         w = t.weights()
         rows = []
         for a, b in bands:

@@ -533,6 +533,7 @@ def diagnose(stack: Stack, data: MeasuredData, *, max_findings: int = 6, min_gai
     before = _mse(held0, False)
     per_before = _per_tf(held0)
     findings = []
+    cand_of = {}
     tried = set()
     n_train = 2 * sum(len(r) for r, w, p in train0.values())
     nf = len(prob.f)
@@ -672,6 +673,7 @@ def diagnose(stack: Stack, data: MeasuredData, *, max_findings: int = 6, min_gai
             tried = {(c.cause, c.label)}
             continue
         applied.append(eff)
+        cand_of[id(eff)] = (c, sol.x)
         cur = _stack_for(stack, applied)
         cols = prob.columns(cur)
         pred = prob.predict(cur, cols)
@@ -685,10 +687,69 @@ def diagnose(stack: Stack, data: MeasuredData, *, max_findings: int = 6, min_gai
                                 c.band, e_prev - e_new, {n: float(g) for n, g in gains.items()}, e_prev, e_new))
         tried = {(c.cause, c.label)}
         applied, findings, cur, pred = _prune(prob, stack, applied, findings, verbose)
+    if len(applied) > 1:     # all parameters together: effects found one by one interact
+        applied, findings = _joint_refit(prob, stack, applied, findings, cand_of, fit_mask, n_train, verbose)
+        cur = _stack_for(stack, applied)
+        pred = prob.predict(cur, prob.columns(cur))
+        applied, findings, cur, pred = _prune(prob, stack, applied, findings, verbose, include_last=True)
+        findings = [f for f in findings if _material(f.effect)]
+        applied = [f.effect for f in findings]
+        cur = _stack_for(stack, applied)
+        pred = prob.predict(cur, prob.columns(cur))
     held1 = prob.residuals(pred, "held")
     ext = cur
     return Diagnosis(stack, ext, tuple(findings), float(np.sqrt(before)), float(np.sqrt(_mse(held1, False))),
                      per_before, _per_tf(held1), noise, time.perf_counter() - t0, prob.solves)
+
+
+def _joint_refit(prob, stack, applied, findings, cand_of, fmask, n_train, verbose=False):
+    """Refit the parameters of every finding together (a few least-squares iterations from
+    the sequential values); their standard errors then come from the joint Jacobian."""
+    # a noise floor keeps its own fit: its level was fitted before the floor down-weighted the
+    # points it dominates, and refitting it on those weights would let it drift
+    free = [(i, *cand_of[id(e)]) for i, e in enumerate(applied) if id(e) in cand_of
+            and not isinstance(e, fx.NoiseFloor)]
+    if len(free) < 2:
+        return applied, findings
+    sl, k = [], 0
+    for _, c, x in free:
+        sl.append(slice(k, k + len(x)))
+        k += len(x)
+    x0 = np.concatenate([np.clip(x, c.lower, c.upper) for _, c, x in free])
+    lo = np.concatenate([c.lower for _, c, x in free])
+    hi = np.concatenate([c.upper for _, c, x in free])
+    floors = _Evaluator(prob, stack, applied).base_floors
+
+    def effects_at(x):
+        out = list(applied)
+        for (i, c, _), s_ in zip(free, sl):
+            out[i] = c.make(x[s_])
+        return out
+
+    def fun(x):
+        try:
+            st = _stack_for(stack, effects_at(x))
+            pred = prob.predict(st, prob.columns(st, fmask), fmask)
+            pred["_floors"] = floors
+            return _vec(prob.residuals(pred, "train", fmask))
+        except (SsstackError, ValueError, np.linalg.LinAlgError):
+            return np.full(n0, 1e3)
+
+    n0 = len(fun(x0))
+    sol = least_squares(fun, x0, bounds=(lo, hi), x_scale="jac", max_nfev=10, diff_step=1e-3, method="trf")
+    if sol.cost >= 0.5 * float(np.sum(fun(x0) ** 2)):
+        return applied, findings
+    new = effects_at(sol.x)
+    out_f = list(findings)
+    for (i, c, _), s_ in zip(free, sl):
+        from types import SimpleNamespace
+        sub = SimpleNamespace(x=sol.x[s_], jac=sol.jac[:, s_], cost=sol.cost)
+        out_f[i] = replace(out_f[i], effect=new[i], parameters=dict(new[i].parameters()),
+                           uncertainties=_stderr(sub, c, n_train))
+        cand_of[id(new[i])] = (c, sol.x[s_])
+    if verbose:
+        print("  joint refit:", [e.parameters() for e in new])
+    return new, out_f
 
 
 def _tidy(prob, stack, applied, eff):
@@ -729,7 +790,7 @@ def _merge(old, new):
     return None
 
 
-def _prune(prob, stack, applied, findings, verbose=False):
+def _prune(prob, stack, applied, findings, verbose=False, include_last=False):
     """Backward elimination: drop an earlier finding that the later ones made unnecessary
     (removing it does not raise the held-out error by a significant amount)."""
     changed = True
@@ -738,7 +799,7 @@ def _prune(prob, stack, applied, findings, verbose=False):
         full = _stack_for(stack, applied)
         base = _mse(prob.residuals(prob.predict(full, prob.columns(full)), "held"))
         n_held = 2 * sum(len(t.freq_hz) for t in prob.data.tfs) // 4
-        for i in range(len(applied) - 1):
+        for i in range(len(applied) - (0 if include_last else 1)):
             rest = applied[:i] + applied[i + 1:]
             st = _stack_for(stack, rest)
             m = _mse(prob.residuals(prob.predict(st, prob.columns(st)), "held"))

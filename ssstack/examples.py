@@ -41,3 +41,20 @@ def load(stack: str) -> Stack:
             raise SsstackError(f"{stack}: no such file")
         return read_stack(p)
     return example(stack)
+
+
+def _measured_folder():
+    return resources.files("ssstack").joinpath("data/measured")
+
+
+def measured_names() -> tuple[str, ...]:
+    """Names of the bundled (synthetic) measured data sets, e.g. ``40m-cubes-air``."""
+    return tuple(sorted(p.name[:-4] for p in _measured_folder().iterdir() if p.name.endswith(".csv")))
+
+
+def measured_path(name: str):
+    """Path of a bundled data set by name (with or without ``.csv``), or None."""
+    name = name[:-4] if name.endswith(".csv") else name
+    if name not in measured_names():
+        return None
+    return Path(str(_measured_folder().joinpath(f"{name}.csv")))

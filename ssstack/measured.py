@@ -1,7 +1,7 @@
 """Measured transfer functions: long CSV and UFF 58 files, checked against the stack.
 
 CSV: one row per TF and frequency, columns ``tf,freq_hz,re,im`` and optionally
-``coherence`` and ``unit``. ``tf`` is ``sensor/excitation`` with names from the stack file
+``coherence`` and ``unit``; lines starting with ``#`` are comments. ``tf`` is ``sensor/excitation`` with names from the stack file
 (or a TF name the stack declares). ``unit`` (e.g. ``m/m``, ``mm/N``, ``m/s^2/N``) is checked
 against what the TF measures and converted to SI; without it the values are SI.
 
@@ -80,19 +80,21 @@ class MeasuredData:
     def all_frequencies(self) -> np.ndarray:
         return np.unique(np.concatenate([t.freq_hz for t in self.tfs]))
 
-    def to_csv(self, path) -> None:
-        """Write the long CSV (SI, with coherence when every TF has it); never a partial file."""
+    def to_csv(self, path, comments=()) -> None:
+        """Write the long CSV (SI, with coherence when every TF has it), with ``comments`` as
+        leading ``#`` lines; never a partial file."""
         from .io_utils import atomic_write
 
         coh = all(t.coherence is not None for t in self.tfs)
-        lines = ["tf,freq_hz,re,im" + (",coherence" if coh else "")]
+        lines = [f"# {c}" for c in comments] + ["tf,freq_hz,re,im" + (",coherence" if coh else "")]
         for t in self.tfs:
             for k, (f, h) in enumerate(zip(t.freq_hz, t.values)):
-                row = f"{t.name},{f!r},{h.real!r},{h.imag!r}"
+                row = f"{t.name},{float(f)!r},{float(h.real)!r},{float(h.imag)!r}"
                 if coh:
-                    row += f",{t.coherence[k]!r}"
+                    row += f",{float(t.coherence[k])!r}"
                 lines.append(row)
-        atomic_write(path, "\n".join(lines) + "\n")
+        with atomic_write(path, encoding="utf-8") as fh:
+            fh.write("\n".join(lines) + "\n")
 
 
 def tf_unit(stack: Stack, sensor: str, excitation: str) -> str:
@@ -176,7 +178,11 @@ def read_csv(path, stack: Stack) -> MeasuredData:
         text = path.read_text(encoding="utf-8-sig")
     except OSError as exc:
         raise SsstackError(f"{src}: cannot read ({exc.strerror or exc})") from None
-    reader = csv.DictReader(text.splitlines())
+    # lines starting with '#' are comments (e.g. "# synthetic data, made by ...")
+    lines = text.splitlines()
+    body = [ln for ln in lines if not ln.lstrip().startswith("#")]
+    rowno = [i + 1 for i, ln in enumerate(lines) if not ln.lstrip().startswith("#")]
+    reader = csv.DictReader(body)
     cols = reader.fieldnames or []
     need = {"tf", "freq_hz", "re", "im"}
     if not need <= set(cols):
@@ -187,8 +193,9 @@ def read_csv(path, stack: Stack) -> MeasuredData:
                            "coherence,unit)")
     rows_by_tf: dict = {}
     factor: dict = {}
-    for i, row in enumerate(reader, start=2):
-        where = f"{src}, row {i}"
+    for k, row in enumerate(reader, start=1):
+        i = rowno[k] if k < len(rowno) else k + 1
+        where = f"{src}, line {i}"
         name = (row.get("tf") or "").strip()
         if not name:
             raise SsstackError(f"{where}: empty tf")
@@ -273,7 +280,8 @@ def read_measured(path, stack: Stack) -> MeasuredData:
         from .examples import measured_path
         bundled = measured_path(str(path))
         if bundled is None:
-            raise SsstackError(f"{path}: no such file (nor a bundled data set)")
+            from .examples import measured_names
+            raise SsstackError(f"{path}: no such file (nor a bundled data set: {', '.join(measured_names())})")
         p = bundled
     if p.suffix.lower() in (".uff", ".unv", ".58"):
         return read_uff(p, stack)

@@ -92,8 +92,56 @@ def _analysis_sections(stack, frf, tmp, out, figures, tol):
     return "\n".join(parts)
 
 
+def _diagnosis_section(stack, data, tmp, out, figures):
+    """What the model gets wrong about the measured data, the named causes and the gain."""
+    from .compare import compare
+    from .diagnose import diagnose
+    from .measured import tf_unit
+    from .plots import comparison_plot
+
+    d = diagnose(stack, data)
+    before, after = compare(stack, data), compare(d.extended, data)
+    rows = []
+    for f in d.findings:
+        par = ", ".join(f"{k} = {_fmt(v)}" + (f" ± {_fmt(f.uncertainties[k])}" if k in f.uncertainties else "")
+                        for k, v in f.parameters.items() if k != "tfs")
+        rows.append(f"<tr><td>{html.escape(f.cause)}</td><td>{html.escape(par)}</td><td>{f.gain_db:.3f}</td>"
+                    f"<td>{html.escape(', '.join(f.tfs[:4]))}</td></tr>")
+    table = ("<table><tr><th>cause</th><th>fitted parameters (± standard error)</th><th>gain (dB)</th>"
+             "<th>evidence (TFs)</th></tr>" + "".join(rows) + "</table>") if rows else "<p>No finding: the model explains the data.</p>"
+    gains = {t.name: before.tf(t.name).rms_db - after.tf(t.name).rms_db for t in data.tfs}
+    show = []          # each finding's best evidence, then the largest gains
+    for f in d.findings:
+        for n in f.tfs:
+            if n not in show:
+                show.append(n)
+                break
+    show += [n for n in sorted(gains, key=lambda n: -gains[n]) if n not in show]
+    show = show[:max(4, len(d.findings))]
+    blocks = []
+    for k, name in enumerate(show):
+        t = data.tf(name)
+        fig = comparison_plot(before.tf(name), after.tf(name), title=f"{stack.name}: {name}",
+                              unit=tf_unit(stack, t.sensor, t.excitation))
+        blocks.append(_figure(tmp, out, figures, f"diagnosis-{k + 1:02d}-{_safe(name)}.png", fig,
+                              f"model vs data {name}", f"{name}: data, model, extended model and residuals"))
+    return (f"<h2>Against measured data ({html.escape(data.source)})</h2>"
+            f"<p>Held-out error (RMS of 20 log10|data/model| on every fourth frequency): "
+            f"{d.error_before_db:.3f} dB before, {d.error_after_db:.3f} dB after the findings "
+            f"(measurement noise about {d.noise_db:.2f} dB); {len(d.findings)} finding(s), {d.time_s:.1f} s.</p>"
+            + table + "\n".join(blocks))
+
+
+def _fmt(v):
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    if isinstance(v, list):
+        return "[" + ", ".join(_fmt(x) for x in v) + "]"
+    return str(v)
+
+
 def write_report(stack: Stack, out, *, fmin: float = 0.1, fmax: float = 1000.0, n: int = 600,
-                 tol: float = 1e-4) -> Report:
+                 tol: float = 1e-4, data=None) -> Report:
     """Write the report of ``stack`` into directory ``out`` (replaced whole, never partial).
 
     The page is self-contained (figures embedded); the PNGs are also written beside it.
@@ -107,12 +155,12 @@ def write_report(stack: Stack, out, *, fmin: float = 0.1, fmax: float = 1000.0, 
     with atomic_directory(out) as tmp:
         blocks = []
         for k, name in enumerate(names):
-            data = _png(frf.bode([name]))
+            png = _png(frf.bode([name]))
             fname = f"bode-{k + 1:02d}-{_safe(name)}.png"
-            (tmp / fname).write_bytes(data)
+            (tmp / fname).write_bytes(png)
             figures.append(out / fname)
             blocks.append(f'<figure><img alt="Bode {html.escape(name)}" src="data:image/png;base64,'
-                          f'{base64.b64encode(data).decode()}"><figcaption>{html.escape(name)}'
+                          f'{base64.b64encode(png).decode()}"><figcaption>{html.escape(name)}'
                           f' — {html.escape(_tf_text(stack, name))}</figcaption></figure>')
         rows = "\n".join(
             f"<tr><td>{i}</td><td>{r['frequency_hz']:.4g}</td><td>{r['damping_ratio']:.3g}</td>"
@@ -121,6 +169,8 @@ def write_report(stack: Stack, out, *, fmin: float = 0.1, fmax: float = 1000.0, 
         bodies = "".join(f"<tr><td>{html.escape(b.name)}</td><td>{b.mass:.4g}</td>"
                          f"<td>{', '.join(f'{c * 1e3:.1f}' for c in b.cm)}</td></tr>" for b in stack.bodies)
         analysis = _analysis_sections(stack, frf, tmp, out, figures, tol)
+        if data is not None:
+            analysis += _diagnosis_section(stack, data, tmp, out, figures)
         page = _PAGE.format(analysis=analysis,
             name=html.escape(stack.name), description=html.escape(stack.description),
             nb=len(stack.bodies), ns=len(stack.springs), rows=rows, figures="\n".join(blocks),

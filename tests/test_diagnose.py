@@ -1,0 +1,202 @@
+"""Diagnosis: hide an effect in synthetic data, require the diagnosis to name it and recover it.
+
+The truth is built by :mod:`ssstack.synthetic`, which applies each effect to the physics in
+its own way (a rattling body on three springs, a heavy support body, random-phase pickup,
+tabulated elastomers, a solved-and-superposed tilted drive) and never calls the
+diagnosis's extension code. Parameters are drawn from wide physical ranges with seeded
+generators; complex noise 1-3%. Tolerances as the issue sets them: frequencies within 2%,
+factors (and levels) within 10%; offsets within 15%.
+"""
+
+import numpy as np
+import pytest
+
+from ssstack import example
+from ssstack import synthetic as syn
+from ssstack.diagnose import diagnose
+
+TFS_40M = ["x_cm/x_g", "x_cm/z_g", "z_cm/z_g", "z_cm/x_g", "y_cm/x_g", "y_cm/z_g", "x_edge/z_g", "z_edge/z_g",
+           "x_edge/x_g"]
+TFS_SS = ["x_corner/fx_corner", "z_corner/fz_corner", "y_corner/fy_corner", "x_cm/x_g", "z_cm/z_g"]
+F_40M = np.geomspace(1, 1000, 600)
+F_SS = np.geomspace(0.5, 300, 500)
+
+
+def _run(stack, truth_fn, tfs, f, seed, **measure):
+    rng = np.random.default_rng(seed)
+    truth, expect = truth_fn(stack, rng)
+    data = syn.measure(truth, tfs, f, noise=rng.uniform(0.01, 0.03), rng=rng, **measure)
+    return diagnose(stack, data), expect
+
+
+def _only(d, cause):
+    causes = [f.cause for f in d.findings]
+    assert causes == [cause], f"expected [{cause}], found {[(f.cause, f.parameters) for f in d.findings]}"
+    assert d.findings[0].gain_db > 0 and d.error_after_db < d.error_before_db
+    return d.findings[0].parameters
+
+
+def _sign(rng):
+    return 1.0 if rng.random() < 0.5 else -1.0
+
+
+@pytest.mark.parametrize("seed", [11, 12, 13])
+def test_internal_resonance_is_found(seed):
+    def truth(st, rng):
+        body = ["horseshoe1", "horseshoe2", "top"][int(rng.integers(3))]
+        f0 = float(rng.uniform(60, 400))
+        m = float(rng.uniform(0.04, 0.08)) * st.body(body).mass
+        return syn.rattler(st, body, f0, float(rng.uniform(0.005, 0.02)), m, "z"), (body, f0)
+    d, (body, f0) = _run(example("40m-cubes"), truth, TFS_40M, F_40M, seed)
+    p = _only(d, "internal_resonance")
+    assert p["frequency_hz"] == pytest.approx(f0, rel=0.02)
+    assert p["body"] == body and p["direction"] == "z"
+
+
+@pytest.mark.parametrize("seed", [21, 22, 23])
+def test_noise_floor_is_found(seed):
+    rng = np.random.default_rng(seed)
+    level = 10 ** rng.uniform(-4.3, -3.3)
+    st = example("40m-cubes")
+    data = syn.measure(st, TFS_40M, F_40M, noise=rng.uniform(0.01, 0.03), rng=rng, acoustic=(level, None))
+    p = _only(diagnose(st, data), "noise_floor")
+    assert p["level"] == pytest.approx(level, rel=0.1)
+
+
+@pytest.mark.parametrize("name,seed", [("40m-cubes", 31), ("40m-cars", 32), ("40m-cubes", 33)])
+def test_stiffness_scale_is_found(name, seed):
+    def truth(st, rng):
+        k = float(rng.uniform(0.6, 0.85) if rng.random() < 0.5 else rng.uniform(1.2, 1.7))
+        return syn.scaled_elastomers(st, k), k
+    d, k = _run(example(name), truth, TFS_40M, F_40M, seed)
+    assert _only(d, "stiffness_scale")["factor"] == pytest.approx(k, rel=0.1)
+
+
+@pytest.mark.parametrize("name,seed", [("single-stage-viton", 41), ("single-stage-viton", 42), ("40m-cubes", 43)])
+def test_damping_scale_is_found(name, seed):
+    def truth(st, rng):
+        k = float(rng.uniform(1.5, 2.5) if rng.random() < 0.6 else rng.uniform(0.5, 0.7))
+        return syn.scaled_elastomers(st, 1.0, k), k
+    tfs, f = (TFS_SS, F_SS) if name == "single-stage-viton" else (TFS_40M, F_40M)
+    d, k = _run(example(name), truth, tfs, f, seed)
+    assert _only(d, "damping_scale")["factor"] == pytest.approx(k, rel=0.1)
+
+
+@pytest.mark.parametrize("seed", [51, 52, 53])
+def test_spring_nonuniformity_is_found(seed):
+    def truth(st, rng):
+        pad = st.springs[int(rng.integers(len(st.springs)))].name
+        k = float(rng.uniform(1.3, 1.8) if rng.random() < 0.5 else rng.uniform(0.5, 0.75))
+        return syn.scaled_elastomers(st, k, springs={pad}), (pad, k)
+    d, (pad, k) = _run(example("40m-cubes"), truth, TFS_40M, F_40M, seed)
+    p = _only(d, "spring_nonuniformity")
+    assert p["spring"] == pad and p["factor"] == pytest.approx(k, rel=0.1)
+
+
+@pytest.mark.parametrize("seed", [61, 62, 63])
+def test_cm_offset_is_found(seed):
+    def truth(st, rng):
+        body = ["horseshoe1", "horseshoe2", "top"][int(rng.integers(3))]
+        off = np.zeros(3)
+        off[0] = _sign(rng) * rng.uniform(0.005, 0.015)
+        return syn.moved_cm(st, body, off), (body, off)
+    d, (body, off) = _run(example("40m-cubes"), truth, TFS_40M, F_40M, seed)
+    p = _only(d, "cm_offset")
+    assert p["body"] == body
+    assert np.linalg.norm(np.subtract(p["offset_m"], off)) <= 0.15 * np.linalg.norm(off)
+
+
+@pytest.mark.parametrize("seed", [71, 72, 73])
+def test_sensor_offset_is_found(seed):
+    def truth(st, rng):
+        sensor, axis = [("x_cm", 2), ("z_cm", 0), ("x_edge", 2), ("z_edge", 0)][int(rng.integers(4))]
+        off = np.zeros(3)
+        off[axis] = _sign(rng) * rng.uniform(0.01, 0.03)
+        return syn.moved_sensor(st, sensor, off), (sensor, off)
+    d, (sensor, off) = _run(example("40m-cubes"), truth, TFS_40M, F_40M, seed)
+    p = _only(d, "sensor_offset")
+    assert p["sensor"] == sensor
+    assert np.linalg.norm(np.subtract(p["offset_m"], off)) <= 0.15 * np.linalg.norm(off)
+
+
+@pytest.mark.parametrize("seed", [81, 82, 83])
+def test_support_resonance_is_found(seed):
+    def truth(st, rng):
+        f0 = float(rng.uniform(20, 80))
+        return syn.support(st, f0, float(rng.uniform(0.02, 0.08))), f0
+    d, f0 = _run(example("40m-cubes"), truth, TFS_40M, F_40M, seed)
+    assert _only(d, "support_resonance")["frequency_hz"] == pytest.approx(f0, rel=0.02)
+
+
+@pytest.mark.parametrize("seed", [91, 92, 93])
+def test_drive_cross_coupling_is_found(seed):
+    rng = np.random.default_rng(seed)
+    e, into = [("z_g", "x_g"), ("x_g", "z_g")][int(rng.integers(2))]
+    k = _sign(rng) * rng.uniform(0.02, 0.1)
+    st = example("40m-cubes")
+    data = syn.measure(st, TFS_40M, F_40M, noise=rng.uniform(0.01, 0.03), rng=rng, cross=[(e, into, k)])
+    p = _only(diagnose(st, data), "drive_cross_coupling")
+    assert (p["excitation"], p["into"]) == (e, into) and p["factor"] == pytest.approx(k, rel=0.1)
+
+
+@pytest.mark.parametrize("seed", [101, 102, 103])
+def test_base_rocking_is_found(seed):
+    rng = np.random.default_rng(seed)
+    a = _sign(rng) * rng.uniform(0.2, 1.0)
+    st = example("40m-cubes")
+    data = syn.measure(st, TFS_40M, F_40M, noise=rng.uniform(0.01, 0.03), rng=rng, cross=[("x_g", "ry_g", a)])
+    p = _only(diagnose(st, data), "base_rocking")
+    assert p["excitation"] == "x_g" and p["factor"] == pytest.approx(a, rel=0.1)
+
+
+def test_two_effects_internal_resonance_under_an_acoustic_floor():
+    st = example("40m-cubes")
+    truth = syn.rattler(st, "horseshoe1", 65.0, 0.015, 0.4, "z")
+    data = syn.measure(truth, TFS_40M, F_40M, noise=0.02, rng=5, acoustic=(10 ** (-75 / 20), None))
+    d = diagnose(st, data)
+    found = {f.cause: f.parameters for f in d.findings}
+    assert set(found) == {"noise_floor", "internal_resonance"}
+    assert found["noise_floor"]["level"] == pytest.approx(10 ** (-75 / 20), rel=0.1)
+    assert found["internal_resonance"]["frequency_hz"] == pytest.approx(65.0, rel=0.02)
+
+
+def test_two_effects_stiffness_and_cross_coupling():
+    st = example("40m-cubes")
+    data = syn.measure(syn.scaled_elastomers(st, 1.4), TFS_40M, F_40M, noise=0.02, rng=6,
+                       cross=[("z_g", "x_g", 0.04)])
+    d = diagnose(st, data)
+    found = {f.cause: f.parameters for f in d.findings}
+    assert set(found) == {"stiffness_scale", "drive_cross_coupling"}
+    assert found["stiffness_scale"]["factor"] == pytest.approx(1.4, rel=0.1)
+    assert found["drive_cross_coupling"]["factor"] == pytest.approx(0.04, rel=0.1)
+
+
+def test_two_effects_support_resonance_and_a_soft_pad():
+    st = example("40m-cubes")
+    truth = syn.scaled_elastomers(syn.support(st, 45.0, 0.04), 0.6, springs={"pad31"})
+    data = syn.measure(truth, TFS_40M, F_40M, noise=0.015, rng=7)
+    d = diagnose(st, data)
+    found = {f.cause: f.parameters for f in d.findings}
+    assert set(found) == {"support_resonance", "spring_nonuniformity"}
+    assert found["support_resonance"]["frequency_hz"] == pytest.approx(45.0, rel=0.02)
+    assert found["spring_nonuniformity"]["spring"] == "pad31"
+    assert found["spring_nonuniformity"]["factor"] == pytest.approx(0.6, rel=0.1)
+
+
+@pytest.mark.parametrize("name,seed", [("40m-cubes", 1), ("40m-cars", 2), ("single-stage-viton", 3)])
+def test_clean_data_gives_no_finding(name, seed):
+    st = example(name)
+    tfs, f = (TFS_SS, F_SS) if name == "single-stage-viton" else (TFS_40M, F_40M)
+    data = syn.measure(st, tfs, f, noise=0.03, rng=seed)
+    d = diagnose(st, data)
+    assert d.findings == (), [(x.cause, x.parameters) for x in d.findings]
+    assert d.error_after_db == d.error_before_db
+
+
+def test_uncertainties_are_consistent_with_the_error():
+    """The stiffness factor's standard error: the truth lies within 5 sigma, and sigma is small."""
+    st = example("40m-cubes")
+    data = syn.measure(syn.scaled_elastomers(st, 1.3), TFS_40M, F_40M, noise=0.02, rng=9)
+    f = diagnose(st, data).findings[0]
+    sd = f.uncertainties["factor"]
+    assert 0 < sd < 0.01 and abs(f.parameters["factor"] - 1.3) < 5 * sd + 1e-3
