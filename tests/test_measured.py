@@ -70,9 +70,16 @@ def test_uff58_is_read_through_the_stack_files_uff_keys(tmp_path):
     H = frequency_response(st, f).tf("x_cm/x_g")
     path = tmp_path / "m.uff"
     u = pyuff.UFF(str(path))
-    u.write_sets(pyuff.prepare_58(func_type=4, rsp_node=10, rsp_dir=1, ref_node=1, ref_dir=1, data=H, x=f,
-                                  id1="x_cm/x_g", rsp_ent_name="top", ref_ent_name="ground", return_full_dict=True),
-                 mode="overwrite")
+    u.write_sets(pyuff.prepare_58(
+        binary=0, id1="x_cm/x_g", id2="", id3="", id4="", id5="", func_type=4, ver_num=0, load_case_id=0,
+        rsp_ent_name="top", rsp_node=10, rsp_dir=1, ref_ent_name="ground", ref_node=1, ref_dir=1,
+        ord_data_type=6, num_pts=len(f), abscissa_spacing=0, abscissa_min=0.0, abscissa_inc=0.0, z_axis_value=0.0,
+        abscissa_spec_data_type=18, abscissa_len_unit_exp=0, abscissa_force_unit_exp=0, abscissa_temp_unit_exp=0,
+        abscissa_axis_units_lab="Hz", ordinate_spec_data_type=8, ordinate_len_unit_exp=1, ordinate_force_unit_exp=0,
+        ordinate_temp_unit_exp=0, ordinate_axis_units_lab="m", orddenom_spec_data_type=8, orddenom_len_unit_exp=1,
+        orddenom_force_unit_exp=0, orddenom_temp_unit_exp=0, orddenom_axis_units_lab="m", z_axis_spec_data_type=0,
+        z_axis_len_unit_exp=0, z_axis_force_unit_exp=0, z_axis_temp_unit_exp=0, z_axis_axis_units_lab="",
+        data=H, x=f, spec_data_type=0, byte_ordering=1, fp_format=2, n_ascii_lines=11, n_bytes=0), mode="overwrite")
     d = read_uff(path, st2)
     assert d.names == ("x_cm/x_g",)
     np.testing.assert_allclose(d.tf("x_cm/x_g").values, H, rtol=1e-6)
@@ -90,7 +97,7 @@ def test_comparison_is_zero_on_the_model_and_sees_a_scale(tmp_path):
     c2 = compare(st, type(scaled)(tuple(type(t)(t.name, t.sensor, t.excitation, t.freq_hz, 2 * t.values, None)
                                         for t in scaled.tfs), "x2"))
     assert c2.rms_db == pytest.approx(20 * np.log10(2), rel=1e-3)      # a factor 2 is 6.02 dB
-    assert [b[0] for b in c2.tf("x_cm/x_g").bands] == [1.0, 10.0]
+    assert [b[0] for b in c2.tf("x_cm/x_g").bands] == [1.0, 10.0, 100.0]   # 100 Hz opens the third decade
 
 
 def test_catalogue_effects_in_stack_files_round_trip():
