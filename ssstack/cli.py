@@ -97,12 +97,58 @@ def _parser() -> argparse.ArgumentParser:
     dg.add_argument("--out", metavar="DIR", default="ssstack-diagnosis",
                     help="directory for the extended stack file and the comparison plots (default ssstack-diagnosis)")
     dg.add_argument("--max-findings", type=int, default=6)
+    sw = sub.add_parser("sweep", help="parameter sweep or Monte Carlo tolerance study")
+    sw.add_argument("stack")
+    sw.add_argument("--spec", required=True, help="spec file, or a bundled spec (pad-tolerance, pad-layout)")
+    sw.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://127.0.0.1:8786")
+    sw.add_argument("--workers", type=int, default=0, help="local process pool size (default: in process)")
+    sw.add_argument("--samples", type=int, help="override the spec's Monte Carlo samples")
+    sw.add_argument("--out", metavar="FILE", help="table as CSV, or Parquet for .parquet (default: standard output)")
+    sw.add_argument("--progress", action="store_true", help="show a progress bar")
+    op = sub.add_parser("optimize", help="choose parameters within bounds to minimise a metric")
+    op.add_argument("stack")
+    op.add_argument("--spec", required=True, help="spec file, or a bundled spec (pad-layout)")
+    op.add_argument("--json", action="store_true")
     r = sub.add_parser("report", help="modes table, Bode plots and an HTML summary")
     r.add_argument("stack", nargs="?", default=None,
                    help="stack file or bundled example (default: 40m-cubes with its bundled air data)")
     r.add_argument("--data", metavar="FILE", help="measured TFs to diagnose (CSV, UFF 58 or a bundled data set)")
     r.add_argument("--out", default="ssstack-report", metavar="DIR")
     return p
+
+
+def _sweep(args) -> int:
+    import dataclasses
+
+    from .sweep import optimize, read_spec, sweep, write_table
+
+    spec = read_spec(args.spec)
+    if args.command == "optimize":
+        res = optimize(args.stack, spec)
+        if args.json:
+            print(json.dumps(res.to_json(), indent=1))
+        else:
+            print(f"{args.stack}: {res.objective} {res.before[res.objective]:.4g} -> {res.after[res.objective]:.4g} "
+                  f"({res.evaluations} evaluations)")
+            for k, v in res.parameters.items():
+                print(f"  {k} = {v:.6g}")
+            for k in res.after:
+                if k != res.objective:
+                    print(f"  {k}: {res.before[k]:.6g} -> {res.after[k]:.6g}")
+        return 0
+    if args.samples is not None:
+        if args.samples < 1:
+            raise SsstackError("--samples must be >= 1")
+        spec = dataclasses.replace(spec, samples=args.samples)
+    if args.workers < 0:
+        raise SsstackError("--workers must be >= 0")
+    table = sweep(args.stack, spec, workers=args.workers, scheduler=args.scheduler, progress=args.progress)
+    if args.out:
+        write_table(table, args.out)
+        print(f"wrote {len(table)} variants x {table.shape[1]} columns to {args.out}", file=sys.stderr)
+    else:
+        table.to_csv(sys.stdout, index=False)
+    return 0
 
 
 def _diagnose(args) -> int:
@@ -209,10 +255,14 @@ def run(argv=None) -> int:
         return 0
     if args.command == "fit-stiffness":
         return _fit_stiffness(args)
+    if args.command in ("sweep", "optimize"):
+        return _sweep(args)
     if args.command == "pad":
         return _pad(args)
     if args.command == "diagnose":
         return _diagnose(args)
+    if args.command in ("sweep", "optimize"):
+        return _sweep(args)
     if args.command == "report" and args.stack is None:
         args.stack = "40m-cubes"
         if args.data is None:
