@@ -13,6 +13,11 @@ from __future__ import annotations
 
 import sys
 import time
+from pathlib import Path
+
+# benchmarks/reduction.py would shadow the reduction package: keep this folder off the path
+HERE = Path(__file__).resolve().parent
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != HERE]
 
 import numpy as np
 

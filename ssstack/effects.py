@@ -64,10 +64,10 @@ class InternalResonance:
     ``2 zeta``). The modal mass is taken out of the body's rigid mass at ``point``, so the
     stack is unchanged at low frequency.
 
-    Realized with bodies and springs only: a small body at ``point`` (inertia 1e-2 of
+    Realized with bodies and springs only: a small body at ``point`` (inertia 1e-3 of
     ``m a^2``, ``a`` = 1 cm) held by four springs at ``point +- a e1, +- a e2`` (e1, e2 normal
-    to ``direction``), each ``k/4`` along ``direction`` and ``100 k/4`` across it: its other
-    five modes lie 7-100 times higher.
+    to ``direction``), each ``k/4`` along ``direction`` and ``1000 k/4`` across it: its other
+    five modes lie 22-1000 times higher (out of a measured band for modes above 50 Hz).
     """
 
     body: str
@@ -111,13 +111,13 @@ class InternalResonance:
         parent = Body(b.name, m2, tuple(c2), tuple(map(tuple, J2)), b.outline)
         a = 0.01
         tag, spring_names = self.names()
-        sub = Body(tag, mi, tuple(p), tuple(map(tuple, 1e-2 * mi * a * a * np.eye(3))))
+        sub = Body(tag, mi, tuple(p), tuple(map(tuple, 1e-3 * mi * a * a * np.eye(3))))
         e1 = np.cross(d, [1.0, 0, 0] if abs(d[0]) < 0.9 else [0, 1.0, 0])
         e1 /= np.linalg.norm(e1)
         e2 = np.cross(d, e1)
         k = mi * (2 * np.pi * f) ** 2
         frame = (tuple(e1), tuple(e2), tuple(d))
-        ax = (Axis(_const(100 * k / 4)), Axis(_const(100 * k / 4)), Axis(_const(k / 4), 0.0, 2 * z))
+        ax = (Axis(_const(1e3 * k / 4)), Axis(_const(1e3 * k / 4)), Axis(_const(k / 4), 0.0, 2 * z))
         springs = [Spring(n, b.name, tag, tuple(p + a * s), tuple(p + a * s), ax, frame)
                    for n, s in zip(spring_names, (e1, -e1, e2, -e2))]
         bodies = tuple(parent if x.name == b.name else x for x in stack.bodies) + (sub,)

@@ -45,7 +45,8 @@ def _table(model, f, re_scale=1.0, im_scale=1.0):
 def rattler(stack: Stack, body: str, frequency_hz: float, damping_ratio: float, mass: float,
             direction: str = "z", point=None) -> Stack:
     """Truth of an internal mode: a rattling body of ``mass`` on three springs (triangle of
-    side 3 cm), tuned to ``frequency_hz`` along ``direction``, its mass taken out of ``body``."""
+    side 3 cm), tuned to ``frequency_hz`` along ``direction`` (1000 times stiffer across, small
+    inertia: its other modes are 22 times higher or more), its mass taken out of ``body``."""
     b = stack.body(body)
     d = _DIRS[direction]
     p = np.asarray(b.cm if point is None else point, float)
@@ -61,7 +62,7 @@ def rattler(stack: Stack, body: str, frequency_hz: float, damping_ratio: float, 
     parent = Body(b.name, m2, tuple(cn), tuple(map(tuple, J)), b.outline)
     name = f"{body}_rattler{frequency_hz:g}{direction}"
     R = 0.03 / np.sqrt(3)
-    sub = Body(name, mass, tuple(p), tuple(map(tuple, 0.05 * mass * R * R * np.eye(3))))
+    sub = Body(name, mass, tuple(p), tuple(map(tuple, 1e-3 * mass * R * R * np.eye(3))))
     u = np.cross(d, [0, 1.0, 0] if abs(d[1]) < 0.9 else [1.0, 0, 0])
     u /= np.linalg.norm(u)
     v = np.cross(d, u)
@@ -70,7 +71,7 @@ def rattler(stack: Stack, body: str, frequency_hz: float, damping_ratio: float, 
     springs = []
     for i, ang in enumerate((0.0, 2 * np.pi / 3, 4 * np.pi / 3)):
         at = tuple(p + R * (np.cos(ang) * u + np.sin(ang) * v))
-        ax = (Axis(Constant(50 * k.real / 3)), Axis(Constant(50 * k.real / 3)), Axis(Constant(k / 3)))
+        ax = (Axis(Constant(1e3 * k.real / 3)), Axis(Constant(1e3 * k.real / 3)), Axis(Constant(k / 3)))
         springs.append(Spring(f"{name}_s{i}", body, name, at, at, ax, frame))
     bodies = tuple(parent if x.name == body else x for x in stack.bodies) + (sub,)
     return replace(stack, bodies=bodies, springs=stack.springs + tuple(springs))

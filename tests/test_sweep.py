@@ -112,3 +112,13 @@ def test_table_writes_csv_and_parquet(tmp_path, small_spec):
     write_table(t, tmp_path / "t.parquet")
     pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "t.parquet"), t)
     assert list(pd.read_csv(tmp_path / "t.csv").columns) == list(t.columns)
+
+
+def test_trend_plot(tmp_path, small_spec):
+    import matplotlib
+    matplotlib.use("Agg")
+    from ssstack.sweep import trend_plot
+    t = sweep("40m-cubes", dataclasses.replace(small_spec, samples=4))
+    fig = trend_plot(t, "pad11.kz", "f_z1_hz")
+    fig.savefig(tmp_path / "t.png")
+    assert fig.axes[0].get_xlabel() == "pad11.kz" and (tmp_path / "t.png").stat().st_size > 1000
