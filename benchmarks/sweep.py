@@ -72,6 +72,8 @@ def main():
     clusters = {w: LocalCluster(n_workers=w, threads_per_worker=1, processes=True, dashboard_address=None)
                 for w in (1, 2)}
     try:
+        sweep("40m-cubes", spec(2))           # warm up: unit registry, imports, first solves
+        naive(spec(2))
         print(f"{'variants':>9} {'batched/s':>10} {'naive/s':>8} {'batched/naive':>13} {'dask 1 w/s':>10} "
               f"{'dask 2 w/s':>10} {'2w/1w':>6}")
         for n in ns:
