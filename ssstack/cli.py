@@ -25,6 +25,9 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--json", action="store_true", help="print JSON")
     m.add_argument("--at", choices=("dc", "resonance"), default="dc",
                    help="spring stiffness at DC (default, as the seed) or at each mode's frequency")
+    m.add_argument("--animate", nargs="+", metavar="N",
+                   help="write an animated GIF (and a PNG) of mode N (numbers as in the table, or 'all')")
+    m.add_argument("--out", metavar="DIR", default="ssstack-modes", help="directory for --animate (default ssstack-modes)")
     f = sub.add_parser("frf", help="frequency responses by the direct solve, as CSV")
     f.add_argument("stack")
     f.add_argument("--fmin", type=float, default=0.1, help="Hz (default 0.1)")
@@ -272,6 +275,27 @@ def run(argv=None) -> int:
         from .modes import modes
 
         m = modes(stack, stiffness_at=args.at)
+        if args.animate:
+            from .io_utils import atomic_directory
+            from .plots import mode_animation, mode_shape_plot
+            if args.animate == ["all"]:
+                which = list(range(1, len(m) + 1))
+            else:
+                try:
+                    which = [int(x) for x in args.animate]
+                except ValueError:
+                    raise SsstackError(f"--animate takes mode numbers 1..{len(m)} or 'all'") from None
+            for n in which:
+                if not 1 <= n <= len(m):
+                    raise SsstackError(f"--animate: no mode {n} (modes 1..{len(m)})")
+            import matplotlib.pyplot as plt
+            with atomic_directory(args.out) as tmp:
+                for n in which:
+                    mode_animation(stack, m, n - 1, tmp / f"mode-{n:02d}.gif")
+                    fig = mode_shape_plot(stack, m, n - 1)
+                    fig.savefig(tmp / f"mode-{n:02d}.png", dpi=100)
+                    plt.close(fig)
+            print(f"wrote {len(which)} mode animation(s) to {args.out}", file=sys.stderr)
         if args.json:
             print(json.dumps({"stack": stack.name, "modes": m.table()}, indent=1))
         else:

@@ -171,3 +171,103 @@ def comparison_plot(before, after=None, *, title: str = "", unit: str = ""):
         a1.set_title(title, fontsize="medium")
     fig.tight_layout()
     return fig
+
+
+def _body_boxes(body):
+    """(centre, size) boxes to draw a body: its outline, or a box with its inertia."""
+    if body.outline is not None:
+        return [(np.asarray(b.center, float), np.asarray(b.size, float)) for b in body.outline.boxes()]
+    J = np.diag(np.asarray(body.inertia))
+    s2 = np.maximum(6.0 / body.mass * (J.sum() / 2 - J), 1e-8)    # I_x = m (b^2 + c^2) / 12 ...
+    return [(np.asarray(body.cm, float), np.sqrt(s2))]
+
+
+_EDGES = [(0, 1), (1, 3), (3, 2), (2, 0), (4, 5), (5, 7), (7, 6), (6, 4), (0, 4), (1, 5), (2, 6), (3, 7)]
+
+
+def _corners(c, s):
+    return np.array([c + 0.5 * s * np.array([i, j, k]) for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)])
+
+
+def _mode_geometry(stack, modes, k, amplitude):
+    """Undeformed and deformed corner sets of every body and spring end points for mode ``k``."""
+    from .geometry import point_kinematics
+    q = modes.shapes[:, k]
+    scale_len = max(max(float(np.max(s)) for _, s in _body_boxes(b)) for b in stack.bodies)
+    trans = []
+    for i, b in enumerate(stack.bodies):
+        trans.append(np.linalg.norm(q[6 * i:6 * i + 3]))
+    qn = q / max(max(trans), 1e-300) * amplitude * scale_len
+    out = []
+    for i, b in enumerate(stack.bodies):
+        qi = qn[6 * i:6 * i + 6]
+        boxes = []
+        for c, s in _body_boxes(b):
+            P = _corners(c, s)
+            D = np.array([p + point_kinematics(p - np.asarray(b.cm)) @ qi for p in P])
+            boxes.append((P, D))
+        out.append(boxes)
+    springs = []
+    index = {b.name: i for i, b in enumerate(stack.bodies)}
+    for sp in stack.springs:
+        ends = []
+        for name, p in ((sp.body_a, sp.point_a), (sp.body_b, sp.point_b)):
+            p = np.asarray(p, float)
+            if name in index:
+                b = stack.bodies[index[name]]
+                i = index[name]
+                ends.append((p, p + point_kinematics(p - np.asarray(b.cm)) @ qn[6 * i:6 * i + 6]))
+            else:
+                ends.append((p, p))
+        springs.append(ends)
+    return out, springs
+
+
+def mode_shape_plot(stack, modes, k, *, amplitude=0.15, ax=None, phase=1.0):
+    """A mode shape in 3D: bodies as their shapes (boxes, plates, horseshoes), springs as lines
+    between their attachment points, deformed (solid) over undeformed (grey); frequency and
+    label in the title. ``k`` is 0-based; ``phase`` scales the deformation (for animation)."""
+    plt = _plt()
+    if ax is None:
+        fig = plt.figure(figsize=(6, 5.5))
+        ax = fig.add_subplot(projection="3d")
+    else:
+        fig = ax.figure
+    bodies, springs = _mode_geometry(stack, modes, k, amplitude)
+    for j, boxes in enumerate(bodies):
+        color = f"C{j % 10}"
+        for P, D in boxes:
+            Dp = P + phase * (D - P)
+            for a, b in _EDGES:
+                ax.plot(*zip(P[a], P[b]), color="0.75", lw=0.6)
+                ax.plot(*zip(Dp[a], Dp[b]), color=color, lw=1.2)
+    for (pa, da), (pb, db) in springs:
+        ax.plot(*zip(pa + phase * (da - pa), pb + phase * (db - pb)), color="k", lw=0.8)
+    allp = np.concatenate([P for boxes in bodies for P, _ in boxes])
+    c, r = allp.mean(axis=0), 0.6 * np.ptp(allp, axis=0).max()
+    ax.set_xlim(c[0] - r, c[0] + r)
+    ax.set_ylim(c[1] - r, c[1] + r)
+    ax.set_zlim(c[2] - r, c[2] + r)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    ax.set_title(f"{stack.name}: mode {k + 1}, {modes.frequency_hz[k]:.4g} Hz, {modes.labels[k]}", fontsize="medium")
+    return fig
+
+
+def mode_animation(stack, modes, k, path, *, amplitude=0.15, frames=24, fps=12):
+    """Write an animated GIF of mode ``k`` (0-based) to ``path`` (Pillow); returns the path."""
+    plt = _plt()
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    fig = plt.figure(figsize=(5, 4.6))
+    ax = fig.add_subplot(projection="3d")
+
+    def draw(i):
+        ax.cla()
+        mode_shape_plot(stack, modes, k, amplitude=amplitude, ax=ax, phase=float(np.sin(2 * np.pi * i / frames)))
+        return []
+    anim = FuncAnimation(fig, draw, frames=frames, blit=False)
+    anim.save(str(path), writer=PillowWriter(fps=fps))
+    plt.close(fig)
+    return path

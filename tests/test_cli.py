@@ -82,3 +82,21 @@ def test_failed_csv_leaves_no_partial_file(tmp_path):
     p = tmp_path / "f.csv"
     assert main(["frf", "40m-cubes", "--tf", "nope/x_g", "--out", str(p)]) == 2
     assert not p.exists()
+
+
+def test_mode_animation_of_the_single_stage_bounce(tmp_path):
+    """Issue #7's check: the animation of single-stage-viton shows the 9.06 Hz bounce (mode 4)."""
+    from PIL import Image
+    out = tmp_path / "anim"
+    assert main(["modes", "single-stage-viton", "--animate", "4", "--out", str(out)]) == 0
+    gif = Image.open(out / "mode-04.gif")
+    assert gif.n_frames >= 12
+    import matplotlib
+    matplotlib.use("Agg")
+    from ssstack import example, modes
+    from ssstack.plots import mode_shape_plot
+    st = example("single-stage-viton")
+    fig = mode_shape_plot(st, modes(st), 3)
+    title = fig.axes[0].get_title()
+    assert "9.057 Hz" in title and "z bounce" in title
+    assert main(["modes", "single-stage-viton", "--animate", "99", "--out", str(out)]) == 2
