@@ -56,7 +56,6 @@ def pymor_bt(sys_, order):
 
 
 def pymor_error(sys_, red):
-    from reduction.balanced import ReductionError  # noqa: F401
     try:
         if not red.is_stable():
             return "unstable"

@@ -260,33 +260,6 @@ def _proper(sys_: DescriptorSystem):
         return proper, poly, ()
 
 
-def gramian_factors(sys_: DescriptorSystem):
-    """``(A, B, C, D, L_P, L_Q)`` of the standard form with ``P = L_P L_P^T``, ``Q = L_Q L_Q^T``."""
-    A = np.linalg.solve(sys_.E, sys_.A)
-    B = np.linalg.solve(sys_.E, sys_.B)
-    C = np.array(sys_.C)
-    T, Z = scipy.linalg.schur(A, output="real")
-    _check_stable(_schur_eigs(T))
-    return A, B, C, np.array(sys_.D), _hammarling(T, Z, B, "T"), _hammarling(T, Z, C, "N")
-
-
-def _schur_eigs(T):
-    return scipy.linalg.eigvals(T) if T.shape[0] < 2 else _quasi_triangular_eigs(T)
-
-
-def _quasi_triangular_eigs(T):
-    n = T.shape[0]
-    out, i = [], 0
-    while i < n:
-        if i + 1 < n and T[i + 1, i] != 0:
-            out.extend(np.linalg.eigvals(T[i:i + 2, i:i + 2]))
-            i += 2
-        else:
-            out.append(T[i, i])
-            i += 1
-    return np.array(out, dtype=complex)
-
-
 def _check_stable(ev):
     if len(ev) and not np.all(ev.real < 0):
         worst = ev[np.argmax(ev.real)]

@@ -184,11 +184,8 @@ def _diagnose(args) -> int:
 
 
 def _fmt(v):
-    if isinstance(v, float):
-        return f"{v:.5g}"
-    if isinstance(v, list):
-        return "[" + ", ".join(_fmt(x) for x in v) + "]"
-    return str(v)
+    from .units import format_value
+    return format_value(v, 5)
 
 
 def _pad(args) -> int:

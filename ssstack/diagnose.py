@@ -6,11 +6,12 @@ The loop, as an instrument builder would do it by hand but systematically:
    effects), ``r = 20 log10 |H_data / H_model|`` on *training* frequencies; every fourth
    frequency of each TF is *held out* and used only to judge.
 2. **Features** of the residual: a high-frequency plateau (the data stops falling), narrow
-   peaks and dips (unmodelled resonances), shifted model resonances, peaks of the wrong
-   height (damping), and excess response in TFs the model keeps small (cross-axis).
+   peaks and dips (unmodelled resonances), shifted model resonances and peaks of the wrong
+   height (damping). Asymmetries and drive errors (cross-axis response) are always tried:
+   they seldom show as a feature of their own.
 3. **Candidates** from the catalogue (:mod:`ssstack.effects`) that could make each feature,
-   started from it (a peak's frequency, a plateau's level, a shift's ratio, a ratio of
-   cross-axis magnitudes); cheap screening on the feature's band, then a least-squares fit
+   started from it (a peak's frequency, a plateau's level, a shift's ratio; the
+   asymmetries from zero); cheap screening on the feature's band, then a least-squares fit
    of the best few (``scipy.optimize.least_squares`` on the training residual in dB; log
    parameters for positive quantities).
 4. **Choice** by the error on held-out frequencies and the Bayesian information criterion on
@@ -262,10 +263,6 @@ def _features(prob: _Problem, pred, noise_db, stack=None):
         for k in range(2, len(rs) - 2):
             if ok[k] and abs(dev[k]) > thr and abs(dev[k]) >= np.max(np.abs(dev[max(0, k - 3):k + 4])):
                 feats.append(("peak" if dev[k] > 0 else "dip", t.name, float(f[k]), float(f[k]), float(dev[k]), 0.0))
-        # excess cross-axis response: the data is much larger than the model over a wide band
-        low = (f > f[0] * 1.5) & (f < f[0] * 30)
-        if np.sum(low) > 5 and np.median(rs[low]) > thr:
-            feats.append(("excess", t.name, float(f[low][0]), float(f[low][-1]), float(np.median(rs[low])), 0.0))
         # shifted resonances: peaks of |H| in model and data
         pm, pd = _peaks(f, np.abs(H)), _peaks(f, np.abs(D))
         for fm in pm:
@@ -339,28 +336,27 @@ def _candidates(prob: _Problem, stack: Stack, feats, tried):
                              probes=(np.clip(ratio ** 2, 0.3, 3.0), 0.6, 0.8, 1.25, 1.6)))
     cands.append(_scalar("damping_scale", lambda k: fx.DampingScale(k), np.clip(1 / height, 0.2, 5.0), 0.1, 10.0,
                          probes=(np.clip(1 / height, 0.2, 5.0), 0.5, 0.7, 1.5, 2.5)))
-    # excess cross-axis response -> cross coupling, rocking, asymmetries
-    if True:          # asymmetries and drive errors: always tried (cheap; features seldom show them alone)
-        for e in trans:
-            for into in ("x_g", "y_g", "z_g"):
-                if into[:-2] != next(g.dof for g in stack.excitations if g.name == e):
-                    cands.append(_scalar("drive_cross_coupling", lambda k, e=e, i=into: fx.DriveCrossCoupling(e, i, k),
-                                         0.0, -0.5, 0.5, physics=False, log=False, label=f"{e}->{into}",
-                                         probes=(0.0, 0.03, -0.03, 0.15, -0.15)))
-            cands.append(_scalar("base_rocking", lambda k, e=e: fx.BaseRocking(e, k), 0.0, -5.0, 5.0,
-                                 physics=False, log=False, label=e, probes=(0.0, 0.2, -0.2, 1.0, -1.0)))
-        for s in stack.springs:
-            if "~mode" in s.name:
-                continue
-            cands.append(_scalar("spring_nonuniformity", lambda k, n=s.name: fx.SpringNonuniformity(n, k),
-                                 1.0, 0.2, 5.0, label=s.name, probes=(0.6, 1.6)))
-        for b in stack.bodies:
-            if "~mode" in b.name:
-                continue
-            cands.append(_offset("cm_offset", lambda o, n=b.name: fx.CmOffset(n, o), 0.05, label=b.name))
-        for s in stack.sensors:
-            if s.kind == "point" and s.name in prob.sensors:
-                cands.append(_offset("sensor_offset", lambda o, n=s.name: fx.SensorOffset(n, o), 0.05, label=s.name))
+    # asymmetries and drive errors: always tried (cheap; features seldom show them alone)
+    for e in trans:
+        for into in ("x_g", "y_g", "z_g"):
+            if into[:-2] != next(g.dof for g in stack.excitations if g.name == e):
+                cands.append(_scalar("drive_cross_coupling", lambda k, e=e, i=into: fx.DriveCrossCoupling(e, i, k),
+                                     0.0, -0.5, 0.5, physics=False, log=False, label=f"{e}->{into}",
+                                     probes=(0.0, 0.03, -0.03, 0.15, -0.15)))
+        cands.append(_scalar("base_rocking", lambda k, e=e: fx.BaseRocking(e, k), 0.0, -5.0, 5.0,
+                             physics=False, log=False, label=e, probes=(0.0, 0.2, -0.2, 1.0, -1.0)))
+    for s in stack.springs:
+        if "~mode" in s.name:
+            continue
+        cands.append(_scalar("spring_nonuniformity", lambda k, n=s.name: fx.SpringNonuniformity(n, k),
+                             1.0, 0.2, 5.0, label=s.name, probes=(0.6, 1.6)))
+    for b in stack.bodies:
+        if "~mode" in b.name:
+            continue
+        cands.append(_offset("cm_offset", lambda o, n=b.name: fx.CmOffset(n, o), 0.05, label=b.name))
+    for s in stack.sensors:
+        if s.kind == "point" and s.name in prob.sensors:
+            cands.append(_offset("sensor_offset", lambda o, n=s.name: fx.SensorOffset(n, o), 0.05, label=s.name))
     return [c for c in cands if (c.cause, c.label) not in tried]
 
 

@@ -29,15 +29,14 @@ stack file); measurement extensions are kept in ``Stack.measurement`` and writte
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from elastomers.models import DampingScaled
 
 from .errors import SsstackError
-from .geometry import DOF_NAMES
-from .model import GROUND, Axis, Body, GroundMotion, Sensor, Spring, Stack
+from .model import Axis, Body, GroundMotion, Spring, Stack
 
 AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
 GROUND_ROT = {"x_g": "ry_g", "y_g": "rx_g", "z_g": "ry_g"}
@@ -216,7 +215,7 @@ class SpringNonuniformity:
         return {"spring": self.spring, "factor": self.factor}
 
     def apply(self, stack: Stack) -> Stack:
-        return replace(StiffnessScale(self.factor, (self.spring,)).apply(stack))
+        return StiffnessScale(self.factor, (self.spring,)).apply(stack)
 
 
 @dataclass(frozen=True)

@@ -133,11 +133,8 @@ def _diagnosis_section(stack, data, tmp, out, figures):
 
 
 def _fmt(v):
-    if isinstance(v, float):
-        return f"{v:.4g}"
-    if isinstance(v, list):
-        return "[" + ", ".join(_fmt(x) for x in v) + "]"
-    return str(v)
+    from .units import format_value
+    return format_value(v, 4)
 
 
 def write_report(stack: Stack, out, *, fmin: float = 0.1, fmax: float = 1000.0, n: int = 600,

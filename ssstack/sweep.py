@@ -568,8 +568,6 @@ def optimize(stack_name: str, spec: Spec) -> Optimum:
         return memo[key]
 
     x0 = np.array([p.fixed for p in free], float)
-    if any(p.how == "scale" for p in free):
-        pass
     ref = evaluate_chunk(base, tuple(p for p in spec.parameters if p.distribution != "bounds"),
                          spec.metrics, spec.freq_hz, [fixed])[0]
     before = metrics_at(x0)

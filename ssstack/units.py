@@ -165,3 +165,12 @@ def matrix(value, kind: str, shape=(3, 3)) -> tuple[tuple[float, ...], ...]:
     if len(value) != shape[0]:
         raise QuantityError(f"expected {shape[0]} rows, got {len(value)}")
     return tuple(vector(row, kind, shape[1]) for row in value)
+
+
+def format_value(v, digits: int = 5) -> str:
+    """A parameter value for people: floats to ``digits`` significant digits, lists element-wise."""
+    if isinstance(v, float):
+        return f"{v:.{digits}g}"
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(format_value(x, digits) for x in v) + "]"
+    return str(v)
