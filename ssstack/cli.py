@@ -112,6 +112,14 @@ def _parser() -> argparse.ArgumentParser:
     op.add_argument("stack")
     op.add_argument("--spec", required=True, help="spec file, or a bundled spec (pad-layout)")
     op.add_argument("--json", action="store_true")
+    ct = sub.add_parser("control", help="design a fixed-structure active-isolation controller (CasADi/IPOPT)")
+    ct.add_argument("stack", help="stack file with [[actuator]] and [[control_sensor]], or a bundled example")
+    ct.add_argument("--spec", help="design spec TOML, or a bundled spec name (default: the bundled spec of "
+                                   "the same name as the stack)")
+    ct.add_argument("--out", metavar="DIR", help="write controller.npz, closed_loop.npz and design.json")
+    ct.add_argument("--json", action="store_true")
+    ct.add_argument("--order", type=int, help="reduced order to design on (0: the full model)")
+    ct.add_argument("--verbose", action="store_true")
     r = sub.add_parser("report", help="modes table, Bode plots and an HTML summary")
     r.add_argument("stack", nargs="?", default=None,
                    help="stack file or bundled example (default: 40m-cubes with its bundled air data)")
@@ -261,8 +269,8 @@ def run(argv=None) -> int:
         return _pad(args)
     if args.command == "diagnose":
         return _diagnose(args)
-    if args.command in ("sweep", "optimize"):
-        return _sweep(args)
+    if args.command == "control":
+        return _control(args)
     if args.command == "report" and args.stack is None:
         args.stack = "40m-cubes"
         if args.data is None:
@@ -489,6 +497,31 @@ def _fit_stiffness(args) -> int:
               f"(storage {res.max_rel_error_storage:.3g}, loss {res.max_rel_error_loss:.3g}), "
               f"rms {res.rms_rel_error:.4g}; stable {res.stable}, passive {res.passive}"
               + (f" (enforcing passivity cost {res.passivity_cost:.3g} rms)" if res.passivity_cost else ""))
+    return 0
+
+
+def _control(args) -> int:
+    from .control import design, write_design
+    from .controlspec import bundled_spec, read_spec
+    from .examples import load
+
+    stack = load(args.stack)
+    if args.spec is None or not args.spec.endswith(".toml"):
+        spec = bundled_spec(args.spec or stack.name)
+    else:
+        spec = read_spec(args.spec)
+    res = design(stack, spec, order=args.order, verbose=args.verbose)
+    if args.out:
+        write_design(res, args.out)
+    if args.json:
+        print(json.dumps(res.to_json(), indent=1))
+    else:
+        d = res.to_json()
+        print(f"{stack.name}: gamma {d['gamma']:.4g}, peak reduction {d['peak_reduction_db']:.1f} dB, "
+              f"worst amplification {d['worst_amplification_db']:.2f} dB at {d['worst_amplification_hz']:.3g} Hz, "
+              f"modulus margin {d['modulus_margin']:.3f}, controller order {d['controller_order']}, "
+              f"stable on the full model: {d['stable_on_full_model']}; design {d['design_time_s']:.1f} s "
+              f"on order {d['reduced_order']} of {d['plant_order']}")
     return 0
 
 

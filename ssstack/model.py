@@ -294,6 +294,121 @@ class Sensor:
 
 
 @dataclass(frozen=True)
+class NoiseASD:
+    """A sensor-noise amplitude spectral density ``level * (1 + (corner / f) ** slope)``.
+
+    In the sensor's unit per root hertz (m/s/rtHz for a velocity sensor); ``corner``
+    (Hz) and ``slope`` give the low-frequency rise (a 1/f corner for ``slope = 1``).
+    """
+
+    level: float = 0.0
+    corner: float = 0.0
+    slope: float = 1.0
+
+    def __post_init__(self):
+        for name in ("level", "corner", "slope"):
+            v = float(getattr(self, name))
+            if not (math.isfinite(v) and v >= 0):
+                raise StackError(f"noise {name} must be a finite number >= 0, got {getattr(self, name)!r}")
+            object.__setattr__(self, name, v)
+
+    def at(self, f_hz) -> np.ndarray:
+        f = np.asarray(f_hz, dtype=float)
+        if not self.corner:
+            return np.full(f.shape, self.level)
+        return self.level * (1.0 + (self.corner / f) ** self.slope)
+
+
+@dataclass(frozen=True)
+class Actuator:
+    """A force actuator between two bodies, or a body and ground, along a line.
+
+    A positive command pushes ``body_b`` along ``direction`` at ``point`` and
+    ``body_a`` the opposite way (the reaction), as a pad ``between = [a, b]``.
+
+    Parameters
+    ----------
+    name : str
+    body_a, body_b : str
+        Either may be ``"ground"`` (not both).
+    point : tuple of 3 floats
+        Where the force acts (m).
+    direction : tuple of 3 floats
+    force_limit : float
+        Largest force it can give (N, rms); ``inf`` for none.
+    """
+
+    name: str
+    body_a: str
+    body_b: str
+    point: tuple[float, float, float]
+    direction: tuple[float, float, float]
+    force_limit: float = math.inf
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not self.name:
+            raise StackError("an actuator needs a name")
+        if self.body_a == self.body_b:
+            raise StackError(f"actuator '{self.name}': acts between '{self.body_a}' and itself")
+        object.__setattr__(self, "point", _vec3(self.point, f"actuator '{self.name}': point"))
+        try:
+            object.__setattr__(self, "direction", unit_vector(self.direction))
+        except ValueError as exc:
+            raise StackError(f"actuator '{self.name}': {exc}") from None
+        f = float(self.force_limit)
+        if not f > 0:
+            raise StackError(f"actuator '{self.name}': force_limit must be positive, got {self.force_limit!r}")
+        object.__setattr__(self, "force_limit", f)
+
+
+@dataclass(frozen=True)
+class ControlSensor:
+    """A sensor for feedback: inertial (absolute) or relative motion at a point along a direction.
+
+    Parameters
+    ----------
+    name : str
+    body : str
+        The body whose motion is sensed.
+    point, direction : tuple of 3 floats
+    quantity : str
+        ``"displacement"``, ``"velocity"`` or ``"acceleration"`` (inertial sensors:
+        a geophone reads velocity, an accelerometer acceleration).
+    reference : str, optional
+        For a relative sensor, the body (or ``"ground"``) the motion is measured
+        against at the same point; ``None`` for an inertial sensor.
+    noise : NoiseASD
+    """
+
+    name: str
+    body: str
+    point: tuple[float, float, float]
+    direction: tuple[float, float, float]
+    quantity: str = "velocity"
+    reference: str | None = None
+    noise: NoiseASD = NoiseASD()
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not self.name:
+            raise StackError("a control sensor needs a name")
+        if self.quantity not in QUANTITIES:
+            raise StackError(f"control sensor '{self.name}': quantity must be one of {', '.join(QUANTITIES)}")
+        if self.reference == self.body:
+            raise StackError(f"control sensor '{self.name}': measures '{self.body}' against itself")
+        object.__setattr__(self, "point", _vec3(self.point, f"control sensor '{self.name}': point"))
+        try:
+            object.__setattr__(self, "direction", unit_vector(self.direction))
+        except ValueError as exc:
+            raise StackError(f"control sensor '{self.name}': {exc}") from None
+        if not isinstance(self.noise, NoiseASD):
+            raise StackError(f"control sensor '{self.name}': noise must be a NoiseASD")
+
+    @property
+    def kind(self) -> str:
+        return "inertial" if self.reference is None else "relative"
+
+
+@dataclass(frozen=True)
 class TransferFunction:
     """A declared transfer function ``sensor/excitation``, optionally with a short name."""
 
@@ -341,9 +456,12 @@ class Stack:
     notes: tuple[str, ...] = field(default=())
     nodes: tuple[Node, ...] = ()
     measurement: tuple = ()
+    actuators: tuple[Actuator, ...] = ()
+    control_sensors: tuple[ControlSensor, ...] = ()
 
     def __post_init__(self):
-        for name in ("bodies", "springs", "excitations", "sensors", "tfs", "notes", "nodes"):
+        for name in ("bodies", "springs", "excitations", "sensors", "tfs", "notes", "nodes", "actuators",
+                     "control_sensors"):
             object.__setattr__(self, name, tuple(getattr(self, name)))
         object.__setattr__(self, "ground_reference", _vec3(self.ground_reference, "ground_reference"))
         if not self.bodies:
@@ -367,6 +485,25 @@ class Stack:
         for s in self.sensors:
             if s.body not in bodies:
                 raise StackError(f"sensor '{s.name}': body '{s.body}' is not defined")
+        signals = {x.name for x in self.excitations + self.sensors}
+        for what, items in (("actuator", self.actuators), ("control sensor", self.control_sensors)):
+            seen = set()
+            for it in items:
+                if it.name in seen or it.name in signals:
+                    raise StackError(f"stack '{self.name}': {what} name '{it.name}' is used twice "
+                                     "(excitations, sensors, actuators and control sensors share names)")
+                seen.add(it.name)
+            signals |= seen
+        for a in self.actuators:
+            for end in (a.body_a, a.body_b):
+                if end != GROUND and end not in bodies:
+                    raise StackError(f"actuator '{a.name}': body '{end}' is not defined")
+        for c in self.control_sensors:
+            if c.body not in bodies:
+                raise StackError(f"control sensor '{c.name}': body '{c.body}' is not defined (a body, not ground)")
+            for end in (c.reference,):
+                if end is not None and end != GROUND and end not in bodies:
+                    raise StackError(f"control sensor '{c.name}': body '{end}' is not defined")
         sensors = {s.name for s in self.sensors}
         excitations = {e.name for e in self.excitations}
         tf_names = set()

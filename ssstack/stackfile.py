@@ -24,12 +24,12 @@ from . import units
 from .errors import SsstackError, StackError, StackFileError
 from .geometry import AXIS_VECTORS, DOF_NAMES
 from .io_utils import atomic_write
-from .model import (GROUND, Axis, Body, GroundMotion, Node, PointLoad, Sensor, Spring, Stack,
-                    TransferFunction)
+from .model import (GROUND, Actuator, Axis, Body, ControlSensor, GroundMotion, Node, NoiseASD, PointLoad,
+                    Sensor, Spring, Stack, TransferFunction)
 from .shapes import Box, Composite, Horseshoe
 
 _TOP_KEYS = {"stack", "stiffness", "spring_type", "body", "node", "spring", "excitation", "sensor", "measurement",
-             "extension"}
+             "extension", "actuator", "control_sensor"}
 _STACK_KEYS = {"name", "description", "notes", "ground_reference", "tfs"}
 _BODY_KEYS = {"name", "mass", "cm", "inertia", "shape", "density", "outline"}
 _AXIS_KEYS = {"k", "kx", "ky", "kz", "c", "cx", "cy", "cz", "eta", "eta_x", "eta_y", "eta_z"}
@@ -38,6 +38,9 @@ _PAD_KEYS = {"shape", "height", "diameter", "d_bottom", "d_top", "width", "depth
              "frequency_dependence"}
 _EXC_KEYS = {"name", "ground", "body", "at", "force", "moment", "uff"}
 _SENSOR_KEYS = {"name", "body", "dof", "at", "direction", "rotation", "quantity", "uff"}
+_ACTUATOR_KEYS = {"name", "between", "at", "direction", "force_limit"}
+_CONTROL_SENSOR_KEYS = {"name", "body", "at", "direction", "quantity", "relative_to", "noise"}
+_NOISE_KIND = {"displacement": "length", "velocity": "velocity", "acceleration": "acceleration"}
 
 
 class _Reader:
@@ -446,6 +449,54 @@ class _Reader:
         direction = self.direction(d["direction"], f"{key}.direction")
         return self.build(key, Sensor, name, bname, "point", point, direction, quantity)
 
+    def actuator(self, d: dict, key: str, bodies: set) -> Actuator:
+        self.keys(d, _ACTUATOR_KEYS, key)
+        name = self.string(d, "name", key)
+        key = f"{key} '{name}'"
+        between = d.get("between")
+        if not (isinstance(between, list) and len(between) == 2 and all(isinstance(b, str) for b in between)):
+            raise self.error(f"{key}.between", "expected [body_a, body_b] (either may be 'ground'); the force "
+                                               "pushes body_b along direction")
+        for b in between:
+            if b != GROUND and b not in bodies:
+                raise self.error(f"{key}.between", f"body '{b}' is not defined ({', '.join(sorted(bodies))})")
+        for k in ("at", "direction"):
+            if k not in d:
+                raise self.error(f"{key}.{k}", "missing")
+        limit = self.q(d["force_limit"], "force", f"{key}.force_limit") if "force_limit" in d else float("inf")
+        return self.build(key, Actuator, name, between[0], between[1], self.vec(d["at"], "length", f"{key}.at"),
+                          self.direction(d["direction"], f"{key}.direction"), limit)
+
+    def control_sensor(self, d: dict, key: str, bodies: set) -> ControlSensor:
+        self.keys(d, _CONTROL_SENSOR_KEYS, key)
+        name = self.string(d, "name", key)
+        key = f"{key} '{name}'"
+        body = self.string(d, "body", key)
+        ref = d.get("relative_to")
+        for k, b in (("body", body), ("relative_to", ref)):
+            if b is not None and b not in bodies and not (k == "relative_to" and b == GROUND):
+                raise self.error(f"{key}.{k}", f"body '{b}' is not defined ({', '.join(sorted(bodies))})")
+        quantity = d.get("quantity", "displacement" if ref is not None else "velocity")
+        if quantity not in _NOISE_KIND:
+            raise self.error(f"{key}.quantity", f"expected displacement, velocity or acceleration, got {quantity!r}")
+        for k in ("at", "direction"):
+            if k not in d:
+                raise self.error(f"{key}.{k}", "missing")
+        noise = NoiseASD()
+        if "noise" in d:
+            nd = d["noise"]
+            nd = nd if isinstance(nd, dict) else {"level": nd}
+            self.keys(nd, {"level", "corner", "slope"}, f"{key}.noise")
+            level = nd.get("level", 0.0)
+            if isinstance(level, str):
+                level = level.replace("/rtHz", "").replace("/sqrt(Hz)", "")
+            noise = self.build(f"{key}.noise", NoiseASD,
+                               self.q(level, _NOISE_KIND[quantity], f"{key}.noise.level (per rtHz)"),
+                               self.q(nd.get("corner", 0.0), "frequency", f"{key}.noise.corner"),
+                               self.q(nd.get("slope", 1.0), "dimensionless", f"{key}.noise.slope"))
+        return self.build(key, ControlSensor, name, body, self.vec(d["at"], "length", f"{key}.at"),
+                          self.direction(d["direction"], f"{key}.direction"), quantity, ref, noise)
+
     def tfs(self, value, key: str):
         if not isinstance(value, list):
             raise self.error(key, "expected a list of 'sensor/excitation' strings or {name, tf} tables")
@@ -507,8 +558,13 @@ class _Reader:
         meas = []
         for i, m in enumerate(self.array(data, "measurement")):
             meas.append(self.effect(self.table(m, f"measurement[{i}]"), f"measurement[{i}]", measurement=True))
+        actuators = [self.actuator(self.table(a, f"actuator[{i}]"), f"actuator[{i}]", set(names))
+                     for i, a in enumerate(self.array(data, "actuator"))]
+        csensors = [self.control_sensor(self.table(c, f"control_sensor[{i}]"), f"control_sensor[{i}]", set(names))
+                    for i, c in enumerate(self.array(data, "control_sensor"))]
         stack = self.build("", Stack, name, tuple(bodies), tuple(springs), tuple(excitations),
-                           tuple(sensors), tfs, ref, description, tuple(notes), tuple(nodes), tuple(meas))
+                           tuple(sensors), tfs, ref, description, tuple(notes), tuple(nodes), tuple(meas),
+                           tuple(actuators), tuple(csensors))
         from .effects import extend
         for i, x in enumerate(self.array(data, "extension")):
             key = f"extension[{i}]"
@@ -641,6 +697,23 @@ def stack_to_dict(stack: Stack) -> dict:
     for k, v in (("spring", springs), ("excitation", excitations), ("sensor", sensors)):
         if v:
             out[k] = v
+    if stack.actuators:
+        out["actuator"] = []
+        for a in stack.actuators:
+            d = {"name": a.name, "between": [a.body_a, a.body_b], "at": list(a.point), "direction": list(a.direction)}
+            if a.force_limit != float("inf"):
+                d["force_limit"] = a.force_limit
+            out["actuator"].append(d)
+    if stack.control_sensors:
+        out["control_sensor"] = []
+        for c in stack.control_sensors:
+            d = {"name": c.name, "body": c.body, "at": list(c.point), "direction": list(c.direction),
+                 "quantity": c.quantity}
+            if c.reference is not None:
+                d["relative_to"] = c.reference
+            if c.noise.level:
+                d["noise"] = {"level": c.noise.level, "corner": c.noise.corner, "slope": c.noise.slope}
+            out["control_sensor"].append(d)
     if stack.measurement:
         from .effects import effect_to_dict
         out["measurement"] = [effect_to_dict(e) for e in stack.measurement]

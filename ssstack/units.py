@@ -27,6 +27,11 @@ DIMENSIONS = {
     "time": "[time]",
     "angle": "",
     "dimensionless": "",
+    "force": "[mass] * [length] / [time] ** 2",
+    "velocity": "[length] / [time]",
+    "acceleration": "[length] / [time] ** 2",
+    "angular velocity": "1 / [time]",
+    "angular acceleration": "1 / [time] ** 2",
 }
 
 _EXAMPLE_UNIT = {
@@ -41,6 +46,11 @@ _EXAMPLE_UNIT = {
     "time": "s, ms",
     "angle": "rad, deg",
     "dimensionless": "no unit",
+    "force": "N, lbf",
+    "velocity": "m/s",
+    "acceleration": "m/s^2",
+    "angular velocity": "rad/s",
+    "angular acceleration": "rad/s^2",
 }
 
 _NUMBER = re.compile(r"^\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)\s*(.*?)\s*$")

@@ -1,0 +1,608 @@
+r"""Active isolation: fixed-structure controller design in CasADi (IPOPT) on a reduced plant,
+verified on the full model.
+
+The plant ``[z; y] = P [w; u]`` (:mod:`ssstack.plant`) is reduced by balanced truncation;
+on a log frequency grid the closed loop ``u = K (y + n)`` gives
+
+.. math::
+
+    R = (I - K P_{yu})^{-1} K, \quad T_{zw} = P_{zw} + P_{zu} R P_{yw}, \quad
+    T_{zn} = P_{zu} R, \quad T_{uw} = R P_{yw}, \quad S = (I - P_{yu} K)^{-1}.
+
+The design minimises ``gamma``, the weighted worst-case gain
+``sigma_max([W_p T_zw W_d, W_p T_zn W_n; W_u T_uw W_d, W_u T_un W_n])`` over the grid, through
+an epigraph variable ``t = gamma^2`` subject to
+
+* ``sigma_max(S) <= 1 / modulus_margin`` (the modulus margin),
+* ``sigma_max(T_zw) <= a sigma_max(T_zw, open loop)`` (no more than ``a`` amplification),
+* each actuator's rms force under the ground spectrum and sensor noise below its limit,
+* optionally the rms of the performance outputs from sensor noise below a level.
+
+Every ``sigma_max(X) <= b`` is imposed exactly in the limit by cutting planes: a solve
+imposes ``|u^H X v| <= b`` for the singular pairs ``(u, v)`` of ``X`` collected so far, the
+top pair at the solution is added at each grid frequency, and the loop stops when no
+``sigma_max`` exceeds its bound by more than 0.5 % (then rescaled to the exact value).
+Closed-loop stability is checked on the reduced and the full model after each design;
+an unstable one is restarted from another start, and a controller that destabilises the
+full model is an error (:class:`ControlDesignError`), never a result.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from reduction.descriptor import DescriptorSystem
+
+from .controllers import FilterController, StateSpaceController
+from .controlspec import ControlSpec
+from .errors import SsstackError
+from .plant import ControlPlant, control_plant
+
+
+class ControlDesignError(SsstackError, RuntimeError):
+    """No stabilising controller was found, or the design destabilises the full model."""
+
+
+@dataclass(frozen=True)
+class Controller:
+    """A designed controller ``u = K (y + n)``: state space with signal names."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    inputs: tuple
+    outputs: tuple
+    structure: str = ""
+    params: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def order(self) -> int:
+        return self.A.shape[0]
+
+    def system(self) -> DescriptorSystem:
+        n = self.order
+        return DescriptorSystem(np.eye(n), self.A, self.B, self.C, self.D, [f"k{i}" for i in range(n)],
+                                self.inputs, self.outputs)
+
+    def response(self, f_hz) -> np.ndarray:
+        """``K(i w)``, shape (nf, nu, ny)."""
+        w = 2 * np.pi * np.asarray(f_hz, float)
+        n = self.order
+        if n == 0:
+            return np.broadcast_to(self.D, (len(w),) + self.D.shape).astype(complex)
+        X = np.linalg.solve(1j * w[:, None, None] * np.eye(n) - self.A, self.B[None])
+        return self.C @ X + self.D
+
+    def to_npz(self, path) -> None:
+        import io
+        from pathlib import Path
+
+        buf = io.BytesIO()
+        np.savez(buf, A=self.A, B=self.B, C=self.C, D=self.D, inputs=np.array(self.inputs, dtype=str),
+                 outputs=np.array(self.outputs, dtype=str), structure=np.array(self.structure))
+        Path(path).write_bytes(buf.getvalue())
+
+
+def closed_loop(plant: DescriptorSystem, controller: Controller, n_w: int, n_z: int) -> DescriptorSystem:
+    """The closed loop ``u = K (y + n)`` of a plant with inputs ``[w, u]`` and outputs ``[z, y]``.
+
+    Inputs ``w`` then sensor noise ``n`` (named ``noise:<sensor>``); outputs ``z`` then the
+    actuator forces ``u``. States: the plant's, then the controller's.
+    """
+    E, A, B, C, D = plant.E, plant.A, plant.B, plant.C, plant.D
+    Bw, Bu = B[:, :n_w], B[:, n_w:]
+    Cz, Cy = C[:n_z], C[n_z:]
+    Dzw, Dzu, Dyw, Dyu = D[:n_z, :n_w], D[:n_z, n_w:], D[n_z:, :n_w], D[n_z:, n_w:]
+    Ak, Bk, Ck, Dk = controller.A, controller.B, controller.C, controller.D
+    nu, ny = Dk.shape
+    Q = np.linalg.inv(np.eye(nu) - Dk @ Dyu)
+    # u = Q (Ck xk + Dk Cy x + Dk Dyw w + Dk n)
+    Ux, Uk, Uw, Un = Q @ Dk @ Cy, Q @ Ck, Q @ Dk @ Dyw, Q @ Dk
+    # y + n = Cy x + Dyw w + Dyu u + n
+    Yx, Yk, Yw, Yn = Cy + Dyu @ Ux, Dyu @ Uk, Dyw + Dyu @ Uw, np.eye(ny) + Dyu @ Un
+    nk = Ak.shape[0]
+    n = A.shape[0]
+    Ecl = np.block([[E, np.zeros((n, nk))], [np.zeros((nk, n)), np.eye(nk)]])
+    Acl = np.block([[A + Bu @ Ux, Bu @ Uk], [Bk @ Yx, Ak + Bk @ Yk]])
+    Bcl = np.block([[Bw + Bu @ Uw, Bu @ Un], [Bk @ Yw, Bk @ Yn]])
+    Ccl = np.block([[Cz + Dzu @ Ux, Dzu @ Uk], [Ux, Uk]])
+    Dcl = np.block([[Dzw + Dzu @ Uw, Dzu @ Un], [Uw, Un]])
+    states = list(plant.states) + [f"controller.{i}" for i in range(nk)]
+    inputs = list(plant.inputs[:n_w]) + [f"noise:{s}" for s in plant.outputs[n_z:]]
+    outputs = list(plant.outputs[:n_z]) + list(plant.inputs[n_w:])
+    return DescriptorSystem(Ecl, Acl, Bcl, Ccl, Dcl, states, inputs, outputs)
+
+
+def loop_responses(P: np.ndarray, K: np.ndarray, n_w: int, n_z: int) -> dict:
+    """Closed-loop responses on a grid from plant ``P`` (nf, nz+ny, nw+nu) and ``K`` (nf, nu, ny)."""
+    Pzw, Pzu = P[:, :n_z, :n_w], P[:, :n_z, n_w:]
+    Pyw, Pyu = P[:, n_z:, :n_w], P[:, n_z:, n_w:]
+    nu, ny = K.shape[1:]
+    R = np.linalg.solve(np.eye(nu) - K @ Pyu, K)
+    S = np.linalg.inv(np.eye(ny) - Pyu @ K)
+    return {"Tzw": Pzw + Pzu @ R @ Pyw, "Tzn": Pzu @ R, "Tuw": R @ Pyw, "Tun": R, "S": S, "Tzw_ol": Pzw}
+
+
+def _smax(X):
+    return np.linalg.svd(X, compute_uv=False)[..., 0]
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """What a design achieves, computed on one plant (reduced or full, direct solve)."""
+
+    gamma: float
+    peak_reduction_db: float
+    worst_amplification_db: float
+    worst_amplification_hz: float
+    modulus_margin: float
+    force_rms: tuple
+    noise_rms: float
+    peaks_hz: tuple
+
+
+def _weights_at(spec: ControlSpec, f):
+    return spec.w_performance.at(f)
+
+
+def weighted_matrix(resp: dict, wp, spec: ControlSpec) -> np.ndarray:
+    """The weighted closed-loop matrix at each grid frequency (nf, nz+nu, nw+ny)."""
+    top = np.concatenate([resp["Tzw"] * spec.w_disturbance, resp["Tzn"] * spec.w_noise], axis=2) * wp[:, None, None]
+    bot = np.concatenate([resp["Tuw"] * spec.w_disturbance, resp["Tun"] * spec.w_noise], axis=2) * spec.w_effort
+    return np.concatenate([top, bot], axis=1)
+
+
+def _resonance_peaks(f, s_ol, f_below):
+    """Local maxima of the open-loop worst-case gain below ``f_below`` that stand out (> 1 dB)."""
+    i = np.nonzero((s_ol[1:-1] > s_ol[:-2]) & (s_ol[1:-1] >= s_ol[2:]))[0] + 1
+    out = []
+    for k in i:
+        if f[k] >= f_below:
+            continue
+        lo = s_ol[max(0, np.searchsorted(f, f[k] / 2)):k].min(initial=s_ol[k])
+        if 20 * np.log10(s_ol[k] / lo) > 1.0:
+            out.append(k)
+    return out
+
+
+def metrics(f, resp: dict, spec: ControlSpec, plant: ControlPlant, gamma: float | None = None) -> Metrics:
+    """Peak reduction, amplification, modulus margin, rms force and noise on grid ``f``.
+
+    Peak reduction: for each open-loop resonance below ``peak_below`` (local maxima of
+    ``sigma_max(T_zw)``), its height minus the largest closed-loop ``sigma_max(T_zw)`` within
+    a factor sqrt(2) of its frequency; the smallest of these. Amplification: the largest
+    ``sigma_max(T_zw, closed) / sigma_max(T_zw, open)`` on the grid.
+    """
+    s_ol = _smax(resp["Tzw_ol"])
+    s_cl = _smax(resp["Tzw"])
+    peaks = _resonance_peaks(f, s_ol, spec.peak_below)
+    red = []
+    for k in peaks:
+        band = (f >= f[k] / np.sqrt(2)) & (f <= f[k] * np.sqrt(2))
+        red.append(20 * np.log10(s_ol[k] / s_cl[band].max()))
+    ratio = 20 * np.log10(s_cl / s_ol)
+    j = int(np.argmax(ratio))
+    mm = 1.0 / _smax(resp["S"]).max()
+    fr, nr = _rms(f, resp, spec, plant)
+    if gamma is None:
+        gamma = float(_smax(weighted_matrix(resp, _weights_at(spec, f), spec)).max())
+    return Metrics(float(gamma), float(min(red)) if red else float("nan"), float(ratio[j]), float(f[j]), float(mm),
+                   tuple(float(x) for x in fr), float(nr), tuple(float(f[k]) for k in peaks))
+
+
+def _df(f):
+    """Trapezoid weights of a grid."""
+    d = np.zeros_like(f)
+    d[1:] += np.diff(f) / 2
+    d[:-1] += np.diff(f) / 2
+    return d
+
+
+def _ground_asd(spec: ControlSpec, plant: ControlPlant, f):
+    from .noise import ground_asd
+
+    asd = np.nan_to_num(ground_asd(spec.ground, f), nan=0.0)     # outside the spectrum's band: not counted
+    rot = np.array([d.split("_")[0].startswith("r") for d in
+                    (next(e.dof for e in plant.stack.excitations if e.name == w) for w in plant.disturbances)])
+    return np.where(rot[None, :], 0.0, asd[:, None])    # rotations of the ground: not in the spectrum
+
+
+def _rms(f, resp, spec, plant):
+    df = _df(f)
+    G = _ground_asd(spec, plant, f)
+    N = plant.noise_asd(f)
+    fp = np.einsum("f,fuw,fw->u", df, np.abs(resp["Tuw"]) ** 2, G ** 2) + \
+        np.einsum("f,fun,fn->u", df, np.abs(resp["Tun"]) ** 2, N ** 2)
+    nz = np.einsum("f,fzn,fn->z", df, np.abs(resp["Tzn"]) ** 2, N ** 2)
+    return np.sqrt(fp), float(np.sqrt(nz.max(initial=0.0)))
+
+
+# -- the NLP -------------------------------------------------------------------------------
+
+def _emb(re, im):
+    import casadi as ca
+    return ca.vertcat(ca.horzcat(re, -im), ca.horzcat(im, re))
+
+
+def _constraint_function(ctrl, nw, nu, nz, ny, spec, n_cuts):
+    """A CasADi function at one frequency: ``(x, t, data, cuts) -> (g, force^2 df, noise^2 df)``.
+
+    ``data`` holds ``w``, ``W_p(i w)`` (re, im), the four plant blocks (re, im, column-major),
+    ``sqrt(df) * ground ASD`` (nw), ``sqrt(df) * noise ASD`` (ny), ``1 / bound`` of the
+    amplification; ``cuts`` holds ``n_cuts`` singular pairs (u, v; re, im) for each of
+    the weighted matrix M, the sensitivity S and ``T_zw``.
+    """
+    import casadi as ca
+
+    x = ca.SX.sym("x", ctrl.n_params)
+    t = ca.SX.sym("t")
+    sizes = {"Pzw": (nz, nw), "Pzu": (nz, nu), "Pyw": (ny, nw), "Pyu": (ny, nu)}
+    n_data = 3 + sum(2 * a * b for a, b in sizes.values()) + nw + ny + 1
+    d = ca.SX.sym("d", n_data)
+    i = 3
+    blk = {}
+    for k, (a, b) in sizes.items():
+        blk[k] = (ca.reshape(d[i:i + a * b], a, b), ca.reshape(d[i + a * b:i + 2 * a * b], a, b))
+        i += 2 * a * b
+    g_w = ca.repmat(d[i:i + nw].T, nu, 1)
+    i += nw
+    g_n = d[i:i + ny].T
+    i += ny
+    inv_amp = d[i]
+    w, wp = d[0], (d[1], d[2])
+    Kre, Kim = ctrl.response(x, w)
+    K = (ca.vertcat(*[ca.horzcat(*row) for row in Kre]), ca.vertcat(*[ca.horzcat(*row) for row in Kim]))
+
+    def mul(a, b):
+        return a[0] @ b[0] - a[1] @ b[1], a[0] @ b[1] + a[1] @ b[0]
+
+    def solve(Q, Rhs):
+        X = ca.solve(_emb(*Q), ca.vertcat(*Rhs))
+        n = Q[0].shape[0]
+        return X[:n, :], X[n:, :]
+
+    KP = mul(K, blk["Pyu"])
+    R = solve((ca.SX.eye(nu) - KP[0], -KP[1]), K)
+    PK = mul(blk["Pyu"], K)
+    S = solve((ca.SX.eye(ny) - PK[0], -PK[1]), (ca.SX.eye(ny), ca.SX.zeros(ny, ny)))
+    Tuw = mul(R, blk["Pyw"])
+    Tzn = mul(blk["Pzu"], R)
+    PRP = mul(Tzn, blk["Pyw"])
+    Tzw = (blk["Pzw"][0] + PRP[0], blk["Pzw"][1] + PRP[1])
+    top = (ca.horzcat(Tzw[0] * spec.w_disturbance, Tzn[0] * spec.w_noise),
+           ca.horzcat(Tzw[1] * spec.w_disturbance, Tzn[1] * spec.w_noise))
+    top = mul((wp[0] * ca.SX.eye(nz), wp[1] * ca.SX.eye(nz)), top)
+    M = (ca.vertcat(top[0], ca.horzcat(Tuw[0] * spec.w_disturbance, R[0] * spec.w_noise) * spec.w_effort),
+         ca.vertcat(top[1], ca.horzcat(Tuw[1] * spec.w_disturbance, R[1] * spec.w_noise) * spec.w_effort))
+    shapes = (("M", M, nz + nu, nw + ny), ("S", S, ny, ny), ("T", Tzw, nz, nw))
+    n_c = sum(2 * (p + q) for _, _, p, q in shapes)
+    c = ca.SX.sym("c", n_c * n_cuts)
+    g = []
+    j = 0
+    for r in range(n_cuts):
+        for name, X, p, q in shapes:
+            u = (c[j:j + p], c[j + p:j + 2 * p])
+            v = (c[j + 2 * p:j + 2 * p + q], c[j + 2 * p + q:j + 2 * p + 2 * q])
+            j += 2 * (p + q)
+            a = X[0] @ v[0] - X[1] @ v[1]
+            b = X[0] @ v[1] + X[1] @ v[0]
+            re = ca.dot(u[0], a) + ca.dot(u[1], b)
+            im = ca.dot(u[0], b) - ca.dot(u[1], a)
+            q2 = re * re + im * im
+            g.append(q2 - t if name == "M" else (q2 if name == "S" else q2 * inv_amp * inv_amp))
+    g_nu, g_nz = ca.repmat(g_n, nu, 1), ca.repmat(g_n, nz, 1)
+    force = ca.sum2((Tuw[0] * g_w) ** 2 + (Tuw[1] * g_w) ** 2) + ca.sum2((R[0] * g_nu) ** 2 + (R[1] * g_nu) ** 2)
+    noise = ca.sum2((Tzn[0] * g_nz) ** 2 + (Tzn[1] * g_nz) ** 2)
+    return ca.Function("at_f", [x, t, d, c], [ca.vertcat(*g), force, noise])
+
+
+def _emb(re, im):
+    import casadi as ca
+    return ca.vertcat(ca.horzcat(re, -im), ca.horzcat(im, re))
+
+
+def _top_pairs(X, k=1):
+    """The top ``k`` singular pairs of each X[f]: (u, v) with ``u^H X v = sigma``."""
+    U, _, Vh = np.linalg.svd(X)
+    return [(U[:, :, i], Vh[:, i, :].conj()) for i in range(min(k, min(X.shape[1:])))]
+
+
+def _solve(ctrl, x0, P, f, spec, plant, ol_smax, verbose=False, max_rounds=10):
+    """Cutting-plane rounds of IPOPT; returns (x, gamma, rounds)."""
+    import casadi as ca
+
+    nz, nw = plant.n_z, plant.n_w
+    ny, nu = len(plant.sensors), len(plant.actuators)
+    nf = len(f)
+    wp = spec.w_performance.at(f)
+    amp = 10 ** (spec.max_amplification_db / 20) * 0.97
+    s_max = 1 / spec.modulus_margin * 0.97
+    df = _df(f)
+    Gs = np.sqrt(df)[:, None] * _ground_asd(spec, plant, f)
+    Ns = np.sqrt(df)[:, None] * plant.noise_asd(f)
+    limits = plant.force_limits()
+    blocks = [P[:, :nz, :nw], P[:, :nz, nw:], P[:, nz:, :nw], P[:, nz:, nw:]]
+    cols = [2 * np.pi * f, wp.real, wp.imag]
+    for b in blocks:
+        flat = b.transpose(0, 2, 1).reshape(nf, -1)         # column-major, as ca.reshape
+        cols += [flat.real.T, flat.imag.T]
+    data = np.vstack([np.atleast_2d(c) for c in cols] + [Gs.T, Ns.T, np.atleast_2d(1 / (amp * ol_smax))])
+    lo, hi = ctrl.bounds()
+    x = np.asarray(x0, float)
+    cuts = []          # per round: (nf, n_c) array
+    gamma, rounds = np.inf, 0
+
+    def numeric(xv):
+        K = np.array([_np_response(ctrl, xv, 2 * np.pi * fk) for fk in f])
+        return loop_responses(P, K, nw, nz)
+
+    def pack(pairs):
+        parts = []
+        for u, v in pairs:
+            parts += [u.real, u.imag, v.real, v.imag]
+        return np.hstack(parts)
+
+    for rounds in range(1, max_rounds + 1):
+        resp = numeric(x)
+        M = weighted_matrix(resp, wp, spec)
+        for k in range(1 if rounds > 1 else 2):
+            pairs = [_top_pairs(M, 2)[min(k, len(_top_pairs(M, 2)) - 1)],
+                     _top_pairs(resp["S"], 2)[min(k, ny - 1)],
+                     _top_pairs(resp["Tzw"], 2)[min(k, min(nz, nw) - 1)]]
+            cuts.append(pack(pairs))
+        F = _constraint_function(ctrl, nw, nu, nz, ny, spec, len(cuts)).map(nf, "serial")
+        X = ca.MX.sym("x", ctrl.n_params)
+        t = ca.MX.sym("t")
+        G, force, noise = F(X, t, data, np.hstack(cuts).T)
+        n_per = 3
+        g = [ca.vec(G)]
+        ubg = [np.tile(np.array([0.0, s_max ** 2, 1.0] * len(cuts)), nf)]
+        del n_per
+        if spec.force_rms:
+            fin = np.isfinite(limits)
+            if fin.any():
+                g.append(ca.sum2(force)[np.nonzero(fin)[0].tolist()] / (limits[fin] ** 2))
+                ubg.append(np.ones(int(fin.sum())))
+        if spec.noise_rms is not None:
+            g.append(ca.sum2(noise) / spec.noise_rms ** 2)
+            ubg.append(np.ones(nz))
+        t0 = float(_smax(M).max() ** 2)
+        nlp = {"x": ca.vertcat(X, t), "f": t / t0, "g": ca.vertcat(*g)}
+        opts = {"ipopt.print_level": 5 if verbose > 1 else 0, "print_time": False, "ipopt.max_iter": 300,
+                "ipopt.tol": 1e-7, "ipopt.acceptable_tol": 1e-4, "ipopt.sb": "yes",
+                "ipopt.hessian_approximation": "limited-memory"}
+        solver = ca.nlpsol("design", "ipopt", nlp, opts)
+        ubg = np.concatenate(ubg)
+        sol = solver(x0=np.concatenate([x, [t0]]), lbx=np.concatenate([lo, [0]]), ubx=np.concatenate([hi, [np.inf]]),
+                     lbg=np.full(len(ubg), -np.inf), ubg=ubg)
+        xn = np.array(sol["x"]).ravel()
+        status = solver.stats()["return_status"]
+        if not np.all(np.isfinite(xn)):
+            break
+        x, t_opt = xn[:-1], xn[-1]
+        resp = numeric(x)
+        gamma = float(_smax(weighted_matrix(resp, wp, spec)).max())
+        excess = max(gamma ** 2 / max(t_opt, 1e-300), (_smax(resp["S"]).max() / s_max) ** 2,
+                     ((_smax(resp["Tzw"]) / (amp * ol_smax)).max()) ** 2)
+        if verbose:
+            print(f"round {rounds}: gamma {gamma:.4g}, sqrt(t) {np.sqrt(t_opt):.4g}, excess {excess:.4f}, "
+                  f"{status}")
+        if excess <= 1.005 ** 2:
+            break
+    return x, gamma, rounds
+
+
+@dataclass(frozen=True)
+class DesignResult:
+    """A design, verified.
+
+    Attributes
+    ----------
+    controller : Controller
+    reduced, full : Metrics
+        On the reduced design plant (design grid) and on the full model by the direct solve
+        (dense grid).
+    gamma_full : float
+        Weighted H-infinity norm of the full-order closed loop over the spec's band (exact,
+        not on a grid: the weighted problem is posed on that band).
+    closed_loop : DescriptorSystem
+        The full-order closed loop (inputs w and sensor noise; outputs z and forces).
+    stable_on_full_model, stable_on_reduced_model : bool
+    design_time_s : float
+        The IPOPT solves and their set-up (not the reduction or the verification).
+    reduction_time_s : float
+    plant_order, reduced_order : int
+    iterations : int
+        Cutting-plane rounds of the accepted design.
+    restarts : int
+    max_pole_real : float
+        Largest real part of the full closed loop's poles (1/s).
+    freq_hz : ndarray
+        The dense verification grid.
+    responses_full : dict
+        Closed-loop responses on it (direct solve).
+    state_space_error : float
+        Largest difference of the closed loop's state space and the direct solve, relative
+        to the largest response (the realization's elastomer fits).
+    """
+
+    controller: Controller
+    reduced: Metrics
+    full: Metrics
+    gamma_full: float
+    closed_loop: DescriptorSystem
+    stable_on_full_model: bool
+    stable_on_reduced_model: bool
+    design_time_s: float
+    reduction_time_s: float
+    plant_order: int
+    reduced_order: int
+    iterations: int
+    restarts: int
+    max_pole_real: float
+    freq_hz: np.ndarray
+    responses_full: dict
+    spec: ControlSpec
+    plant: ControlPlant
+    state_space_error: float = float("nan")
+
+    def to_json(self) -> dict:
+        m = self.full
+        return {"gamma": self.gamma_full, "peak_reduction_db": m.peak_reduction_db,
+                "worst_amplification_db": m.worst_amplification_db, "modulus_margin": m.modulus_margin,
+                "controller_order": self.controller.order, "design_time_s": self.design_time_s,
+                "stable_on_full_model": self.stable_on_full_model,
+                "worst_amplification_hz": m.worst_amplification_hz, "force_rms_n": list(m.force_rms),
+                "noise_rms": m.noise_rms, "peaks_hz": list(m.peaks_hz), "gamma_grid_reduced": self.reduced.gamma,
+                "plant_order": self.plant_order, "reduced_order": self.reduced_order,
+                "reduction_time_s": self.reduction_time_s, "iterations": self.iterations,
+                "restarts": self.restarts, "max_pole_real": self.max_pole_real,
+                "structure": self.controller.structure, "state_space_vs_direct_solve": self.state_space_error,
+                "targets": {"peak_reduction_db": self.spec.peak_reduction_db,
+                            "max_amplification_db": self.spec.max_amplification_db,
+                            "modulus_margin": self.spec.modulus_margin}}
+
+
+def _controller_for(spec: ControlSpec, plant: ControlPlant, P: np.ndarray, f):
+    ny, nu = len(plant.sensors), len(plant.actuators)
+    nz, nw = plant.n_z, plant.n_w
+    Pyu = P[:, nz:, nw:]
+    if spec.structure == "filters":
+        loops = []
+        for s, a in spec.loops:
+            if s not in plant.sensors:
+                raise ControlDesignError(f"{spec.source}: controller.loops: '{s}' is not a control sensor of the plant "
+                                         f"({', '.join(plant.sensors)})")
+            if a not in plant.actuators:
+                raise ControlDesignError(f"{spec.source}: controller.loops: '{a}' is not an actuator of the plant "
+                                         f"({', '.join(plant.actuators)})")
+            loops.append((plant.sensors.index(s), plant.actuators.index(a)))
+        g0 = tuple(float(1.0 / np.median(np.abs(Pyu[:, s, a]))) for s, a in loops)
+        f_ref = float(np.sqrt(f[0] * f[-1]))
+        return FilterController(tuple(loops), ny, nu, spec.zeros, spec.poles, spec.notches, spec.shared, g0, f_ref)
+    g0 = float(1.0 / np.median(np.abs(Pyu)[np.abs(Pyu) > 0])) if np.any(Pyu) else 1.0
+    return StateSpaceController(ny, nu, spec.controller_order, spec.complex_pairs, g0)
+
+
+def _np_response(ctrl, x, w):
+    re, im = ctrl.response(list(np.asarray(x, float)), w)
+    return np.array(re, float) + 1j * np.array(im, float)
+
+
+def _stable(sys_: DescriptorSystem):
+    p = sys_.poles()
+    p = p[np.isfinite(p)]
+    return bool(np.all(p.real < 0)), float(p.real.max(initial=-np.inf))
+
+
+def design(stack, spec: ControlSpec, *, order: int | None = None, verbose: bool = False,
+           verify_points: int = 2000) -> DesignResult:
+    """Design a fixed-structure controller on a reduced plant; verify on the full model.
+
+    Parameters
+    ----------
+    stack : Stack
+        With actuators and control sensors.
+    spec : ControlSpec
+    order : int, optional
+        Reduced order to design on (``spec.order`` by default; 0 designs on the full model).
+
+    Raises
+    ------
+    ControlDesignError
+        When no start gives a controller stable on the reduced and the full model.
+    """
+    from reduction.balanced import balanced_truncation
+
+    plant = control_plant(stack, spec.disturbances, spec.performance, spec.actuators, spec.sensors)
+    full = plant.realize()
+    t0 = time.perf_counter()
+    order = spec.order if order is None else order
+    if order and order < full.order:
+        red = balanced_truncation(full, order=order, method="matchdc").reduced
+    else:
+        red = full
+    t_red = time.perf_counter() - t0
+    nw, nz = plant.n_w, plant.n_z
+    f = np.geomspace(spec.f_min, spec.f_max, spec.points)
+    P = red.freqresp(f)
+    ctrl = _controller_for(spec, plant, P, f)
+    ol = _smax(P[:, :nz, :nw])
+    rng = np.random.default_rng(spec.seed)
+    t_design = 0.0
+    failures = []
+    for attempt in range(spec.restarts + 1):
+        x0 = ctrl.initial(None if attempt == 0 else rng)
+        t1 = time.perf_counter()
+        x, gamma, rounds = _solve(ctrl, x0, P, f, spec, plant, ol, verbose)
+        t_design += time.perf_counter() - t1
+        A, B, C, D = ctrl.realization(x)
+        K = Controller(A, B, C, D, plant.sensors, plant.actuators, spec.structure, x)
+        ok_red, _ = _stable(closed_loop(red, K, nw, nz))
+        cl = closed_loop(full, K, nw, nz)
+        ok_full, pmax = _stable(cl)
+        if verbose:
+            print(f"start {attempt}: gamma {gamma:.4g}, stable reduced {ok_red}, full {ok_full}")
+        if ok_red and ok_full:
+            break
+        failures.append(f"start {attempt}: {'stable' if ok_red else 'unstable'} on the reduced model, "
+                        f"{'stable' if ok_full else 'unstable'} on the full model (max Re(pole) {pmax:.3g} 1/s)")
+    else:
+        raise ControlDesignError(f"{spec.source}: no stabilising controller in {spec.restarts + 1} starts: "
+                                 + "; ".join(failures))
+    Kf = K.response(f)
+    m_red = metrics(f, loop_responses(P, Kf, nw, nz), spec, plant)
+    fv = np.geomspace(spec.f_min, spec.f_max, verify_points)
+    Pv = plant.frequency_response(fv)
+    resp_v = loop_responses(Pv, K.response(fv), nw, nz)
+    gamma_full = _weighted_hinf(cl, spec, plant)
+    m_full = metrics(fv, resp_v, spec, plant, gamma=gamma_full)
+    # the closed loop's state space against the direct solve
+    H_ss = cl.freqresp(fv[::20])
+    ref = np.concatenate([np.concatenate([resp_v["Tzw"], resp_v["Tzn"]], axis=2),
+                          np.concatenate([resp_v["Tuw"], resp_v["Tun"]], axis=2)], axis=1)[::20]
+    ss_err = float(np.max(np.abs(H_ss - ref)) / np.max(np.abs(ref)))
+    return DesignResult(K, m_red, m_full, gamma_full, cl, ok_full, ok_red, t_design, t_red, full.order, red.order,
+                        rounds, attempt, pmax, fv, resp_v, spec, plant, ss_err)
+
+
+def weighted_system(cl: DescriptorSystem, spec: ControlSpec, n_z: int, n_w: int) -> DescriptorSystem:
+    """``diag(W_p, W_u) CL diag(W_d, W_n)`` as a descriptor system."""
+    p, m = cl.shape
+    din = np.diag([spec.w_disturbance] * n_w + [spec.w_noise] * (m - n_w))
+    scaled = DescriptorSystem(cl.E, cl.A, cl.B @ din, cl.C, cl.D @ din, cl.states, cl.inputs, cl.outputs)
+    Wp = spec.w_performance.system(n_z)
+    k = Wp.order
+    nu = p - n_z
+    # output weight: block diag(W_p I_nz, w_u I_nu)
+    E = np.eye(k)
+    Bw = np.hstack([Wp.B, np.zeros((k, nu))])
+    Cw = np.vstack([Wp.C, np.zeros((nu, k))])
+    Dw = np.block([[Wp.D, np.zeros((n_z, nu))], [np.zeros((nu, n_z)), spec.w_effort * np.eye(nu)]])
+    W = DescriptorSystem(E, Wp.A, Bw, Cw, Dw)
+    return scaled.series(W)
+
+
+def _weighted_hinf(cl, spec, plant):
+    from reduction.norms import hinf_norm
+
+    ws = weighted_system(cl, spec, plant.n_z, plant.n_w)
+    return float(hinf_norm(ws, band=(spec.f_min, spec.f_max))[0])
+
+
+def write_design(res: DesignResult, out) -> None:
+    """Write ``controller.npz``, ``closed_loop.npz`` (as ``ssstack ss``) and ``design.json`` to ``out``;
+    all or nothing."""
+    import json
+    from pathlib import Path
+
+    from .io_utils import atomic_directory
+
+    with atomic_directory(Path(out)) as tmp:
+        res.controller.to_npz(tmp / "controller.npz")
+        res.closed_loop.to_npz(tmp / "closed_loop.npz")
+        (tmp / "design.json").write_text(json.dumps(res.to_json(), indent=1), encoding="utf-8")

@@ -1,0 +1,262 @@
+"""Fixed-structure controllers: a parameter vector, its frequency response in CasADi, its realization.
+
+Two structures, both with the convention ``u = K y`` (the sign is in K):
+
+* :class:`FilterController` — per-loop filters between named sensor/actuator pairs,
+  ``k(s) = g g0 F(s) / |F(i w_ref)|`` with ``F = prod(1 + s/z) / prod(1 + s/p)`` times
+  notches ``(s^2 + 2 zeta_z w s + w^2) / (s^2 + 2 zeta_p w s + w^2)``; corner frequencies
+  are ``10^theta`` Hz, so every filter is stable and minimum phase (lead-lag, leaky
+  integrators, PI/PID with roll-off are special cases). ``g0`` scales the gain by the
+  loop's plant, so ``g`` is of order one. With ``shared`` one filter serves every loop.
+* :class:`StateSpaceController` — a MIMO state space of order k in real modal form:
+  ``A = blockdiag(-e^a, ..., [[s, w], [-w, s]])`` with ``s = -e^a``, ``w = e^b`` (stable),
+  free ``B``, ``C``, ``D`` (scaled by ``g0``). Any controller with distinct stable poles
+  has this form.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def cmul(a, b):
+    """Complex product of (re, im) pairs (numbers, numpy or CasADi)."""
+    return a[0] * b[0] - a[1] * b[1], a[0] * b[1] + a[1] * b[0]
+
+
+def cdiv(a, b):
+    d = b[0] * b[0] + b[1] * b[1]
+    return (a[0] * b[0] + a[1] * b[1]) / d, (a[1] * b[0] - a[0] * b[1]) / d
+
+
+def _filter_response(theta, nz, npl, notches, w):
+    """``F(i w)`` as (re, im) for parameters theta = [log10 zeros (Hz), log10 poles,
+    (log10 zeta_z, log10 zeta_p) per notch]."""
+    out = (1.0, 0.0)
+    for i in range(nz):
+        out = cmul(out, (1.0, w / (2 * np.pi * 10 ** theta[i])))
+    for j in range(npl):
+        out = cdiv(out, (1.0, w / (2 * np.pi * 10 ** theta[nz + j])))
+    for m, fn in enumerate(notches):
+        wn = 2 * np.pi * fn
+        zz, zp = 10 ** theta[nz + npl + 2 * m], 10 ** theta[nz + npl + 2 * m + 1]
+        out = cmul(out, cdiv((wn * wn - w * w, 2 * zz * wn * w), (wn * wn - w * w, 2 * zp * wn * w)))
+    return out
+
+
+def _abs(c):
+    return (c[0] * c[0] + c[1] * c[1]) ** 0.5
+
+
+@dataclass(frozen=True)
+class FilterController:
+    """Per-loop filters; see the module docstring.
+
+    Parameters
+    ----------
+    loops : tuple of (sensor index, actuator index)
+    ny, nu : int
+    zeros, poles : int
+        Real zeros and poles per filter.
+    notches : tuple of float
+        Notch frequencies (Hz), the same in every filter.
+    shared : bool
+    g0 : tuple of float
+        Gain scale of each loop.
+    f_ref : float
+        Frequency (Hz) where ``|F|`` is normalised to one.
+    """
+
+    loops: tuple
+    ny: int
+    nu: int
+    zeros: int = 1
+    poles: int = 2
+    notches: tuple = ()
+    shared: bool = True
+    g0: tuple = ()
+    f_ref: float = 10.0
+
+    @property
+    def per_filter(self) -> int:
+        return 1 + self.zeros + self.poles + 2 * len(self.notches)
+
+    @property
+    def n_params(self) -> int:
+        return self.per_filter * (1 if self.shared else len(self.loops))
+
+    @property
+    def order(self) -> int:
+        return len(self.loops) * (max(self.zeros, self.poles) + 2 * len(self.notches))
+
+    def _split(self, x, loop):
+        k = 0 if self.shared else loop
+        p = x[k * self.per_filter:(k + 1) * self.per_filter]
+        return p[0], p[1:]
+
+    def response(self, x, w):
+        """``K(i w)`` as (re, im) lists of lists (ny columns, nu rows); x numeric or CasADi."""
+        zero = 0 * x[0]
+        re = [[zero] * self.ny for _ in range(self.nu)]
+        im = [[zero] * self.ny for _ in range(self.nu)]
+        for loop, (s, a) in enumerate(self.loops):
+            g, theta = self._split(x, loop)
+            F = _filter_response(theta, self.zeros, self.poles, self.notches, w)
+            Fr = _filter_response(theta, self.zeros, self.poles, self.notches, 2 * np.pi * self.f_ref)
+            scale = g * self.g0[loop] / _abs(Fr)
+            re[a][s] = re[a][s] + scale * F[0]
+            im[a][s] = im[a][s] + scale * F[1]
+        return re, im
+
+    def initial(self, rng=None, f_low: float = 0.3, f_high: float = 100.0) -> np.ndarray:
+        """A start: gain 1 (negative feedback), zeros and poles spread from f_low to f_high."""
+        theta = []
+        nz, npl = self.zeros, self.poles
+        poles = np.geomspace(f_low, f_high, npl) if npl > 1 else np.array([f_high])[:npl]
+        zeros = np.geomspace(f_low * 3, f_high / 3, nz) if nz > 1 else np.array([np.sqrt(f_low * f_high)])[:nz]
+        theta = list(np.log10(zeros)) + list(np.log10(poles)) + [np.log10(0.01), np.log10(0.5)] * len(self.notches)
+        one = np.array([-1.0] + theta)
+        x = np.tile(one, 1 if self.shared else len(self.loops))
+        if rng is not None:
+            x = x + rng.normal(0, 0.3, x.shape)
+            x[::self.per_filter] = -np.exp(rng.normal(0, 1.0, len(x[::self.per_filter])))
+        return x
+
+    def bounds(self):
+        lo = np.tile([-1e3] + [-2.5] * (self.zeros + self.poles) + [-4, -4] * len(self.notches),
+                     1 if self.shared else len(self.loops))
+        hi = np.tile([1e3] + [4.5] * (self.zeros + self.poles) + [0.5, 0.5] * len(self.notches),
+                     1 if self.shared else len(self.loops))
+        return lo, hi
+
+    def realization(self, x):
+        """``(A, B, C, D)`` of the controller (block diagonal over loops)."""
+        import scipy.signal
+
+        As, Bs, Cs, D = [], [], [], np.zeros((self.nu, self.ny))
+        for loop, (s, a) in enumerate(self.loops):
+            g, theta = self._split(np.asarray(x, float), loop)
+            num, den = np.array([1.0]), np.array([1.0])
+            for i in range(self.zeros):
+                num = np.polymul(num, [1 / (2 * np.pi * 10 ** theta[i]), 1])
+            for j in range(self.poles):
+                den = np.polymul(den, [1 / (2 * np.pi * 10 ** theta[self.zeros + j]), 1])
+            for m, fn in enumerate(self.notches):
+                wn = 2 * np.pi * fn
+                zz, zp = 10 ** theta[self.zeros + self.poles + 2 * m], 10 ** theta[self.zeros + self.poles + 2 * m + 1]
+                num = np.polymul(num, [1, 2 * zz * wn, wn * wn])
+                den = np.polymul(den, [1, 2 * zp * wn, wn * wn])
+            Fr = _filter_response(theta, self.zeros, self.poles, self.notches, 2 * np.pi * self.f_ref)
+            num = num * (g * self.g0[loop] / _abs(Fr))
+            A, B, C, Dl = scipy.signal.tf2ss(num, den)
+            As.append(A)
+            Bm = np.zeros((A.shape[0], self.ny))
+            Bm[:, s] = B[:, 0]
+            Cm = np.zeros((self.nu, A.shape[0]))
+            Cm[a] = C[0]
+            Bs.append(Bm)
+            Cs.append(Cm)
+            D[a, s] += Dl[0, 0]
+        import scipy.linalg
+        A = scipy.linalg.block_diag(*As) if As else np.zeros((0, 0))
+        return A, np.vstack(Bs), np.hstack(Cs), D
+
+
+@dataclass(frozen=True)
+class StateSpaceController:
+    """MIMO state space of order ``order`` in real modal form; see the module docstring."""
+
+    ny: int
+    nu: int
+    order: int = 4
+    complex_pairs: int = 0
+    g0: float = 1.0
+
+    @property
+    def n_real(self) -> int:
+        return self.order - 2 * self.complex_pairs
+
+    @property
+    def n_params(self) -> int:
+        k = self.order
+        return self.n_real + 2 * self.complex_pairs + k * self.ny + self.nu * k + self.nu * self.ny
+
+    def _parts(self, x):
+        k, nr, npair = self.order, self.n_real, self.complex_pairs
+        i = 0
+        a_real = x[i:i + nr]
+        i += nr
+        a_pair = x[i:i + 2 * npair]
+        i += 2 * npair
+        B = [[x[i + r * self.ny + c] for c in range(self.ny)] for r in range(k)]
+        i += k * self.ny
+        C = [[x[i + r * k + c] for c in range(k)] for r in range(self.nu)]
+        i += self.nu * k
+        D = [[x[i + r * self.ny + c] for c in range(self.ny)] for r in range(self.nu)]
+        return a_real, a_pair, B, C, D
+
+    def _hz(self, v):
+        return 2 * np.pi * 10 ** v
+
+    def response(self, x, w):
+        a_real, a_pair, B, C, D = self._parts(x)
+        zero = 0 * x[0]
+        # X = (i w I - A)^-1 B, row blocks
+        X = []   # list of (re, im) rows, each a list over ny
+        for i in range(self.n_real):
+            lam = -self._hz(a_real[i])
+            inv = cdiv((1.0, 0.0), (-lam + 0 * w, w))
+            X.append([cmul(inv, (B[i][c], zero)) for c in range(self.ny)])
+        for p in range(self.complex_pairs):
+            s, om = -self._hz(a_pair[2 * p]), self._hz(a_pair[2 * p + 1])
+            r0 = self.n_real + 2 * p
+            jw_s = (-s + 0 * w, w)                      # i w - s
+            det = cmul(jw_s, jw_s)
+            det = (det[0] + om * om, det[1])
+            # inv = 1/det [[iw - s, om], [-om, iw - s]]
+            for row, (c1, c2) in enumerate(((jw_s, (om, zero)), ((-om, zero), jw_s))):
+                X.append([cdiv((cmul(c1, (B[r0][c], zero))[0] + cmul(c2, (B[r0 + 1][c], zero))[0],
+                                cmul(c1, (B[r0][c], zero))[1] + cmul(c2, (B[r0 + 1][c], zero))[1]), det)
+                          for c in range(self.ny)])
+        re = [[zero] * self.ny for _ in range(self.nu)]
+        im = [[zero] * self.ny for _ in range(self.nu)]
+        for r in range(self.nu):
+            for c in range(self.ny):
+                acc_re, acc_im = self.g0 * D[r][c], zero
+                for k in range(self.order):
+                    acc_re = acc_re + self.g0 * C[r][k] * X[k][c][0]
+                    acc_im = acc_im + self.g0 * C[r][k] * X[k][c][1]
+                re[r][c], im[r][c] = acc_re, acc_im
+        return re, im
+
+    def initial(self, rng=None, f_low: float = 0.3, f_high: float = 100.0) -> np.ndarray:
+        rng = rng or np.random.default_rng(0)
+        fr = np.log10(np.geomspace(f_low, f_high, max(self.n_real, 1)))[:self.n_real]
+        fp = []
+        for f in np.geomspace(f_low, f_high, max(self.complex_pairs, 1))[:self.complex_pairs]:
+            fp += [np.log10(0.5 * f), np.log10(f)]
+        k = self.order
+        B = rng.normal(0, 1, (k, self.ny)) / np.sqrt(k)
+        C = -np.abs(rng.normal(0, 1, (self.nu, k))) / np.sqrt(k) * 0.1
+        D = -0.1 * np.eye(self.nu, self.ny)
+        return np.concatenate([fr, fp, B.ravel(), C.ravel(), D.ravel()])
+
+    def bounds(self):
+        n = self.n_real + 2 * self.complex_pairs
+        lo = np.concatenate([np.full(n, -2.5), np.full(self.n_params - n, -1e4)])
+        hi = np.concatenate([np.full(n, 4.5), np.full(self.n_params - n, 1e4)])
+        return lo, hi
+
+    def realization(self, x):
+        x = np.asarray(x, float)
+        a_real, a_pair, B, C, D = self._parts(x)
+        A = np.zeros((self.order, self.order))
+        for i in range(self.n_real):
+            A[i, i] = -self._hz(a_real[i])
+        for p in range(self.complex_pairs):
+            r0 = self.n_real + 2 * p
+            s, om = -self._hz(a_pair[2 * p]), self._hz(a_pair[2 * p + 1])
+            A[r0:r0 + 2, r0:r0 + 2] = [[s, om], [-om, s]]
+        return A, np.array(B, float), self.g0 * np.array(C, float), self.g0 * np.array(D, float)

@@ -1,0 +1,335 @@
+"""Control design specs: what to design on, the controller structure, the requirements.
+
+A spec is a TOML file (``ssstack control STACK --spec SPEC.toml``)::
+
+    [plant]
+    disturbances = ["z_g"]            # ground excitations of the stack (w)
+    performance = ["z_cm"]            # stack sensors (z)
+    actuators = ["a1", "a2"]          # default: all of the stack's
+    sensors = ["g1", "g2"]            # control sensors, default: all
+    order = 16                        # order of the reduced model designed on
+
+    [controller]
+    structure = "filters"             # or "state-space"
+    loops = [["g1", "a1"], ["g2", "a2"]]   # (sensor, actuator) pairs, filters only
+    shared = true                     # one filter for every loop
+    zeros = 1                         # real zeros per filter
+    poles = 2                         # real poles per filter
+    notches = []                      # notch frequencies (Hz or strings with units)
+    # state-space: order = 4, complex_pairs = 0
+
+    [weights]                         # the weighted H-infinity problem (also for hinfsyn)
+    performance = { gain = 1.0, poles = ["20 Hz", "20 Hz"] }   # W_p(s), real poles/zeros in Hz
+    effort = "1e-3 1/N"               # W_u, constant
+    noise = 0.01                      # W_n, sensor noise per unit ground motion
+    disturbance = 1.0                 # W_d
+
+    [requirements]
+    frequencies = { min = "0.1 Hz", max = "1000 Hz", points = 300 }
+    peak_below = "15 Hz"              # resonance peaks to reduce
+    peak_reduction = "20 dB"          # checked after the design
+    max_amplification = "3 dB"        # sigma_max(T_cl) / sigma_max(T_ol), on the grid
+    modulus_margin = 0.5              # 1 / max sigma_max(S)
+    ground = "nlnm"                   # ground spectrum for control effort (ssstack.noise)
+    force_rms = true                  # keep each actuator's rms force under its force_limit
+    noise_rms = "1e-9 m"              # rms of performance outputs from sensor noise (optional)
+
+All numbers may carry units; internal units are SI.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from . import units
+from .errors import SsstackError
+
+
+class ControlSpecError(SsstackError, ValueError):
+    """A design spec that cannot be read; names the file and key."""
+
+
+@dataclass(frozen=True)
+class Weight:
+    """A SISO weight ``gain * prod(1 + s/z) / prod(1 + s/p)`` with real corner frequencies (Hz)."""
+
+    gain: float = 1.0
+    zeros: tuple = ()
+    poles: tuple = ()
+
+    def at(self, f_hz):
+        import numpy as np
+
+        s = 2j * np.pi * np.asarray(f_hz, dtype=float)
+        out = np.full(s.shape, self.gain, dtype=complex)
+        for z in self.zeros:
+            out *= 1 + s / (2 * np.pi * z)
+        for p in self.poles:
+            out /= 1 + s / (2 * np.pi * p)
+        return out
+
+    def system(self, n: int):
+        """``W I_n`` as a DescriptorSystem (controllable canonical form per channel)."""
+        import numpy as np
+        import scipy.signal
+
+        from reduction.descriptor import DescriptorSystem
+
+        num = np.array([self.gain])
+        for z in self.zeros:
+            num = np.polymul(num, [1 / (2 * np.pi * z), 1])
+        den = np.array([1.0])
+        for p in self.poles:
+            den = np.polymul(den, [1 / (2 * np.pi * p), 1])
+        A, B, C, D = scipy.signal.tf2ss(num, den)
+        k = A.shape[0]
+        eye = np.eye(n)
+        return DescriptorSystem(np.eye(n * k), np.kron(eye, A), np.kron(eye, B), np.kron(eye, C),
+                                np.kron(eye, D), [f"w{i}.{j}" for i in range(n) for j in range(k)])
+
+
+@dataclass(frozen=True)
+class ControlSpec:
+    """A parsed design spec; see the module docstring for the file format."""
+
+    source: str = "<spec>"
+    disturbances: tuple | None = None
+    performance: tuple | None = None
+    actuators: tuple | None = None
+    sensors: tuple | None = None
+    order: int = 16
+    structure: str = "filters"
+    loops: tuple = ()
+    shared: bool = True
+    zeros: int = 1
+    poles: int = 2
+    notches: tuple = ()
+    controller_order: int = 4
+    complex_pairs: int = 0
+    w_performance: Weight = Weight()
+    w_effort: float = 1e-3
+    w_noise: float = 1e-2
+    w_disturbance: float = 1.0
+    f_min: float = 0.1
+    f_max: float = 1000.0
+    points: int = 300
+    peak_below: float = 15.0
+    peak_reduction_db: float = 20.0
+    max_amplification_db: float = 3.0
+    modulus_margin: float = 0.5
+    ground: str = "nlnm"
+    force_rms: bool = True
+    noise_rms: float | None = None
+    restarts: int = 4
+    seed: int = 0
+    notes: tuple = field(default=())
+
+
+_SECTIONS = {
+    "plant": {"disturbances", "performance", "actuators", "sensors", "order"},
+    "controller": {"structure", "loops", "shared", "zeros", "poles", "notches", "order", "complex_pairs",
+                   "restarts", "seed"},
+    "weights": {"performance", "effort", "noise", "disturbance"},
+    "requirements": {"frequencies", "peak_below", "peak_reduction", "max_amplification", "modulus_margin",
+                     "ground", "force_rms", "noise_rms"},
+    "spec": {"name", "description", "notes", "stack"},
+}
+
+
+class _R:
+    def __init__(self, source):
+        self.source = source
+
+    def err(self, key, msg):
+        return ControlSpecError(f"{self.source}: {key}: {msg}")
+
+    def q(self, v, kind, key):
+        try:
+            return units.quantity(v, kind)
+        except units.QuantityError as exc:
+            raise self.err(key, str(exc)) from None
+
+    def db(self, v, key):
+        if isinstance(v, str):
+            t = v.strip()
+            if not t.endswith("dB"):
+                raise self.err(key, f"expected a level in dB such as \"3 dB\", got {v!r}")
+            v = t[:-2]
+        try:
+            x = float(v)
+        except (TypeError, ValueError):
+            raise self.err(key, f"expected a number of dB, got {v!r}") from None
+        if not math.isfinite(x):
+            raise self.err(key, "must be finite")
+        return x
+
+    def names(self, v, key):
+        if v is None:
+            return None
+        if not (isinstance(v, list) and v and all(isinstance(x, str) for x in v)):
+            raise self.err(key, "expected a non-empty list of names")
+        return tuple(v)
+
+    def integer(self, v, key, lo=0):
+        if not isinstance(v, int) or isinstance(v, bool) or v < lo:
+            raise self.err(key, f"expected an integer >= {lo}, got {v!r}")
+        return v
+
+    def weight(self, v, key):
+        if isinstance(v, (int, float, str)) and not isinstance(v, bool):
+            return Weight(self._gain(v, key))
+        if not isinstance(v, dict):
+            raise self.err(key, "expected a gain or {gain, zeros, poles}")
+        bad = set(v) - {"gain", "zeros", "poles"}
+        if bad:
+            raise self.err(key, f"unknown key(s) {', '.join(sorted(bad))}; expected gain, zeros, poles")
+        corners = {}
+        for k in ("zeros", "poles"):
+            lst = v.get(k, [])
+            if not isinstance(lst, list):
+                raise self.err(f"{key}.{k}", "expected a list of frequencies")
+            corners[k] = tuple(self.q(x, "frequency", f"{key}.{k}[{i}]") for i, x in enumerate(lst))
+            if any(c <= 0 for c in corners[k]):
+                raise self.err(f"{key}.{k}", "corner frequencies must be positive")
+        return Weight(self._gain(v.get("gain", 1.0), f"{key}.gain"), corners["zeros"], corners["poles"])
+
+    def _gain(self, v, key):
+        """A gain, possibly with a unit (SI factor taken, dimension not checked)."""
+        if isinstance(v, str):
+            parts = v.strip().split(None, 1)
+            try:
+                x = float(parts[0])
+            except ValueError:
+                raise self.err(key, f"expected a number (optionally with a unit), got {v!r}") from None
+            if len(parts) == 2:
+                try:
+                    x *= units.registry()(parts[1]).to_base_units().magnitude
+                except Exception:
+                    raise self.err(key, f"unknown unit {parts[1]!r}") from None
+        else:
+            x = v
+        try:
+            x = float(x)
+        except (TypeError, ValueError):
+            raise self.err(key, f"expected a number, got {v!r}") from None
+        if not (math.isfinite(x) and x > 0):
+            raise self.err(key, f"must be a positive number, got {v!r}")
+        return x
+
+
+def spec_from_dict(data: dict, source: str = "<spec>") -> ControlSpec:
+    """Build a :class:`ControlSpec` from parsed TOML, with errors naming ``source`` and the key."""
+    r = _R(source)
+    if not isinstance(data, dict):
+        raise r.err("", "expected a table")
+    bad = set(data) - set(_SECTIONS)
+    if bad:
+        raise r.err(", ".join(sorted(bad)), f"unknown section; expected {', '.join(sorted(_SECTIONS))}")
+    kw = {"source": source}
+    for sec, allowed in _SECTIONS.items():
+        d = data.get(sec, {})
+        if not isinstance(d, dict):
+            raise r.err(sec, "expected a table")
+        extra = set(d) - allowed
+        if extra:
+            raise r.err(f"{sec}.{sorted(extra)[0]}", f"unknown key; expected one of {', '.join(sorted(allowed))}")
+    p, c, w, q = (data.get(k, {}) for k in ("plant", "controller", "weights", "requirements"))
+    for k in ("disturbances", "performance", "actuators", "sensors"):
+        kw[k] = r.names(p.get(k), f"plant.{k}")
+    kw["order"] = r.integer(p.get("order", 16), "plant.order", 1)
+    structure = c.get("structure", "filters")
+    if structure not in ("filters", "state-space"):
+        raise r.err("controller.structure", f"expected 'filters' or 'state-space', got {structure!r}")
+    kw["structure"] = structure
+    loops = c.get("loops", [])
+    if not isinstance(loops, list) or not all(isinstance(x, list) and len(x) == 2 and all(isinstance(y, str) for y in x)
+                                             for x in loops):
+        raise r.err("controller.loops", "expected a list of [sensor, actuator] pairs")
+    if structure == "filters" and not loops:
+        raise r.err("controller.loops", "filters need [sensor, actuator] loops")
+    kw["loops"] = tuple(tuple(x) for x in loops)
+    shared = c.get("shared", True)
+    if not isinstance(shared, bool):
+        raise r.err("controller.shared", "expected true or false")
+    kw["shared"] = shared
+    kw["zeros"] = r.integer(c.get("zeros", 1), "controller.zeros")
+    kw["poles"] = r.integer(c.get("poles", 2), "controller.poles")
+    if kw["zeros"] > kw["poles"]:
+        raise r.err("controller.zeros", "a filter needs at least as many poles as zeros (proper)")
+    notches = c.get("notches", [])
+    if not isinstance(notches, list):
+        raise r.err("controller.notches", "expected a list of frequencies")
+    kw["notches"] = tuple(r.q(x, "frequency", f"controller.notches[{i}]") for i, x in enumerate(notches))
+    kw["controller_order"] = r.integer(c.get("order", 4), "controller.order", 1)
+    kw["complex_pairs"] = r.integer(c.get("complex_pairs", 0), "controller.complex_pairs")
+    if 2 * kw["complex_pairs"] > kw["controller_order"]:
+        raise r.err("controller.complex_pairs", "more complex pole pairs than the order allows")
+    kw["restarts"] = r.integer(c.get("restarts", 4), "controller.restarts")
+    kw["seed"] = r.integer(c.get("seed", 0), "controller.seed")
+    kw["w_performance"] = r.weight(w.get("performance", 1.0), "weights.performance")
+    for k in ("effort", "noise", "disturbance"):
+        if k in w:
+            kw[f"w_{k}"] = r.weight(w[k], f"weights.{k}").gain
+    fr = q.get("frequencies", {})
+    if not isinstance(fr, dict) or set(fr) - {"min", "max", "points"}:
+        raise r.err("requirements.frequencies", "expected {min, max, points}")
+    kw["f_min"] = r.q(fr.get("min", 0.1), "frequency", "requirements.frequencies.min")
+    kw["f_max"] = r.q(fr.get("max", 1000.0), "frequency", "requirements.frequencies.max")
+    if not 0 < kw["f_min"] < kw["f_max"]:
+        raise r.err("requirements.frequencies", "need 0 < min < max")
+    kw["points"] = r.integer(fr.get("points", 300), "requirements.frequencies.points", 20)
+    kw["peak_below"] = r.q(q.get("peak_below", 15.0), "frequency", "requirements.peak_below")
+    kw["peak_reduction_db"] = r.db(q.get("peak_reduction", 20.0), "requirements.peak_reduction")
+    kw["max_amplification_db"] = r.db(q.get("max_amplification", 3.0), "requirements.max_amplification")
+    mm = q.get("modulus_margin", 0.5)
+    if not isinstance(mm, (int, float)) or isinstance(mm, bool) or not 0 < mm < 1:
+        raise r.err("requirements.modulus_margin", f"expected a number in (0, 1), got {mm!r}")
+    kw["modulus_margin"] = float(mm)
+    ground = q.get("ground", "nlnm")
+    if not isinstance(ground, str):
+        raise r.err("requirements.ground", "expected nlnm, nhnm, ham4 or a CSV path")
+    kw["ground"] = ground
+    force_rms = q.get("force_rms", True)
+    if not isinstance(force_rms, bool):
+        raise r.err("requirements.force_rms", "expected true or false")
+    kw["force_rms"] = force_rms
+    if "noise_rms" in q:
+        kw["noise_rms"] = r.q(q["noise_rms"], "length", "requirements.noise_rms")
+    notes = data.get("spec", {}).get("notes", [])
+    if not isinstance(notes, list) or not all(isinstance(n, str) for n in notes):
+        raise r.err("spec.notes", "expected a list of strings")
+    kw["notes"] = tuple(notes)
+    return ControlSpec(**kw)
+
+
+def read_spec(path) -> ControlSpec:
+    """Read a design spec file (TOML)."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ControlSpecError(f"{path}: cannot read: {exc.strerror}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ControlSpecError(f"{path}: not valid TOML: {exc}") from None
+    return spec_from_dict(data, str(path))
+
+
+def bundled_spec(name: str) -> ControlSpec:
+    """A design spec bundled in ``ssstack/data/specs`` (e.g. ``active-platform``)."""
+    from importlib import resources
+
+    res = resources.files("ssstack").joinpath(f"data/specs/{name}.toml")
+    if not res.is_file():
+        names = sorted(x.name[:-5] for x in resources.files("ssstack").joinpath("data/specs").iterdir()
+                       if x.name.endswith(".toml") and x.name.startswith("active"))
+        raise ControlSpecError(f"{name}: no such design spec (bundled: {', '.join(names)}); give --spec FILE.toml")
+    try:
+        data = tomllib.loads(res.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ControlSpecError(f"specs/{name}.toml: not valid TOML: {exc}") from None
+    return spec_from_dict(data, f"specs/{name}.toml")
