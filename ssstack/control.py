@@ -22,8 +22,8 @@ Every ``sigma_max(X) <= b`` is imposed exactly in the limit by cutting planes: a
 imposes ``|u^H X v| <= b`` for the singular pairs ``(u, v)`` of ``X`` collected so far, the
 top pair at the solution is added at each grid frequency, and the loop stops when no
 ``sigma_max`` exceeds its bound by more than 0.5 % (then rescaled to the exact value).
-Closed-loop stability is checked on the reduced and the full model after each design;
-an unstable one is restarted from another start, and a controller that destabilises the
+Closed-loop stability is checked on the full model after each design (and reported for the
+reduced one); an unstable one is restarted from another start, and a controller that destabilises the
 full model is an error (:class:`ControlDesignError`), never a result.
 """
 
@@ -90,8 +90,9 @@ class Controller:
 def closed_loop(plant: DescriptorSystem, controller: Controller, n_w: int, n_z: int) -> DescriptorSystem:
     """The closed loop ``u = K (y + n)`` of a plant with inputs ``[w, u]`` and outputs ``[z, y]``.
 
-    Inputs ``w`` then sensor noise ``n`` (named ``noise:<sensor>``); outputs ``z`` then the
-    actuator forces ``u``. States: the plant's, then the controller's.
+    Inputs ``w`` then sensor noise ``n`` (named ``noise:<sensor>``); outputs ``z``, the
+    actuator forces ``u`` and the sensors' true readings ``y`` (without the noise), so the
+    sensitivity is ``S = I + T_{y n}``. States: the plant's, then the controller's.
     """
     E, A, B, C, D = plant.E, plant.A, plant.B, plant.C, plant.D
     Bw, Bu = B[:, :n_w], B[:, n_w:]
@@ -109,11 +110,11 @@ def closed_loop(plant: DescriptorSystem, controller: Controller, n_w: int, n_z: 
     Ecl = np.block([[E, np.zeros((n, nk))], [np.zeros((nk, n)), np.eye(nk)]])
     Acl = np.block([[A + Bu @ Ux, Bu @ Uk], [Bk @ Yx, Ak + Bk @ Yk]])
     Bcl = np.block([[Bw + Bu @ Uw, Bu @ Un], [Bk @ Yw, Bk @ Yn]])
-    Ccl = np.block([[Cz + Dzu @ Ux, Dzu @ Uk], [Ux, Uk]])
-    Dcl = np.block([[Dzw + Dzu @ Uw, Dzu @ Un], [Uw, Un]])
+    Ccl = np.block([[Cz + Dzu @ Ux, Dzu @ Uk], [Ux, Uk], [Yx, Yk]])
+    Dcl = np.block([[Dzw + Dzu @ Uw, Dzu @ Un], [Uw, Un], [Yw, Yn - np.eye(ny)]])
     states = list(plant.states) + [f"controller.{i}" for i in range(nk)]
     inputs = list(plant.inputs[:n_w]) + [f"noise:{s}" for s in plant.outputs[n_z:]]
-    outputs = list(plant.outputs[:n_z]) + list(plant.inputs[n_w:])
+    outputs = list(plant.outputs[:n_z]) + list(plant.inputs[n_w:]) + list(plant.outputs[n_z:])
     return DescriptorSystem(Ecl, Acl, Bcl, Ccl, Dcl, states, inputs, outputs)
 
 
@@ -407,8 +408,8 @@ class DesignResult:
         On the reduced design plant (design grid) and on the full model by the direct solve
         (dense grid).
     gamma_full : float
-        Weighted H-infinity norm of the full-order closed loop over the spec's band (exact,
-        not on a grid: the weighted problem is posed on that band).
+        Weighted H-infinity norm of the full-order closed loop, over all frequencies (exact,
+        not on the design grid).
     closed_loop : DescriptorSystem
         The full-order closed loop (inputs w and sensor noise; outputs z and forces).
     stable_on_full_model, stable_on_reduced_model : bool
@@ -456,6 +457,7 @@ class DesignResult:
                 "worst_amplification_db": m.worst_amplification_db, "modulus_margin": m.modulus_margin,
                 "controller_order": self.controller.order, "design_time_s": self.design_time_s,
                 "stable_on_full_model": self.stable_on_full_model,
+                "stable_on_reduced_model": self.stable_on_reduced_model,
                 "worst_amplification_hz": m.worst_amplification_hz, "force_rms_n": list(m.force_rms),
                 "noise_rms": m.noise_rms, "peaks_hz": list(m.peaks_hz), "gamma_grid_reduced": self.reduced.gamma,
                 "plant_order": self.plant_order, "reduced_order": self.reduced_order,
@@ -483,7 +485,8 @@ def _controller_for(spec: ControlSpec, plant: ControlPlant, P: np.ndarray, f):
             loops.append((plant.sensors.index(s), plant.actuators.index(a)))
         g0 = tuple(float(1.0 / np.median(np.abs(Pyu[:, s, a]))) for s, a in loops)
         f_ref = float(np.sqrt(f[0] * f[-1]))
-        return FilterController(tuple(loops), ny, nu, spec.zeros, spec.poles, spec.notches, spec.shared, g0, f_ref)
+        return FilterController(tuple(loops), ny, nu, spec.zeros, spec.poles, spec.notches, spec.shared, g0, f_ref,
+                                spec.sign)
     g0 = float(1.0 / np.median(np.abs(Pyu)[np.abs(Pyu) > 0])) if np.any(Pyu) else 1.0
     return StateSpaceController(ny, nu, spec.controller_order, spec.complex_pairs, g0)
 
@@ -497,6 +500,21 @@ def _stable(sys_: DescriptorSystem):
     p = sys_.poles()
     p = p[np.isfinite(p)]
     return bool(np.all(p.real < 0)), float(p.real.max(initial=-np.inf))
+
+
+def design_plants(stack, spec: ControlSpec, order: int | None = None):
+    """``(plant, full realization, reduced realization, reduction time)`` for a design."""
+    from reduction.balanced import balanced_truncation
+
+    plant = control_plant(stack, spec.disturbances, spec.performance, spec.actuators, spec.sensors)
+    full = plant.realize()
+    t0 = time.perf_counter()
+    order = spec.order if order is None else order
+    if order and order < full.order:
+        red = balanced_truncation(full, order=order, method="truncate").reduced
+    else:
+        red = full
+    return plant, full, red, time.perf_counter() - t0
 
 
 def design(stack, spec: ControlSpec, *, order: int | None = None, verbose: bool = False,
@@ -516,17 +534,7 @@ def design(stack, spec: ControlSpec, *, order: int | None = None, verbose: bool 
     ControlDesignError
         When no start gives a controller stable on the reduced and the full model.
     """
-    from reduction.balanced import balanced_truncation
-
-    plant = control_plant(stack, spec.disturbances, spec.performance, spec.actuators, spec.sensors)
-    full = plant.realize()
-    t0 = time.perf_counter()
-    order = spec.order if order is None else order
-    if order and order < full.order:
-        red = balanced_truncation(full, order=order, method="matchdc").reduced
-    else:
-        red = full
-    t_red = time.perf_counter() - t0
+    plant, full, red, t_red = design_plants(stack, spec, order)
     nw, nz = plant.n_w, plant.n_z
     f = np.geomspace(spec.f_min, spec.f_max, spec.points)
     P = red.freqresp(f)
@@ -547,7 +555,7 @@ def design(stack, spec: ControlSpec, *, order: int | None = None, verbose: bool 
         ok_full, pmax = _stable(cl)
         if verbose:
             print(f"start {attempt}: gamma {gamma:.4g}, stable reduced {ok_red}, full {ok_full}")
-        if ok_red and ok_full:
+        if ok_full:
             break
         failures.append(f"start {attempt}: {'stable' if ok_red else 'unstable'} on the reduced model, "
                         f"{'stable' if ok_full else 'unstable'} on the full model (max Re(pole) {pmax:.3g} 1/s)")
@@ -562,7 +570,7 @@ def design(stack, spec: ControlSpec, *, order: int | None = None, verbose: bool 
     gamma_full = _weighted_hinf(cl, spec, plant)
     m_full = metrics(fv, resp_v, spec, plant, gamma=gamma_full)
     # the closed loop's state space against the direct solve
-    H_ss = cl.freqresp(fv[::20])
+    H_ss = cl.freqresp(fv[::20])[:, :plant.n_z + len(plant.actuators)]
     ref = np.concatenate([np.concatenate([resp_v["Tzw"], resp_v["Tzn"]], axis=2),
                           np.concatenate([resp_v["Tuw"], resp_v["Tun"]], axis=2)], axis=1)[::20]
     ss_err = float(np.max(np.abs(H_ss - ref)) / np.max(np.abs(ref)))
@@ -572,6 +580,8 @@ def design(stack, spec: ControlSpec, *, order: int | None = None, verbose: bool 
 
 def weighted_system(cl: DescriptorSystem, spec: ControlSpec, n_z: int, n_w: int) -> DescriptorSystem:
     """``diag(W_p, W_u) CL diag(W_d, W_n)`` as a descriptor system."""
+    ny = cl.shape[1] - n_w
+    cl = cl.select(outputs=list(cl.outputs[:cl.shape[0] - ny]))      # z and u
     p, m = cl.shape
     din = np.diag([spec.w_disturbance] * n_w + [spec.w_noise] * (m - n_w))
     scaled = DescriptorSystem(cl.E, cl.A, cl.B @ din, cl.C, cl.D @ din, cl.states, cl.inputs, cl.outputs)
@@ -591,7 +601,7 @@ def _weighted_hinf(cl, spec, plant):
     from reduction.norms import hinf_norm
 
     ws = weighted_system(cl, spec, plant.n_z, plant.n_w)
-    return float(hinf_norm(ws, band=(spec.f_min, spec.f_max))[0])
+    return float(hinf_norm(ws)[0])
 
 
 def write_design(res: DesignResult, out) -> None:

@@ -78,6 +78,7 @@ class FilterController:
     shared: bool = True
     g0: tuple = ()
     f_ref: float = 10.0
+    sign: str = "negative"
 
     @property
     def per_filter(self) -> int:
@@ -117,17 +118,22 @@ class FilterController:
         poles = np.geomspace(f_low, f_high, npl) if npl > 1 else np.array([f_high])[:npl]
         zeros = np.geomspace(f_low * 3, f_high / 3, nz) if nz > 1 else np.array([np.sqrt(f_low * f_high)])[:nz]
         theta = list(np.log10(zeros)) + list(np.log10(poles)) + [np.log10(0.01), np.log10(0.5)] * len(self.notches)
-        one = np.array([-1.0] + theta)
+        s = -1.0 if self.sign != "positive" else 1.0
+        one = np.array([s] + theta)
         x = np.tile(one, 1 if self.shared else len(self.loops))
         if rng is not None:
             x = x + rng.normal(0, 0.3, x.shape)
-            x[::self.per_filter] = -np.exp(rng.normal(0, 1.0, len(x[::self.per_filter])))
+            x[::self.per_filter] = s * np.exp(rng.normal(-1.0, 1.0, len(x[::self.per_filter])))
         return x
 
     def bounds(self):
-        lo = np.tile([-1e3] + [-2.5] * (self.zeros + self.poles) + [-4, -4] * len(self.notches),
+        """Gain within +-1e3 of its scale, of the chosen sign (negative feedback by default:
+        ``u = -|k| y``, what a collocated force/velocity loop needs); corners 3 mHz to 30 kHz."""
+        g_lo = {"negative": -1e3, "positive": 0.0, "free": -1e3}[self.sign]
+        g_hi = {"negative": 0.0, "positive": 1e3, "free": 1e3}[self.sign]
+        lo = np.tile([g_lo] + [-2.5] * (self.zeros + self.poles) + [-4, -4] * len(self.notches),
                      1 if self.shared else len(self.loops))
-        hi = np.tile([1e3] + [4.5] * (self.zeros + self.poles) + [0.5, 0.5] * len(self.notches),
+        hi = np.tile([g_hi] + [4.5] * (self.zeros + self.poles) + [0.5, 0.5] * len(self.notches),
                      1 if self.shared else len(self.loops))
         return lo, hi
 

@@ -13,13 +13,14 @@ A spec is a TOML file (``ssstack control STACK --spec SPEC.toml``)::
     structure = "filters"             # or "state-space"
     loops = [["g1", "a1"], ["g2", "a2"]]   # (sensor, actuator) pairs, filters only
     shared = true                     # one filter for every loop
+    sign = "negative"                 # feedback sign of the filters: negative, positive, free
     zeros = 1                         # real zeros per filter
     poles = 2                         # real poles per filter
     notches = []                      # notch frequencies (Hz or strings with units)
     # state-space: order = 4, complex_pairs = 0
 
     [weights]                         # the weighted H-infinity problem (also for hinfsyn)
-    performance = { gain = 1.0, poles = ["20 Hz", "20 Hz"] }   # W_p(s), real poles/zeros in Hz
+    performance = { gain = 1.0, poles = ["20 Hz", "20 Hz"], highpass = ["0.1 Hz"] }   # W_p(s), Hz
     effort = "1e-3 1/N"               # W_u, constant
     noise = 0.01                      # W_n, sensor noise per unit ground motion
     disturbance = 1.0                 # W_d
@@ -54,11 +55,14 @@ class ControlSpecError(SsstackError, ValueError):
 
 @dataclass(frozen=True)
 class Weight:
-    """A SISO weight ``gain * prod(1 + s/z) / prod(1 + s/p)`` with real corner frequencies (Hz)."""
+    """A SISO weight ``gain * prod(1 + s/z) / prod(1 + s/p) * prod((s/h) / (1 + s/h))`` with real
+    corner frequencies (Hz); the ``highpass`` factors let a weight vanish at DC, where no
+    inertial-velocity loop can change a transmissibility."""
 
     gain: float = 1.0
     zeros: tuple = ()
     poles: tuple = ()
+    highpass: tuple = ()
 
     def at(self, f_hz):
         import numpy as np
@@ -69,6 +73,8 @@ class Weight:
             out *= 1 + s / (2 * np.pi * z)
         for p in self.poles:
             out /= 1 + s / (2 * np.pi * p)
+        for h in self.highpass:
+            out *= (s / (2 * np.pi * h)) / (1 + s / (2 * np.pi * h))
         return out
 
     def system(self, n: int):
@@ -84,6 +90,9 @@ class Weight:
         den = np.array([1.0])
         for p in self.poles:
             den = np.polymul(den, [1 / (2 * np.pi * p), 1])
+        for h in self.highpass:
+            num = np.polymul(num, [1 / (2 * np.pi * h), 0])
+            den = np.polymul(den, [1 / (2 * np.pi * h), 1])
         A, B, C, D = scipy.signal.tf2ss(num, den)
         k = A.shape[0]
         eye = np.eye(n)
@@ -107,6 +116,7 @@ class ControlSpec:
     zeros: int = 1
     poles: int = 2
     notches: tuple = ()
+    sign: str = "negative"
     controller_order: int = 4
     complex_pairs: int = 0
     w_performance: Weight = Weight()
@@ -130,7 +140,7 @@ class ControlSpec:
 
 _SECTIONS = {
     "plant": {"disturbances", "performance", "actuators", "sensors", "order"},
-    "controller": {"structure", "loops", "shared", "zeros", "poles", "notches", "order", "complex_pairs",
+    "controller": {"structure", "loops", "shared", "sign", "zeros", "poles", "notches", "order", "complex_pairs",
                    "restarts", "seed"},
     "weights": {"performance", "effort", "noise", "disturbance"},
     "requirements": {"frequencies", "peak_below", "peak_reduction", "max_amplification", "modulus_margin",
@@ -183,18 +193,21 @@ class _R:
             return Weight(self._gain(v, key))
         if not isinstance(v, dict):
             raise self.err(key, "expected a gain or {gain, zeros, poles}")
-        bad = set(v) - {"gain", "zeros", "poles"}
+        bad = set(v) - {"gain", "zeros", "poles", "highpass"}
         if bad:
-            raise self.err(key, f"unknown key(s) {', '.join(sorted(bad))}; expected gain, zeros, poles")
+            raise self.err(key, f"unknown key(s) {', '.join(sorted(bad))}; expected gain, zeros, poles, highpass")
         corners = {}
-        for k in ("zeros", "poles"):
+        for k in ("zeros", "poles", "highpass"):
             lst = v.get(k, [])
             if not isinstance(lst, list):
                 raise self.err(f"{key}.{k}", "expected a list of frequencies")
             corners[k] = tuple(self.q(x, "frequency", f"{key}.{k}[{i}]") for i, x in enumerate(lst))
             if any(c <= 0 for c in corners[k]):
                 raise self.err(f"{key}.{k}", "corner frequencies must be positive")
-        return Weight(self._gain(v.get("gain", 1.0), f"{key}.gain"), corners["zeros"], corners["poles"])
+        if len(corners["zeros"]) + len(corners["highpass"]) > len(corners["poles"]) + len(corners["highpass"]):
+            raise self.err(key, "a weight needs at least as many poles as zeros (proper)")
+        return Weight(self._gain(v.get("gain", 1.0), f"{key}.gain"), corners["zeros"], corners["poles"],
+                      corners["highpass"])
 
     def _gain(self, v, key):
         """A gain, possibly with a unit (SI factor taken, dimension not checked)."""
@@ -255,6 +268,10 @@ def spec_from_dict(data: dict, source: str = "<spec>") -> ControlSpec:
     if not isinstance(shared, bool):
         raise r.err("controller.shared", "expected true or false")
     kw["shared"] = shared
+    sign = c.get("sign", "negative")
+    if sign not in ("negative", "positive", "free"):
+        raise r.err("controller.sign", f"expected negative, positive or free, got {sign!r}")
+    kw["sign"] = sign
     kw["zeros"] = r.integer(c.get("zeros", 1), "controller.zeros")
     kw["poles"] = r.integer(c.get("poles", 2), "controller.poles")
     if kw["zeros"] > kw["poles"]:

@@ -1,0 +1,158 @@
+"""Active isolation: the control plant, the closed loop, specs, and the bundled design."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from ssstack.cli import main
+from ssstack.control import Controller, closed_loop, loop_responses
+from ssstack.controlspec import ControlSpecError, spec_from_dict
+from ssstack.errors import SsstackError
+from ssstack.examples import example
+from ssstack.model import (Actuator, Axis, Body, ControlSensor, GroundMotion, NoiseASD, PointLoad, Sensor,
+                           Spring, Stack)
+from ssstack.plant import control_plant
+from ssstack.stackfile import stack_from_dict, stack_to_dict
+from reduction.descriptor import DescriptorSystem
+
+
+def _two_bodies():
+    """Two 10 kg blocks in series on constant springs (exactly realizable), with an actuator
+    between the blocks, one to ground, an inertial geophone and relative sensors."""
+    J = ((0.1, 0, 0), (0, 0.1, 0), (0, 0, 0.1))
+    b1 = Body("b1", 10.0, (0, 0, 0.1), J)
+    b2 = Body("b2", 10.0, (0, 0, 0.3), J)
+    ax = (Axis(2e4, 5.0), Axis(2e4, 5.0), Axis(1e5, 8.0))
+    springs = []
+    for i, (x, y) in enumerate(((0.1, 0.1), (-0.1, 0.1), (-0.1, -0.1), (0.1, -0.12))):
+        springs.append(Spring(f"s1{i}", "ground", "b1", (x, y, 0), (x, y, 0), ax))
+        springs.append(Spring(f"s2{i}", "b1", "b2", (x, y, 0.2), (x, y, 0.2), ax))
+    exc = (GroundMotion("z_g", "z"), GroundMotion("rx_g", "rx"))
+    sens = (Sensor("z_top", "b2", "point", (0.05, 0.02, 0.35), (0, 0, 1)),)
+    acts = (Actuator("a_mid", "b1", "b2", (0.05, 0, 0.2), (0, 0, 1), 10.0),
+            Actuator("a_gnd", "ground", "b1", (0, 0.05, 0), (0, 0, 1)))
+    cs = (ControlSensor("geo", "b2", (0.0, 0.03, 0.35), (0, 0, 1), "velocity", None, NoiseASD(1e-9, 1.0)),
+          ControlSensor("rel_g", "b1", (0.02, 0.0, 0.1), (0, 0, 1), "displacement", "ground"),
+          ControlSensor("rel_12", "b2", (0.0, 0.0, 0.2), (0, 0.6, 0.8), "displacement", "b1"))
+    return Stack("two", (b1, b2), tuple(springs), exc, sens, (), (0, 0, 0), actuators=acts, control_sensors=cs)
+
+
+def test_plant_realization_matches_direct_solve_and_physics():
+    stack = _two_bodies()
+    plant = control_plant(stack)
+    f = np.geomspace(0.5, 300, 40)
+    H = plant.frequency_response(f)
+    S = plant.realize().freqresp(f)
+    assert np.abs(S - H).max() <= 1e-8 * np.abs(H).max()
+    # actuator a_mid = +F on b2 and -F on b1 at its point: the same as two point loads
+    pl = (PointLoad("on2", "b2", (0.05, 0, 0.2), (0, 0, 1)), PointLoad("on1", "b1", (0.05, 0, 0.2), (0, 0, -1)))
+    from dataclasses import replace
+
+    from ssstack.solve import frequency_response
+    ref = frequency_response(replace(stack, excitations=stack.excitations + pl, tfs=()), f)
+    i, j = ref.outputs.index("z_top"), [ref.inputs.index("on2"), ref.inputs.index("on1")]
+    k = plant.inputs.index("a_mid")
+    assert np.allclose(H[:, 0, k], ref.values[:, i, j[0]] + ref.values[:, i, j[1]], rtol=1e-10, atol=0)
+    # a relative sensor against ground reads nothing at DC under ground translation (the stack moves
+    # with the ground), and -1 per unit ground tilt times its lever arm is not there either
+    H0 = plant.frequency_response([0.0])
+    assert abs(H0[0, plant.outputs.index("rel_g"), plant.inputs.index("z_g")]) < 1e-12
+    assert abs(H0[0, plant.outputs.index("rel_g"), plant.inputs.index("rx_g")]) < 1e-12
+    # the geophone reads velocity: i w times the displacement
+    assert abs(H0[0, plant.outputs.index("geo"), plant.inputs.index("z_g")]) < 1e-12
+
+
+def test_closed_loop_state_space_matches_loop_algebra():
+    stack = _two_bodies()
+    plant = control_plant(stack)
+    sys_ = plant.realize()
+    rng = np.random.default_rng(3)
+    nu, ny = len(plant.actuators), len(plant.sensors)
+    A = -np.diag([5.0, 40.0])
+    K = Controller(A, rng.normal(size=(2, ny)) * 10, rng.normal(size=(nu, 2)) * 10, rng.normal(size=(nu, ny)) * 5,
+                   plant.sensors, plant.actuators)
+    cl = closed_loop(sys_, K, plant.n_w, plant.n_z)
+    f = np.geomspace(0.5, 300, 25)
+    r = loop_responses(plant.frequency_response(f), K.response(f), plant.n_w, plant.n_z)
+    H = cl.freqresp(f)
+    nz = plant.n_z
+    assert np.allclose(H[:, :nz, :plant.n_w], r["Tzw"], rtol=1e-8, atol=1e-12)
+    assert np.allclose(H[:, :nz, plant.n_w:], r["Tzn"], rtol=1e-8, atol=1e-12)
+    assert np.allclose(H[:, nz:nz + nu, plant.n_w:], r["Tun"], rtol=1e-8, atol=1e-9)
+    # S = I + T_yn
+    S = np.eye(ny) + H[:, nz + nu:, plant.n_w:]
+    assert np.allclose(S, r["S"], rtol=1e-8, atol=1e-10)
+
+
+def test_stack_file_round_trip_and_errors():
+    stack = _two_bodies()
+    back = stack_from_dict(stack_to_dict(stack))
+    assert back.actuators == stack.actuators
+    assert back.control_sensors[0].noise == stack.control_sensors[0].noise
+    assert back.control_sensors == stack.control_sensors
+    d = stack_to_dict(stack)
+    d["actuator"][0]["between"] = ["b1", "nowhere"]
+    with pytest.raises(SsstackError, match=r"actuator\[0\] 'a_mid'\.between: body 'nowhere'"):
+        stack_from_dict(d, "x.toml")
+    d = stack_to_dict(stack)
+    d["control_sensor"][1]["quantity"] = "velocity"
+    with pytest.raises(SsstackError, match="relative to ground needs"):
+        control_plant(stack_from_dict(d))
+    d = stack_to_dict(stack)
+    d["control_sensor"][0]["noise"] = {"level": "1e-9 m", "corner": "1 Hz"}
+    with pytest.raises(SsstackError, match=r"control_sensor\[0\] 'geo'\.noise\.level"):
+        stack_from_dict(d, "x.toml")
+
+
+def test_spec_errors_name_file_and_key():
+    with pytest.raises(ControlSpecError, match=r"s\.toml: controller\.structure"):
+        spec_from_dict({"controller": {"structure": "magic"}}, "s.toml")
+    with pytest.raises(ControlSpecError, match=r"s\.toml: requirements\.modulus_margin"):
+        spec_from_dict({"controller": {"loops": [["a", "b"]]}, "requirements": {"modulus_margin": 2}}, "s.toml")
+    with pytest.raises(ControlSpecError, match=r"s\.toml: plant\.bogus"):
+        spec_from_dict({"plant": {"bogus": 1}}, "s.toml")
+    with pytest.raises(ControlSpecError, match="max_amplification"):
+        spec_from_dict({"controller": {"loops": [["a", "b"]]}, "requirements": {"max_amplification": "3 dBx"}}, "s")
+
+
+def test_bundled_active_platform_meets_targets_from_npz_alone(tmp_path, capsys):
+    """The done-when: ssstack control active-platform --out, then the claims from closed_loop.npz."""
+    out = tmp_path / "design"
+    assert main(["control", "active-platform", "--out", str(out), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    for key in ("gamma", "peak_reduction_db", "worst_amplification_db", "modulus_margin", "controller_order",
+                "design_time_s", "stable_on_full_model"):
+        assert key in d
+    assert d["stable_on_full_model"] is True
+    assert d["controller_order"] <= 8
+    cl = DescriptorSystem.from_npz(out / "closed_loop.npz")
+    K = np.load(out / "controller.npz")
+    assert K["A"].shape[0] == d["controller_order"]
+    assert np.all(cl.poles()[np.isfinite(cl.poles())].real < 0)
+    # open loop: the passive table, z_g -> z_cm and z_corner, by the direct solve
+    from ssstack.solve import frequency_response
+    f = np.geomspace(0.1, 1000, 1500)
+    ol = frequency_response(example("single-stage-viton"), f)
+    Hol = np.stack([ol.tf("z_cm/z_g"), ol.tf("z_corner/z_g")], axis=1)
+    H = cl.freqresp(f)
+    zi = [cl.outputs.index("z_cm"), cl.outputs.index("z_corner")]
+    Hcl = H[:, zi, cl.inputs.index("z_g")]
+    s_ol, s_cl = np.linalg.norm(Hol, axis=1), np.linalg.norm(Hcl, axis=1)
+    k = int(np.argmax(np.where(f < 15, s_ol, 0)))
+    band = (f > f[k] / math.sqrt(2)) & (f < f[k] * math.sqrt(2))
+    assert 20 * np.log10(s_ol[k] / s_cl[band].max()) >= 20.0
+    # the closed loop's realization carries the VITON fit (a few % off the table): allow 0.5 dB
+    assert (20 * np.log10(s_cl / s_ol)).max() <= 3.0 + 0.5
+    ny = sum(1 for x in cl.inputs if x.startswith("noise:"))
+    S = np.eye(ny) + H[:, -ny:, -ny:]
+    assert 1 / np.linalg.svd(S, compute_uv=False)[:, 0].max() >= 0.5
+    assert d["peak_reduction_db"] >= 20 and d["worst_amplification_db"] <= 3 and d["modulus_margin"] >= 0.5
+
+
+def test_control_errors_are_clear(capsys):
+    assert main(["control", "single-stage-viton"]) == 2
+    assert "no such design spec" in capsys.readouterr().err
+    assert main(["control", "single-stage-viton", "--spec", "active-platform"]) == 2
+    assert "needs [[actuator]]" in capsys.readouterr().err
