@@ -601,7 +601,10 @@ def _weighted_hinf(cl, spec, plant):
     from reduction.norms import hinf_norm
 
     ws = weighted_system(cl, spec, plant.n_z, plant.n_w)
-    return float(hinf_norm(ws)[0])
+    try:
+        return float(hinf_norm(ws)[0])
+    except ValueError:          # a pole on or right of the axis (to rounding): the norm is infinite
+        return float("inf")
 
 
 def write_design(res: DesignResult, out) -> None:

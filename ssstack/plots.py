@@ -190,14 +190,21 @@ def _corners(c, s):
 
 
 def _mode_geometry(stack, modes, k, amplitude):
-    """Undeformed and deformed corner sets of every body and spring end points for mode ``k``."""
+    """Undeformed and deformed corner sets of every body and spring end points for mode ``k``.
+
+    The shape is scaled so that the largest displacement of any drawn corner is ``amplitude``
+    times the largest body size (normalising by the CM translations alone would blow up
+    rotation-dominated modes, e.g. yaw, far beyond the small-motion picture)."""
     from .geometry import point_kinematics
-    q = modes.shapes[:, k]
+    q = np.real(modes.shapes[:, k])
     scale_len = max(max(float(np.max(s)) for _, s in _body_boxes(b)) for b in stack.bodies)
-    trans = []
+    largest = 0.0
     for i, b in enumerate(stack.bodies):
-        trans.append(np.linalg.norm(q[6 * i:6 * i + 3]))
-    qn = q / max(max(trans), 1e-300) * amplitude * scale_len
+        for c, s in _body_boxes(b):
+            r = _corners(c, s) - np.asarray(b.cm)
+            u = np.einsum("pij,j->pi", np.array([point_kinematics(x) for x in r]), q[6 * i:6 * i + 6])
+            largest = max(largest, float(np.max(np.linalg.norm(u, axis=1))))
+    qn = q / max(largest, 1e-300) * amplitude * scale_len
     out = []
     for i, b in enumerate(stack.bodies):
         qi = qn[6 * i:6 * i + 6]
@@ -248,6 +255,9 @@ def mode_shape_plot(stack, modes, k, *, amplitude=0.15, ax=None, phase=1.0):
     ax.set_xlim(c[0] - r, c[0] + r)
     ax.set_ylim(c[1] - r, c[1] + r)
     ax.set_zlim(c[2] - r, c[2] + r)
+    from matplotlib.ticker import MaxNLocator
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+        axis.set_major_locator(MaxNLocator(5))
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
@@ -255,19 +265,115 @@ def mode_shape_plot(stack, modes, k, *, amplitude=0.15, ax=None, phase=1.0):
     return fig
 
 
-def mode_animation(stack, modes, k, path, *, amplitude=0.15, frames=24, fps=12):
-    """Write an animated GIF of mode ``k`` (0-based) to ``path`` (Pillow); returns the path."""
+def _mode_anim(stack, modes, k, *, amplitude=0.15, frames=24, figsize=(5, 4.6), dpi=None, compact=False):
+    """The figure and the ``FuncAnimation`` of mode ``k`` (0-based) over one period: each
+    frame redraws :func:`mode_shape_plot` with the deformation scaled by ``sin``.
+    ``compact`` thins and shrinks the tick labels for a small figure."""
     plt = _plt()
-    from matplotlib.animation import FuncAnimation, PillowWriter
+    from matplotlib.animation import FuncAnimation
+    from matplotlib.ticker import MaxNLocator
 
-    fig = plt.figure(figsize=(5, 4.6))
+    fig = plt.figure(figsize=figsize, dpi=dpi)
     ax = fig.add_subplot(projection="3d")
 
     def draw(i):
         ax.cla()
         mode_shape_plot(stack, modes, k, amplitude=amplitude, ax=ax, phase=float(np.sin(2 * np.pi * i / frames)))
+        if compact:
+            for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+                axis.set_major_locator(MaxNLocator(4))
+            ax.tick_params(labelsize=7)
+            ax.title.set_fontsize(9)
         return []
-    anim = FuncAnimation(fig, draw, frames=frames, blit=False)
-    anim.save(str(path), writer=PillowWriter(fps=fps))
-    plt.close(fig)
+    return fig, FuncAnimation(fig, draw, frames=frames, blit=False)
+
+
+def mode_animation(stack, modes, k, path, *, amplitude=0.15, frames=24, fps=12):
+    """Write an animated GIF of mode ``k`` (0-based) to ``path`` (Pillow); returns the path."""
+    plt = _plt()
+    from matplotlib.animation import PillowWriter
+
+    fig, anim = _mode_anim(stack, modes, k, amplitude=amplitude, frames=frames)
+    try:
+        anim.save(str(path), writer=PillowWriter(fps=fps))
+    finally:
+        plt.close(fig)
     return path
+
+
+def mode_animation_html(stack_or_modes, mode_index, *, modes=None, amplitude=0.15, frames=20, fps=10,
+                        figsize=(4.5, 4.0), dpi=72) -> str:
+    """A mode animation as a self-contained HTML/JavaScript string, for notebooks.
+
+    The frames are those of :func:`mode_animation` (each one a :func:`mode_shape_plot`),
+    embedded as PNGs by ``matplotlib.animation.FuncAnimation.to_jshtml`` with play,
+    step and loop controls. Show it inline with
+    ``IPython.display.display(IPython.display.HTML(html))``.
+
+    Parameters
+    ----------
+    stack_or_modes : Stack or (Stack, Modes)
+        The stack, whose modes are then computed with its springs at DC
+        (:func:`ssstack.modes`), or a ``(stack, modes)`` pair to show modes already
+        computed (e.g. with ``stiffness_at="resonance"``). A :class:`~ssstack.modes.Modes`
+        alone cannot be drawn: the bodies' shapes and the spring points are the stack's.
+    mode_index : int
+        0-based index of the mode (``mode_index=3`` is the 4th mode in
+        ``ssstack modes``'s numbering).
+    modes : Modes, optional
+        The modes, when ``stack_or_modes`` is a stack (an alternative to the pair).
+    amplitude : float
+        Largest translation of a body as a fraction of the largest body size.
+    frames : int
+        Frames per period of the motion.
+    fps : float
+        Frames per second when played.
+    figsize : (float, float)
+        Figure size in inches.
+    dpi : float
+        Resolution of the embedded frames; the string grows with ``frames * dpi**2``
+        (about 1 MB for the defaults).
+
+    Returns
+    -------
+    str
+        HTML with the frames embedded (base64 PNG) and the JavaScript player.
+
+    Raises
+    ------
+    TypeError
+        If ``stack_or_modes`` is neither a stack nor a ``(stack, modes)`` pair.
+    IndexError
+        If there is no mode ``mode_index``.
+
+    Examples
+    --------
+    >>> import ssstack
+    >>> from ssstack.plots import mode_animation_html
+    >>> html = mode_animation_html(ssstack.load("single-stage-viton"), 3)   # the 9.06 Hz z bounce
+    >>> from IPython.display import HTML, display
+    >>> display(HTML(html))                                     # doctest: +SKIP
+    """
+    from .model import Stack
+    from .modes import Modes, modes as compute_modes
+
+    if isinstance(stack_or_modes, Stack):
+        stack = stack_or_modes
+    elif (isinstance(stack_or_modes, tuple) and len(stack_or_modes) == 2
+          and isinstance(stack_or_modes[0], Stack) and isinstance(stack_or_modes[1], Modes)):
+        stack, modes = stack_or_modes
+    else:
+        raise TypeError("mode_animation_html needs a Stack or a (Stack, Modes) pair, got "
+                        f"{type(stack_or_modes).__name__}: a Modes alone cannot be drawn without its stack")
+    if modes is None:
+        modes = compute_modes(stack)
+    n = len(modes)
+    if not (isinstance(mode_index, (int, np.integer)) and 0 <= mode_index < n):
+        raise IndexError(f"no mode index {mode_index!r}: {stack.name} has modes 0..{n - 1} (0-based)")
+    plt = _plt()
+    fig, anim = _mode_anim(stack, modes, int(mode_index), amplitude=amplitude, frames=frames,
+                           figsize=figsize, dpi=dpi, compact=True)
+    try:
+        return anim.to_jshtml(fps=fps, default_mode="loop")
+    finally:
+        plt.close(fig)

@@ -1,4 +1,4 @@
-"""The report: modes table, Bode plots of every declared TF and an HTML summary."""
+"""The report: modes table, 3D mode shapes, Bode plots of every declared TF and an HTML summary."""
 
 from __future__ import annotations
 
@@ -132,6 +132,21 @@ def _diagnosis_section(stack, data, tmp, out, figures):
             + table + "\n".join(blocks))
 
 
+def _mode_shapes_section(stack, m, tmp, out, figures, count=4):
+    """3D mode shapes (deformed over undeformed) of the first ``count`` modes."""
+    from .plots import mode_shape_plot
+
+    blocks = []
+    for k in range(min(count, len(m))):
+        caption = f"mode {k + 1}: {m.frequency_hz[k]:.4g} Hz, {m.labels[k]}"
+        blocks.append(_figure(tmp, out, figures, f"mode-{k + 1:02d}.png", mode_shape_plot(stack, m, k),
+                              f"mode shape {k + 1}", caption))
+    if not blocks:
+        return ""
+    return (f"<h2>Mode shapes (the first {len(blocks)}; deformed in colour over undeformed in grey, "
+            "springs in black)</h2>" + "\n".join(blocks))
+
+
 def _fmt(v):
     from .units import format_value
     return format_value(v, 4)
@@ -165,10 +180,11 @@ def write_report(stack: Stack, out, *, fmin: float = 0.1, fmax: float = 1000.0, 
         notes = "".join(f"<li>{html.escape(s)}</li>" for s in stack.notes)
         bodies = "".join(f"<tr><td>{html.escape(b.name)}</td><td>{b.mass:.4g}</td>"
                          f"<td>{', '.join(f'{c * 1e3:.1f}' for c in b.cm)}</td></tr>" for b in stack.bodies)
+        shapes = _mode_shapes_section(stack, m, tmp, out, figures)
         analysis = _analysis_sections(stack, frf, tmp, out, figures, tol)
         if data is not None:
             analysis += _diagnosis_section(stack, data, tmp, out, figures)
-        page = _PAGE.format(analysis=analysis,
+        page = _PAGE.format(analysis=analysis, shapes=shapes,
             name=html.escape(stack.name), description=html.escape(stack.description),
             nb=len(stack.bodies), ns=len(stack.springs), rows=rows, figures="\n".join(blocks),
             notes=notes or "<li>none</li>", bodies=bodies, fmin=fmin, fmax=fmax)
@@ -196,6 +212,7 @@ figure{{display:inline-block;margin:0.5em}}img{{max-width:28em}}</style></head>
 <h2>Modes (springs at their DC properties)</h2>
 <table><tr><th>#</th><th>frequency (Hz)</th><th>damping ratio</th><th>motion</th></tr>
 {rows}</table>
+{shapes}
 <h2>Transfer functions ({fmin:g}–{fmax:g} Hz, direct frequency solve)</h2>
 {figures}
 {analysis}

@@ -1,0 +1,73 @@
+"""Controller design on reduced orders against the full model and against full-order hinfsyn
+and LQG, in one run: design time, achieved gamma (weighted H-infinity norm of the full-order
+closed loop, all frequencies), peak reduction, amplification and modulus margin (direct solve).
+
+    python benchmarks/control.py [--stack active-platform] [--orders 8 12 20 0]
+
+Order 0 designs on the full realization. Medians of --repeats runs for the design times.
+"""
+
+import argparse
+import os
+import sys
+import warnings
+
+sys.path = [p for p in sys.path if os.path.abspath(p or ".") != os.path.dirname(os.path.abspath(__file__))]
+
+import numpy as np  # noqa: E402
+
+from ssstack.baselines import hinfsyn_baseline, lqg_baseline  # noqa: E402
+from ssstack.control import design, design_plants  # noqa: E402
+from ssstack.controlspec import bundled_spec  # noqa: E402
+from ssstack.examples import load  # noqa: E402
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--stack", default="active-platform")
+    ap.add_argument("--orders", type=int, nargs="+", default=[8, 12, 20, 0])
+    ap.add_argument("--repeats", type=int, default=3)
+    a = ap.parse_args()
+    stack = load(a.stack)
+    spec = bundled_spec(a.stack)
+    print(f"{a.stack}: {spec.structure} controller, targets: peak reduction >= {spec.peak_reduction_db} dB, "
+          f"amplification <= {spec.max_amplification_db} dB, modulus margin >= {spec.modulus_margin}")
+    print(f"{'design':18s} {'plant order':>11s} {'K order':>7s} {'time s':>8s} {'gamma':>9s} {'peak red dB':>11s} "
+          f"{'ampl dB':>8s} {'mod marg':>8s} stable")
+    rows = {}
+    for order in a.orders:
+        times, res = [], None
+        for _ in range(a.repeats):
+            res = design(stack, spec, order=order)
+            times.append(res.design_time_s)
+        rows[order] = res
+        m = res.full
+        print(f"{'ours (CasADi)':18s} {res.reduced_order:11d} {res.controller.order:7d} {np.median(times):8.2f} "
+              f"{res.gamma_full:9.4g} {m.peak_reduction_db:11.1f} {m.worst_amplification_db:8.2f} "
+              f"{m.modulus_margin:8.3f} {res.stable_on_full_model}")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for order in a.orders:
+            plant, full, red, _ = design_plants(stack, spec, order)
+            for fn in (hinfsyn_baseline, lqg_baseline):
+                try:
+                    times = []
+                    for _ in range(a.repeats):
+                        b = fn(red, full, spec, plant)
+                        times.append(b.design_time_s)
+                except Exception as exc:       # report, don't stop the table
+                    print(f"{fn.__name__[:-9]:18s} {red.order:11d} failed: {str(exc).splitlines()[0][:80]}")
+                    continue
+                print(f"{b.method + ' (python-control)':18s} {red.order:11d} {b.order:7d} {np.median(times):8.2f} "
+                      f"{b.gamma:9.4g} {'':>11s} {'':>8s} {'':>8s} {b.stable_on_full_model}"
+                      f"   (its own gamma on the order-{red.order} plant: {b.gamma_synthesis:.4g})")
+    if 0 in rows:
+        ref = rows[0].gamma_full
+        for order, r in rows.items():
+            if order:
+                print(f"performance lost designing on order {r.reduced_order}: gamma {r.gamma_full:.4g} vs "
+                      f"{ref:.4g} on the full model ({100 * (r.gamma_full / ref - 1):+.1f} %)")
+
+
+if __name__ == "__main__":
+    main()
