@@ -220,7 +220,7 @@ def read_spec(path_or_name) -> Spec:
         bundled = resources.files("ssstack").joinpath(f"data/specs/{path_or_name}.toml")
         if not bundled.is_file():
             names = sorted(x.name[:-5] for x in resources.files("ssstack").joinpath("data/specs").iterdir()
-                           if x.name.endswith(".toml"))
+                           if x.name.endswith(".toml") and not x.name.startswith("active"))   # not design specs
             raise SsstackError(f"{path_or_name}: no such spec file (bundled specs: {', '.join(names)})")
         text, src = bundled.read_text(encoding="utf-8"), f"specs/{path_or_name}.toml"
     else:
