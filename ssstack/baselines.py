@@ -72,11 +72,16 @@ def hinfsyn_baseline(red, full, spec: ControlSpec, plant) -> Baseline:
 
     n_w, n_z = plant.n_w, plant.n_z
     A, B1, B2, C1, C2, D11, D12, D21, D22 = generalized_plant(red, spec, n_w, n_z)
-    P = control.ss(A, np.hstack([B1, B2]), np.vstack([C1, C2]), np.block([[D11, D12], [D21, D22]]))
+    # normalise: u~ = W_u u and y~ = y / W_n give D12' D12 = I and D21 D21' ~ I; without it the
+    # Riccati equations of a plant in N and m are too badly scaled for SB10AD to be trusted
+    su, sy = 1.0 / spec.w_effort, 1.0 / spec.w_noise
+    B2s, D12s, C2s, D21s, D22s = B2 * su, D12 * su, C2 * sy, D21 * sy, D22 * su * sy
+    P = control.ss(A, np.hstack([B1, B2s]), np.vstack([C1, C2s]), np.block([[D11, D12s], [D21s, D22s]]))
     t0 = time.perf_counter()
     K, _, gam, _ = control.hinfsyn(P, C2.shape[0], B2.shape[1])
     dt = time.perf_counter() - t0
-    ctrl = _controller(K.A, K.B, K.C, K.D, red, n_w, n_z, "hinfsyn")
+    # u = su u~ = su K~ y~ = su K~ sy y
+    ctrl = _controller(K.A, K.B * sy, K.C * su, K.D * su * sy, red, n_w, n_z, "hinfsyn")
     cl = closed_loop(full, ctrl, n_w, n_z)
     ok, _ = _stable(cl)
     return Baseline("hinfsyn", ctrl, _weighted_hinf(cl, spec, plant) if ok else float("inf"), float(gam), dt, ok)

@@ -336,6 +336,7 @@ def _solve(ctrl, x0, P, f, spec, plant, ol_smax, verbose=False, max_rounds=10):
     x = np.asarray(x0, float)
     cuts = []          # per round: (nf, n_c) array
     gamma, rounds = np.inf, 0
+    best = (np.inf, None)
 
     def numeric(xv):
         K = np.array([_np_response(ctrl, xv, 2 * np.pi * fk) for fk in f])
@@ -373,7 +374,7 @@ def _solve(ctrl, x0, P, f, spec, plant, ol_smax, verbose=False, max_rounds=10):
             ubg.append(np.ones(nz))
         t0 = float(_smax(M).max() ** 2)
         nlp = {"x": ca.vertcat(X, t), "f": t / t0, "g": ca.vertcat(*g)}
-        opts = {"ipopt.print_level": 5 if verbose > 1 else 0, "print_time": False, "ipopt.max_iter": 300,
+        opts = {"ipopt.print_level": 5 if verbose > 1 else 0, "print_time": False, "ipopt.max_iter": 600,
                 "ipopt.tol": 1e-7, "ipopt.acceptable_tol": 1e-4, "ipopt.sb": "yes",
                 "ipopt.hessian_approximation": "limited-memory"}
         solver = ca.nlpsol("design", "ipopt", nlp, opts)
@@ -387,13 +388,23 @@ def _solve(ctrl, x0, P, f, spec, plant, ol_smax, verbose=False, max_rounds=10):
         x, t_opt = xn[:-1], xn[-1]
         resp = numeric(x)
         gamma = float(_smax(weighted_matrix(resp, wp, spec)).max())
-        excess = max(gamma ** 2 / max(t_opt, 1e-300), (_smax(resp["S"]).max() / s_max) ** 2,
-                     ((_smax(resp["Tzw"]) / (amp * ol_smax)).max()) ** 2)
+        violation = max((_smax(resp["S"]).max() / s_max) ** 2, ((_smax(resp["Tzw"]) / (amp * ol_smax)).max()) ** 2)
+        if spec.force_rms:
+            fr, _ = _rms(f, resp, spec, plant)
+            fin = np.isfinite(limits)
+            violation = max(violation, ((fr[fin] / limits[fin]) ** 2).max(initial=0.0))
+        excess = max(gamma ** 2 / max(t_opt, 1e-300), violation)
+        solved = status in ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Maximum_Iterations_Exceeded")
         if verbose:
             print(f"round {rounds}: gamma {gamma:.4g}, sqrt(t) {np.sqrt(t_opt):.4g}, excess {excess:.4f}, "
                   f"{status}")
-        if excess <= 1.005 ** 2:
+        # the best point that meets the requirements (within 0.5 %) is the answer if later rounds fail
+        if violation <= 1.005 ** 2 and gamma < best[0]:
+            best = (gamma, x.copy())
+        if excess <= 1.005 ** 2 or not solved:
             break
+    if best[1] is not None:
+        return best[1], best[0], rounds
     return x, gamma, rounds
 
 
