@@ -24,10 +24,19 @@ from ssstack.examples import load  # noqa: E402
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--stack", default="active-platform")
+    ap.add_argument("--stack", nargs="+", default=["active-platform", "active-40m"])
     ap.add_argument("--orders", type=int, nargs="+", default=[8, 12, 20, 0])
     ap.add_argument("--repeats", type=int, default=3)
     a = ap.parse_args()
+    for name in a.stack:
+        run(name, a.orders, a.repeats)
+
+
+def run(name, orders, repeats):
+    class A:
+        pass
+    a = A()
+    a.stack, a.orders, a.repeats = name, orders, repeats
     stack = load(a.stack)
     spec = bundled_spec(a.stack)
     print(f"{a.stack}: {spec.structure} controller, targets: peak reduction >= {spec.peak_reduction_db} dB, "
@@ -44,7 +53,7 @@ def main():
         m = res.full
         print(f"{'ours (CasADi)':18s} {res.reduced_order:11d} {res.controller.order:7d} {np.median(times):8.2f} "
               f"{res.gamma_full:9.4g} {m.peak_reduction_db:11.1f} {m.worst_amplification_db:8.2f} "
-              f"{m.modulus_margin:8.3f} {res.stable_on_full_model}")
+              f"{m.modulus_margin:8.3f} {res.stable_on_full_model}", flush=True)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         for order in a.orders:
@@ -52,7 +61,7 @@ def main():
             for fn in (hinfsyn_baseline, lqg_baseline):
                 try:
                     times = []
-                    for _ in range(a.repeats):
+                    for _ in range(a.repeats if order else 1):       # full-order hinfsyn: minutes
                         b = fn(red, full, spec, plant)
                         times.append(b.design_time_s)
                 except Exception as exc:       # report, don't stop the table
@@ -60,7 +69,10 @@ def main():
                     continue
                 print(f"{b.method + ' (python-control)':18s} {red.order:11d} {b.order:7d} {np.median(times):8.2f} "
                       f"{b.gamma:9.4g} {'':>11s} {'':>8s} {'':>8s} {b.stable_on_full_model}"
-                      f"   (its own gamma on the order-{red.order} plant: {b.gamma_synthesis:.4g})")
+                      f"   (its own gamma on the order-{red.order} plant: {b.gamma_synthesis:.4g})", flush=True)
+                if b.method == "hinfsyn" and order == 0 and np.isfinite(b.gamma):
+                    best = min((r.gamma_full for r in rows.values()), default=float("nan"))
+                    print(f"ours / full-order hinfsyn: {best / b.gamma:.3f} (best of ours {best:.4g})", flush=True)
     if 0 in rows:
         ref = rows[0].gamma_full
         for order, r in rows.items():

@@ -7,7 +7,7 @@ A spec is a TOML file (``ssstack control STACK --spec SPEC.toml``)::
     performance = ["z_cm"]            # stack sensors (z)
     actuators = ["a1", "a2"]          # default: all of the stack's
     sensors = ["g1", "g2"]            # control sensors, default: all
-    order = 16                        # order of the reduced model designed on
+    order = 16                        # order of the reduced model designed on (0: the full model)
 
     [controller]
     structure = "filters"             # or "state-space"
@@ -252,7 +252,7 @@ def spec_from_dict(data: dict, source: str = "<spec>") -> ControlSpec:
     p, c, w, q = (data.get(k, {}) for k in ("plant", "controller", "weights", "requirements"))
     for k in ("disturbances", "performance", "actuators", "sensors"):
         kw[k] = r.names(p.get(k), f"plant.{k}")
-    kw["order"] = r.integer(p.get("order", 16), "plant.order", 1)
+    kw["order"] = r.integer(p.get("order", 16), "plant.order", 0)      # 0: the full model
     structure = c.get("structure", "filters")
     if structure not in ("filters", "state-space"):
         raise r.err("controller.structure", f"expected 'filters' or 'state-space', got {structure!r}")

@@ -117,10 +117,22 @@ def test_spec_errors_name_file_and_key():
         spec_from_dict({"controller": {"loops": [["a", "b"]]}, "requirements": {"max_amplification": "3 dBx"}}, "s")
 
 
-def test_bundled_active_platform_meets_targets_from_npz_alone(tmp_path, capsys):
-    """The done-when: ssstack control active-platform --out, then the claims from closed_loop.npz."""
+def _peaks(f, s, below):
+    """Open-loop resonance peaks: local maxima below ``below`` standing > 1 dB above the half-octave."""
+    i = np.nonzero((s[1:-1] > s[:-2]) & (s[1:-1] >= s[2:]))[0] + 1
+    return [k for k in i if f[k] < below and 20 * np.log10(s[k] / s[np.searchsorted(f, f[k] / 2):k].min()) > 1]
+
+
+@pytest.mark.parametrize("name, passive, w, z, tol_db", [
+    # the platform's realization carries the VITON table fit (a few % off): 0.5 dB allowance
+    ("active-platform", "single-stage-viton", ["z_g"], ["z_cm", "z_corner"], 0.5),
+    ("active-40m", "40m-cubes", ["x_g", "z_g"], ["x_cm", "z_cm"], 0.05),
+])
+def test_bundled_designs_meet_targets_from_npz_alone(tmp_path, capsys, name, passive, w, z, tol_db):
+    """The done-when: ssstack control NAME --out, then the claims from closed_loop.npz and the
+    passive stack's direct solve alone."""
     out = tmp_path / "design"
-    assert main(["control", "active-platform", "--out", str(out), "--json"]) == 0
+    assert main(["control", name, "--out", str(out), "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     for key in ("gamma", "peak_reduction_db", "worst_amplification_db", "modulus_margin", "controller_order",
                 "design_time_s", "stable_on_full_model"):
@@ -130,25 +142,68 @@ def test_bundled_active_platform_meets_targets_from_npz_alone(tmp_path, capsys):
     cl = DescriptorSystem.from_npz(out / "closed_loop.npz")
     K = np.load(out / "controller.npz")
     assert K["A"].shape[0] == d["controller_order"]
-    assert np.all(cl.poles()[np.isfinite(cl.poles())].real < 0)
-    # open loop: the passive table, z_g -> z_cm and z_corner, by the direct solve
+    poles = cl.poles()
+    assert np.all(poles[np.isfinite(poles)].real < 0)
     from ssstack.solve import frequency_response
     f = np.geomspace(0.1, 1000, 1500)
-    ol = frequency_response(example("single-stage-viton"), f)
-    Hol = np.stack([ol.tf("z_cm/z_g"), ol.tf("z_corner/z_g")], axis=1)
+    ol = frequency_response(example(passive), f)
+    Hol = np.stack([np.stack([ol.tf(f"{zi}/{wj}") for wj in w], axis=-1) for zi in z], axis=1)
     H = cl.freqresp(f)
-    zi = [cl.outputs.index("z_cm"), cl.outputs.index("z_corner")]
-    Hcl = H[:, zi, cl.inputs.index("z_g")]
-    s_ol, s_cl = np.linalg.norm(Hol, axis=1), np.linalg.norm(Hcl, axis=1)
-    k = int(np.argmax(np.where(f < 15, s_ol, 0)))
-    band = (f > f[k] / math.sqrt(2)) & (f < f[k] * math.sqrt(2))
-    assert 20 * np.log10(s_ol[k] / s_cl[band].max()) >= 20.0
-    # the closed loop's realization carries the VITON fit (a few % off the table): allow 0.5 dB
-    assert (20 * np.log10(s_cl / s_ol)).max() <= 3.0 + 0.5
+    Hcl = H[:, [cl.outputs.index(x) for x in z]][:, :, [cl.inputs.index(x) for x in w]]
+    s_ol = np.linalg.svd(Hol, compute_uv=False)[:, 0]
+    s_cl = np.linalg.svd(Hcl, compute_uv=False)[:, 0]
+    peaks = _peaks(f, s_ol, 15.0)
+    assert peaks
+    for k in peaks:
+        band = (f > f[k] / math.sqrt(2)) & (f < f[k] * math.sqrt(2))
+        assert 20 * np.log10(s_ol[k] / s_cl[band].max()) >= 20.0, f[k]
+    assert (20 * np.log10(s_cl / s_ol)).max() <= 3.0 + tol_db
     ny = sum(1 for x in cl.inputs if x.startswith("noise:"))
     S = np.eye(ny) + H[:, -ny:, -ny:]
     assert 1 / np.linalg.svd(S, compute_uv=False)[:, 0].max() >= 0.5
     assert d["peak_reduction_db"] >= 20 and d["worst_amplification_db"] <= 3 and d["modulus_margin"] >= 0.5
+
+
+def test_baselines_on_a_small_plant():
+    """hinfsyn and LQG on the same weighted generalized plant: our closed loop of hinfsyn's
+    controller is python-control's own lft (so the gammas compare), LQG stabilises, and the
+    weighted closed loop of a zero controller is the open loop's."""
+    import warnings
+
+    import control
+
+    from ssstack.baselines import generalized_plant, hinfsyn_baseline, lqg_baseline
+    from ssstack.control import Controller, design_plants, weighted_system
+
+    stack = _two_bodies()
+    spec = spec_from_dict({"plant": {"disturbances": ["z_g"], "performance": ["z_top"], "sensors": ["geo"],
+                                     "actuators": ["a_gnd"], "order": 0},
+                           "controller": {"loops": [["geo", "a_gnd"]]},
+                           "weights": {"performance": {"poles": ["20 Hz"], "highpass": ["0.1 Hz"]},
+                                       "effort": 1e-4, "noise": 0.1}}, "small")
+    plant, full, red, _ = design_plants(stack, spec)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        h = hinfsyn_baseline(red, full, spec, plant)
+        q = lqg_baseline(red, full, spec, plant)
+    assert q.stable_on_full_model and np.isfinite(q.gamma)
+    assert h.order == full.order + 2                  # plant + the weight's pole and high-pass
+    # python-control's lft of the generalized plant with hinfsyn's controller = our weighted closed loop
+    A, B1, B2, C1, C2, D11, D12, D21, D22 = generalized_plant(red, spec, 1, 1)
+    P = control.ss(A, np.hstack([B1, B2]), np.vstack([C1, C2]), np.block([[D11, D12], [D21, D22]]))
+    K = h.controller
+    Kc = control.ss(K.A, K.B, K.C, K.D)
+    lft = P.lft(Kc)
+    f = np.geomspace(0.05, 500, 60)
+    H_lft = np.array([lft(2j * np.pi * x) for x in f])
+    ws = weighted_system(closed_loop(full, K, 1, 1), spec, 1, 1)
+    H_ours = ws.freqresp(f)
+    assert np.allclose(H_ours, H_lft, rtol=1e-6, atol=1e-9 * np.abs(H_lft).max())
+    zero = Controller(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.zeros((1, 1)), plant.sensors,
+                      plant.actuators)
+    H0 = weighted_system(closed_loop(full, zero, 1, 1), spec, 1, 1).freqresp(f)
+    Wp = spec.w_performance.at(f)
+    assert np.allclose(H0[:, 0, 0], Wp * full.freqresp(f)[:, 0, 0], rtol=1e-9)
 
 
 def test_control_errors_are_clear(capsys):
