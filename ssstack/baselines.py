@@ -2,8 +2,8 @@
 
 The generalized plant has inputs ``[w~, n~, u]`` and outputs ``[W_p z, W_u u, y]`` with
 ``w = W_d w~`` and sensor noise ``W_n n~`` — exactly the channels whose worst-case gain
-:func:`ssstack.control.design` minimises, so the gammas compare. Needs python-control
-(a test extra).
+:func:`ssstack.control.design` minimises, so the gammas compare. hinfsyn needs
+python-control (a test extra); LQG uses SciPy's Riccati solvers.
 """
 
 from __future__ import annotations
@@ -88,20 +88,21 @@ def hinfsyn_baseline(red, full, spec: ControlSpec, plant) -> Baseline:
 
 
 def lqg_baseline(red, full, spec: ControlSpec, plant) -> Baseline:
-    """LQG on the same weights: LQR of ``|W_p z|^2 + |W_u u|^2``, Kalman filter with unit
-    ``w~`` and noise intensity ``W_n^2``."""
-    import control
+    """LQG on the same weights: LQR of ``|W_p z|^2 + |W_u u|^2`` (with its cross term), Kalman
+    filter with unit ``w~`` and noise intensity ``W_n^2``; Riccati equations by SciPy."""
+    import scipy.linalg
 
     n_w, n_z = plant.n_w, plant.n_z
     A, B1, B2, C1, C2, D11, D12, D21, D22 = generalized_plant(red, spec, n_w, n_z)
     ny = C2.shape[0]
     t0 = time.perf_counter()
-    Q = C1.T @ C1
-    R = D12.T @ D12
-    N = C1.T @ D12
-    Kc, _, _ = control.lqr(A, B2, Q, R, N)
+    Q, R, N = C1.T @ C1, D12.T @ D12, C1.T @ D12
+    X = scipy.linalg.solve_continuous_are(A, B2, Q, R, s=N)
+    Kc = np.linalg.solve(R, B2.T @ X + N.T)
     Bw = B1[:, :n_w]
-    L, _, _ = control.lqe(A, Bw, C2, np.eye(n_w), spec.w_noise ** 2 * np.eye(ny))
+    Rn = spec.w_noise ** 2 * np.eye(ny)
+    Y = scipy.linalg.solve_continuous_are(A.T, C2.T, Bw @ Bw.T, Rn)
+    L = Y @ C2.T @ np.linalg.inv(Rn)
     Ak = A - B2 @ Kc - L @ C2 + L @ D22 @ Kc
     dt = time.perf_counter() - t0
     ctrl = _controller(Ak, L, -Kc, np.zeros((B2.shape[1], ny)), red, n_w, n_z, "lqg")

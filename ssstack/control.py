@@ -609,13 +609,36 @@ def weighted_system(cl: DescriptorSystem, spec: ControlSpec, n_z: int, n_w: int)
 
 
 def _weighted_hinf(cl, spec, plant):
-    from reduction.norms import hinf_norm
+    """The weighted closed loop's H-infinity norm; ``inf`` if the closed loop is unstable.
 
-    ws = weighted_system(cl, spec, plant.n_z, plant.n_w)
-    try:
-        return float(hinf_norm(ws)[0])
-    except ValueError:          # a pole on or right of the axis (to rounding): the norm is infinite
+    Stability is decided on the closed loop itself (the caller's pole check); the peak is
+    located on a dense log grid with the closed loop's lightly damped pole frequencies added,
+    and refined by bounded scalar search around the largest candidates. (The weighted system's
+    own eigenvalues near zero are too ill conditioned to decide stability: QZ put a -2.4e-3
+    rad/s pole of an LQG loop at +1e-3.)
+    """
+    from scipy.optimize import minimize_scalar
+
+    ok, _ = _stable(cl)
+    if not ok:
         return float("inf")
+    ws = weighted_system(cl, spec, plant.n_z, plant.n_w)
+    p = cl.poles()
+    wn = np.abs(p[(np.abs(p) > 0) & (np.abs(p.real) < 0.5 * np.abs(p))]) / (2 * np.pi)
+    f = np.unique(np.concatenate([np.geomspace(1e-4, 1e5, 3000), wn[(wn > 1e-4) & (wn < 1e5)]]))
+
+    def smax(fk):
+        return np.linalg.svd(ws.freqresp(np.atleast_1d(fk)), compute_uv=False)[:, 0]
+
+    s_ = smax(f)
+    best = float(s_.max())
+    for k in np.argsort(s_)[-5:]:
+        lo, hi = f[max(k - 1, 0)], f[min(k + 1, len(f) - 1)]
+        if hi > lo:
+            r = minimize_scalar(lambda x: -smax(10 ** x)[0], bounds=(np.log10(lo), np.log10(hi)),
+                                method="bounded", options={"xatol": 1e-6})
+            best = max(best, -float(r.fun))
+    return best
 
 
 def write_design(res: DesignResult, out) -> None:

@@ -211,3 +211,33 @@ def test_control_errors_are_clear(capsys):
     assert "no such design spec" in capsys.readouterr().err
     assert main(["control", "single-stage-viton", "--spec", "active-platform"]) == 2
     assert "needs [[actuator]]" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("make", [
+    lambda: __import__("ssstack.controllers", fromlist=["x"]).FilterController(
+        ((0, 1), (1, 0), (1, 1)), 2, 2, zeros=1, poles=2, notches=(37.0,), shared=False, g0=(3.0, 5.0, 0.5),
+        f_ref=10.0),
+    lambda: __import__("ssstack.controllers", fromlist=["x"]).StateSpaceController(2, 3, order=5, complex_pairs=2,
+                                                                                  g0=7.0),
+])
+def test_controller_structures_response_equals_realization(make):
+    """The CasADi-side frequency response of a parameter vector is that of its state space."""
+    import casadi as ca
+
+    ctrl = make()
+    rng = np.random.default_rng(1)
+    x = ctrl.initial(rng)
+    A, B, C, D = ctrl.realization(x)
+    assert A.shape[0] == ctrl.order and np.all(np.linalg.eigvals(A).real < 0)
+    K = Controller(A, B, C, D, tuple("ab"[:B.shape[1]]), tuple("xyz"[:C.shape[0]]))
+    f = np.geomspace(0.1, 1000, 30)
+    ref = K.response(f)
+    got = np.array([np.array(ctrl.response(list(x), 2 * np.pi * fk)[0], float)
+                    + 1j * np.array(ctrl.response(list(x), 2 * np.pi * fk)[1], float) for fk in f])
+    assert np.allclose(got, ref, rtol=1e-9, atol=1e-12 * np.abs(ref).max())
+    # and symbolically: the same numbers through CasADi
+    X = ca.SX.sym("x", ctrl.n_params)
+    re, im = ctrl.response(X, 2 * np.pi * f[7])
+    fun = ca.Function("k", [X], [ca.vertcat(*[ca.horzcat(*r) for r in re]), ca.vertcat(*[ca.horzcat(*r) for r in im])])
+    kr, ki = fun(x)
+    assert np.allclose(np.array(kr) + 1j * np.array(ki), ref[7], rtol=1e-9, atol=1e-12 * np.abs(ref).max())
