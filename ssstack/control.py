@@ -16,7 +16,10 @@ an epigraph variable ``t = gamma^2`` subject to
 * ``sigma_max(S) <= 1 / modulus_margin`` (the modulus margin),
 * ``sigma_max(T_zw) <= a sigma_max(T_zw, open loop)`` (no more than ``a`` amplification),
 * each actuator's rms force under the ground spectrum and sensor noise below its limit,
-* optionally the rms of the performance outputs from sensor noise below a level.
+* optionally the rms of the performance outputs from sensor noise below a level,
+* ``sigma_max(P_yu K) <= rolloff`` at the grid's top frequency: the loop has crossed over
+  inside the grid, so a high-gain loop of the wrong sign (small ``|S|``, unstable) cannot
+  hide above it.
 
 Every ``sigma_max(X) <= b`` is imposed exactly in the limit by cutting planes: a solve
 imposes ``|u^H X v| <= b`` for the singular pairs ``(u, v)`` of ``X`` collected so far, the
@@ -125,7 +128,8 @@ def loop_responses(P: np.ndarray, K: np.ndarray, n_w: int, n_z: int) -> dict:
     nu, ny = K.shape[1:]
     R = np.linalg.solve(np.eye(nu) - K @ Pyu, K)
     S = np.linalg.inv(np.eye(ny) - Pyu @ K)
-    return {"Tzw": Pzw + Pzu @ R @ Pyw, "Tzn": Pzu @ R, "Tuw": R @ Pyw, "Tun": R, "S": S, "Tzw_ol": Pzw}
+    return {"Tzw": Pzw + Pzu @ R @ Pyw, "Tzn": Pzu @ R, "Tuw": R @ Pyw, "Tun": R, "S": S, "Tzw_ol": Pzw,
+            "L": Pyu @ K}
 
 
 def _smax(X):
@@ -242,7 +246,7 @@ def _constraint_function(ctrl, nw, nu, nz, ny, spec, n_cuts):
     x = ca.SX.sym("x", ctrl.n_params)
     t = ca.SX.sym("t")
     sizes = {"Pzw": (nz, nw), "Pzu": (nz, nu), "Pyw": (ny, nw), "Pyu": (ny, nu)}
-    n_data = 3 + sum(2 * a * b for a, b in sizes.values()) + nw + ny + 1
+    n_data = 3 + sum(2 * a * b for a, b in sizes.values()) + nw + ny + 2
     d = ca.SX.sym("d", n_data)
     i = 3
     blk = {}
@@ -253,7 +257,7 @@ def _constraint_function(ctrl, nw, nu, nz, ny, spec, n_cuts):
     i += nw
     g_n = d[i:i + ny].T
     i += ny
-    inv_amp = d[i]
+    inv_amp, inv_l = d[i], d[i + 1]
     w, wp = d[0], (d[1], d[2])
     Kre, Kim = ctrl.response(x, w)
     K = (ca.vertcat(*[ca.horzcat(*row) for row in Kre]), ca.vertcat(*[ca.horzcat(*row) for row in Kim]))
@@ -279,7 +283,7 @@ def _constraint_function(ctrl, nw, nu, nz, ny, spec, n_cuts):
     top = mul((wp[0] * ca.SX.eye(nz), wp[1] * ca.SX.eye(nz)), top)
     M = (ca.vertcat(top[0], ca.horzcat(Tuw[0] * spec.w_disturbance, R[0] * spec.w_noise) * spec.w_effort),
          ca.vertcat(top[1], ca.horzcat(Tuw[1] * spec.w_disturbance, R[1] * spec.w_noise) * spec.w_effort))
-    shapes = (("M", M, nz + nu, nw + ny), ("S", S, ny, ny), ("T", Tzw, nz, nw))
+    shapes = (("M", M, nz + nu, nw + ny), ("S", S, ny, ny), ("T", Tzw, nz, nw), ("L", PK, ny, ny))
     n_c = sum(2 * (p + q) for _, _, p, q in shapes)
     c = ca.SX.sym("c", n_c * n_cuts)
     g = []
@@ -294,7 +298,7 @@ def _constraint_function(ctrl, nw, nu, nz, ny, spec, n_cuts):
             re = ca.dot(u[0], a) + ca.dot(u[1], b)
             im = ca.dot(u[0], b) - ca.dot(u[1], a)
             q2 = re * re + im * im
-            g.append(q2 - t if name == "M" else (q2 if name == "S" else q2 * inv_amp * inv_amp))
+            g.append({"M": q2 - t, "S": q2, "T": q2 * inv_amp * inv_amp, "L": q2 * inv_l * inv_l}[name])
     g_nu, g_nz = ca.repmat(g_n, nu, 1), ca.repmat(g_n, nz, 1)
     force = ca.sum2((Tuw[0] * g_w) ** 2 + (Tuw[1] * g_w) ** 2) + ca.sum2((R[0] * g_nu) ** 2 + (R[1] * g_nu) ** 2)
     noise = ca.sum2((Tzn[0] * g_nz) ** 2 + (Tzn[1] * g_nz) ** 2)
@@ -331,7 +335,10 @@ def _solve(ctrl, x0, P, f, spec, plant, ol_smax, verbose=False, max_rounds=10):
     for b in blocks:
         flat = b.transpose(0, 2, 1).reshape(nf, -1)         # column-major, as ca.reshape
         cols += [flat.real.T, flat.imag.T]
-    data = np.vstack([np.atleast_2d(c) for c in cols] + [Gs.T, Ns.T, np.atleast_2d(1 / (amp * ol_smax))])
+    inv_l = np.zeros(nf)
+    inv_l[-1] = 1.0 / spec.rolloff          # the loop gain at the grid's top frequency
+    data = np.vstack([np.atleast_2d(c) for c in cols] + [Gs.T, Ns.T, np.atleast_2d(1 / (amp * ol_smax)),
+                                                        np.atleast_2d(inv_l)])
     lo, hi = ctrl.bounds()
     x = np.asarray(x0, float)
     cuts = []          # per round: (nf, n_c) array
@@ -354,7 +361,8 @@ def _solve(ctrl, x0, P, f, spec, plant, ol_smax, verbose=False, max_rounds=10):
         for k in range(1 if rounds > 1 else 2):
             pairs = [_top_pairs(M, 2)[min(k, len(_top_pairs(M, 2)) - 1)],
                      _top_pairs(resp["S"], 2)[min(k, ny - 1)],
-                     _top_pairs(resp["Tzw"], 2)[min(k, min(nz, nw) - 1)]]
+                     _top_pairs(resp["Tzw"], 2)[min(k, min(nz, nw) - 1)],
+                     _top_pairs(resp["L"], 2)[min(k, ny - 1)]]
             cuts.append(pack(pairs))
         F = _constraint_function(ctrl, nw, nu, nz, ny, spec, len(cuts)).map(nf, "serial")
         X = ca.MX.sym("x", ctrl.n_params)
@@ -362,7 +370,7 @@ def _solve(ctrl, x0, P, f, spec, plant, ol_smax, verbose=False, max_rounds=10):
         G, force, noise = F(X, t, data, np.hstack(cuts).T)
         n_per = 3
         g = [ca.vec(G)]
-        ubg = [np.tile(np.array([0.0, s_max ** 2, 1.0] * len(cuts)), nf)]
+        ubg = [np.tile(np.array([0.0, s_max ** 2, 1.0, 1.0] * len(cuts)), nf)]
         del n_per
         if spec.force_rms:
             fin = np.isfinite(limits)
@@ -388,7 +396,8 @@ def _solve(ctrl, x0, P, f, spec, plant, ol_smax, verbose=False, max_rounds=10):
         x, t_opt = xn[:-1], xn[-1]
         resp = numeric(x)
         gamma = float(_smax(weighted_matrix(resp, wp, spec)).max())
-        violation = max((_smax(resp["S"]).max() / s_max) ** 2, ((_smax(resp["Tzw"]) / (amp * ol_smax)).max()) ** 2)
+        violation = max((_smax(resp["S"]).max() / s_max) ** 2, ((_smax(resp["Tzw"]) / (amp * ol_smax)).max()) ** 2,
+                        (_smax(resp["L"][-1:])[0] / spec.rolloff) ** 2)
         if spec.force_rms:
             fr, _ = _rms(f, resp, spec, plant)
             fin = np.isfinite(limits)
@@ -499,7 +508,7 @@ def _controller_for(spec: ControlSpec, plant: ControlPlant, P: np.ndarray, f):
         return FilterController(tuple(loops), ny, nu, spec.zeros, spec.poles, spec.notches, spec.shared, g0, f_ref,
                                 spec.sign)
     g0 = float(1.0 / np.median(np.abs(Pyu)[np.abs(Pyu) > 0])) if np.any(Pyu) else 1.0
-    return StateSpaceController(ny, nu, spec.controller_order, spec.complex_pairs, g0)
+    return StateSpaceController(ny, nu, spec.controller_order, spec.complex_pairs, g0, True, float(f[-1]))
 
 
 def _np_response(ctrl, x, w):

@@ -10,8 +10,11 @@ Two structures, both with the convention ``u = K y`` (the sign is in K):
   loop's plant, so ``g`` is of order one. With ``shared`` one filter serves every loop.
 * :class:`StateSpaceController` — a MIMO state space of order k in real modal form:
   ``A = blockdiag(-e^a, ..., [[s, w], [-w, s]])`` with ``s = -e^a``, ``w = e^b`` (stable),
-  free ``B``, ``C``, ``D`` (scaled by ``g0``). Any controller with distinct stable poles
-  has this form.
+  free ``B``, ``C`` and (unless strictly proper, the default) ``D``, scaled by ``g0``, with
+  poles below the design grid's top frequency. Any controller with distinct stable poles
+  has this form. (With a free ``D`` and poles up to 30 kHz, designs on the 40 m stack put a
+  positive static gain in the loop: poles at +9e5 1/s, far above the grid where ``|S|`` is
+  checked.)
 """
 
 from __future__ import annotations
@@ -179,6 +182,8 @@ class StateSpaceController:
     order: int = 4
     complex_pairs: int = 0
     g0: float = 1.0
+    strictly_proper: bool = True
+    f_max: float = 3e4
 
     @property
     def n_real(self) -> int:
@@ -239,6 +244,7 @@ class StateSpaceController:
 
     def initial(self, rng=None, f_low: float = 0.3, f_high: float = 100.0) -> np.ndarray:
         rng = rng or np.random.default_rng(0)
+        f_high = min(f_high, self.f_max)
         fr = np.log10(np.geomspace(f_low, f_high, max(self.n_real, 1)))[:self.n_real]
         fp = []
         for f in np.geomspace(f_low, f_high, max(self.complex_pairs, 1))[:self.complex_pairs]:
@@ -246,13 +252,22 @@ class StateSpaceController:
         k = self.order
         B = rng.normal(0, 1, (k, self.ny)) / np.sqrt(k)
         C = -np.abs(rng.normal(0, 1, (self.nu, k))) / np.sqrt(k) * 0.1
-        D = -0.1 * np.eye(self.nu, self.ny)
-        return np.concatenate([fr, fp, B.ravel(), C.ravel(), D.ravel()])
+        D = np.zeros((self.nu, self.ny)) if self.strictly_proper else -0.1 * np.eye(self.nu, self.ny)
+        x = np.concatenate([fr, fp, B.ravel(), C.ravel(), D.ravel()])
+        lo, hi = self.bounds()
+        return np.clip(x, lo, hi)
 
     def bounds(self):
+        """Poles from 3 mHz up to ``f_max`` (the design grid's top: beyond it the controller rolls
+        off, so no encirclement can hide above the grid), ``D = 0`` when strictly proper."""
         n = self.n_real + 2 * self.complex_pairs
+        top = np.log10(self.f_max)
         lo = np.concatenate([np.full(n, -2.5), np.full(self.n_params - n, -1e4)])
-        hi = np.concatenate([np.full(n, 4.5), np.full(self.n_params - n, 1e4)])
+        hi = np.concatenate([np.full(n, top), np.full(self.n_params - n, 1e4)])
+        if self.strictly_proper:
+            nd = self.nu * self.ny
+            lo[-nd:] = 0.0
+            hi[-nd:] = 0.0
         return lo, hi
 
     def realization(self, x):
