@@ -17,7 +17,8 @@ an epigraph variable ``t = gamma^2`` subject to
 * ``sigma_max(T_zw) <= a sigma_max(T_zw, open loop)`` (no more than ``a`` amplification),
 * each actuator's rms force under the ground spectrum and sensor noise below its limit,
 * optionally the rms of the performance outputs from sensor noise below a level,
-* ``sigma_max(P_yu K) <= rolloff`` at the grid's top frequency: the loop has crossed over
+* optionally (by default for state-space controllers, whose gain sign is free)
+  ``sigma_max(P_yu K) <= rolloff`` at the grid's top frequency: the loop has crossed over
   inside the grid, so a high-gain loop of the wrong sign (small ``|S|``, unstable) cannot
   hide above it.
 
@@ -336,7 +337,8 @@ def _solve(ctrl, x0, P, f, spec, plant, ol_smax, verbose=False, max_rounds=10):
         flat = b.transpose(0, 2, 1).reshape(nf, -1)         # column-major, as ca.reshape
         cols += [flat.real.T, flat.imag.T]
     inv_l = np.zeros(nf)
-    inv_l[-1] = 1.0 / spec.rolloff          # the loop gain at the grid's top frequency
+    if spec.rolloff is not None:
+        inv_l[-1] = 1.0 / spec.rolloff      # the loop gain at the grid's top frequency
     data = np.vstack([np.atleast_2d(c) for c in cols] + [Gs.T, Ns.T, np.atleast_2d(1 / (amp * ol_smax)),
                                                         np.atleast_2d(inv_l)])
     lo, hi = ctrl.bounds()
@@ -397,7 +399,7 @@ def _solve(ctrl, x0, P, f, spec, plant, ol_smax, verbose=False, max_rounds=10):
         resp = numeric(x)
         gamma = float(_smax(weighted_matrix(resp, wp, spec)).max())
         violation = max((_smax(resp["S"]).max() / s_max) ** 2, ((_smax(resp["Tzw"]) / (amp * ol_smax)).max()) ** 2,
-                        (_smax(resp["L"][-1:])[0] / spec.rolloff) ** 2)
+                        (_smax(resp["L"][-1:])[0] * inv_l[-1]) ** 2)
         if spec.force_rms:
             fr, _ = _rms(f, resp, spec, plant)
             fin = np.isfinite(limits)

@@ -31,7 +31,8 @@ A spec is a TOML file (``ssstack control STACK --spec SPEC.toml``)::
     peak_reduction = "20 dB"          # checked after the design
     max_amplification = "3 dB"        # sigma_max(T_cl) / sigma_max(T_ol), on the grid
     modulus_margin = 0.5              # 1 / max sigma_max(S)
-    rolloff = 0.5                     # sigma_max(P_yu K) at the top grid frequency
+    rolloff = 0.5                     # sigma_max(P_yu K) at the top grid frequency (default: 0.5
+                                      # for state-space controllers, none for filters)
     ground = "nlnm"                   # ground spectrum for control effort (ssstack.noise)
     force_rms = true                  # keep each actuator's rms force under its force_limit
     noise_rms = "1e-9 m"              # rms of performance outputs from sensor noise (optional)
@@ -131,7 +132,7 @@ class ControlSpec:
     peak_reduction_db: float = 20.0
     max_amplification_db: float = 3.0
     modulus_margin: float = 0.5
-    rolloff: float = 0.5
+    rolloff: float | None = None
     ground: str = "nlnm"
     force_rms: bool = True
     noise_rms: float | None = None
@@ -307,11 +308,11 @@ def spec_from_dict(data: dict, source: str = "<spec>") -> ControlSpec:
     if not isinstance(mm, (int, float)) or isinstance(mm, bool) or not 0 < mm < 1:
         raise r.err("requirements.modulus_margin", f"expected a number in (0, 1), got {mm!r}")
     kw["modulus_margin"] = float(mm)
-    ro = q.get("rolloff", 0.5)
-    if not isinstance(ro, (int, float)) or isinstance(ro, bool) or not 0 < ro < 1:
+    ro = q.get("rolloff", 0.5 if structure == "state-space" else None)
+    if ro is not None and (not isinstance(ro, (int, float)) or isinstance(ro, bool) or not 0 < ro < 1):
         raise r.err("requirements.rolloff", f"expected the largest loop gain at the top grid frequency, in (0, 1); "
                                             f"got {ro!r}")
-    kw["rolloff"] = float(ro)
+    kw["rolloff"] = None if ro is None else float(ro)
     ground = q.get("ground", "nlnm")
     if not isinstance(ground, str):
         raise r.err("requirements.ground", "expected nlnm, nhnm, ham4 or a CSV path")
