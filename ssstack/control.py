@@ -151,10 +151,6 @@ class Metrics:
     peaks_hz: tuple
 
 
-def _weights_at(spec: ControlSpec, f):
-    return spec.w_performance.at(f)
-
-
 def weighted_matrix(resp: dict, wp, spec: ControlSpec) -> np.ndarray:
     """The weighted closed-loop matrix at each grid frequency (nf, nz+nu, nw+ny)."""
     top = np.concatenate([resp["Tzw"] * spec.w_disturbance, resp["Tzn"] * spec.w_noise], axis=2) * wp[:, None, None]
@@ -195,7 +191,7 @@ def metrics(f, resp: dict, spec: ControlSpec, plant: ControlPlant, gamma: float 
     mm = 1.0 / _smax(resp["S"]).max()
     fr, nr = _rms(f, resp, spec, plant)
     if gamma is None:
-        gamma = float(_smax(weighted_matrix(resp, _weights_at(spec, f), spec)).max())
+        gamma = float(_smax(weighted_matrix(resp, spec.w_performance.at(f), spec)).max())
     return Metrics(float(gamma), float(min(red)) if red else float("nan"), float(ratio[j]), float(f[j]), float(mm),
                    tuple(float(x) for x in fr), float(nr), tuple(float(f[k]) for k in peaks))
 
@@ -306,11 +302,6 @@ def _constraint_function(ctrl, nw, nu, nz, ny, spec, n_cuts):
     return ca.Function("at_f", [x, t, d, c], [ca.vertcat(*g), force, noise])
 
 
-def _emb(re, im):
-    import casadi as ca
-    return ca.vertcat(ca.horzcat(re, -im), ca.horzcat(im, re))
-
-
 def _top_pairs(X, k=1):
     """The top ``k`` singular pairs of each X[f]: (u, v) with ``u^H X v = sigma``."""
     U, _, Vh = np.linalg.svd(X)
@@ -348,8 +339,8 @@ def _solve(ctrl, x0, P, f, spec, plant, ol_smax, verbose=False, max_rounds=10):
     best = (np.inf, None)
 
     def numeric(xv):
-        K = np.array([_np_response(ctrl, xv, 2 * np.pi * fk) for fk in f])
-        return loop_responses(P, K, nw, nz)
+        A, B, C, D = ctrl.realization(xv)
+        return loop_responses(P, Controller(A, B, C, D, (), ()).response(f), nw, nz)
 
     def pack(pairs):
         parts = []
@@ -360,20 +351,15 @@ def _solve(ctrl, x0, P, f, spec, plant, ol_smax, verbose=False, max_rounds=10):
     for rounds in range(1, max_rounds + 1):
         resp = numeric(x)
         M = weighted_matrix(resp, wp, spec)
-        for k in range(1 if rounds > 1 else 2):
-            pairs = [_top_pairs(M, 2)[min(k, len(_top_pairs(M, 2)) - 1)],
-                     _top_pairs(resp["S"], 2)[min(k, ny - 1)],
-                     _top_pairs(resp["Tzw"], 2)[min(k, min(nz, nw) - 1)],
-                     _top_pairs(resp["L"], 2)[min(k, ny - 1)]]
-            cuts.append(pack(pairs))
+        tops = [_top_pairs(X, 2) for X in (M, resp["S"], resp["Tzw"], resp["L"])]
+        for k in range(1 if rounds > 1 else 2):       # the first round takes the top two pairs
+            cuts.append(pack([t[min(k, len(t) - 1)] for t in tops]))
         F = _constraint_function(ctrl, nw, nu, nz, ny, spec, len(cuts)).map(nf, "serial")
         X = ca.MX.sym("x", ctrl.n_params)
         t = ca.MX.sym("t")
         G, force, noise = F(X, t, data, np.hstack(cuts).T)
-        n_per = 3
         g = [ca.vec(G)]
         ubg = [np.tile(np.array([0.0, s_max ** 2, 1.0, 1.0] * len(cuts)), nf)]
-        del n_per
         if spec.force_rms:
             fin = np.isfinite(limits)
             if fin.any():
@@ -511,11 +497,6 @@ def _controller_for(spec: ControlSpec, plant: ControlPlant, P: np.ndarray, f):
                                 spec.sign)
     g0 = float(1.0 / np.median(np.abs(Pyu)[np.abs(Pyu) > 0])) if np.any(Pyu) else 1.0
     return StateSpaceController(ny, nu, spec.controller_order, spec.complex_pairs, g0, True, float(f[-1]))
-
-
-def _np_response(ctrl, x, w):
-    re, im = ctrl.response(list(np.asarray(x, float)), w)
-    return np.array(re, float) + 1j * np.array(im, float)
 
 
 def _stable(sys_: DescriptorSystem):

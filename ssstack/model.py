@@ -29,6 +29,15 @@ def _vec3(v, what: str) -> tuple[float, float, float]:
     return a
 
 
+def _place(obj, what: str) -> None:
+    """Check and normalise ``obj.point`` (3 finite numbers) and ``obj.direction`` (made unit)."""
+    object.__setattr__(obj, "point", _vec3(obj.point, f"{what} '{obj.name}': point"))
+    try:
+        object.__setattr__(obj, "direction", unit_vector(obj.direction))
+    except ValueError as exc:
+        raise StackError(f"{what} '{obj.name}': {exc}") from None
+
+
 def _uff(v, what: str):
     """``(node, direction)`` of a UFF 58 file (direction +-1..6: x, y, z, rx, ry, rz), or None."""
     if v is None:
@@ -239,11 +248,7 @@ class PointLoad:
         object.__setattr__(self, "uff", _uff(self.uff, f"excitation '{self.name}'"))
         if self.kind not in ("force", "moment"):
             raise StackError(f"excitation '{self.name}': kind must be 'force' or 'moment'")
-        object.__setattr__(self, "point", _vec3(self.point, f"excitation '{self.name}': point"))
-        try:
-            object.__setattr__(self, "direction", unit_vector(self.direction))
-        except ValueError as exc:
-            raise StackError(f"excitation '{self.name}': {exc}") from None
+        _place(self, "excitation")
 
 
 @dataclass(frozen=True)
@@ -277,11 +282,7 @@ class Sensor:
             raise StackError(f"sensor '{self.name}': kind must be 'point' or 'rotation'")
         if self.quantity not in QUANTITIES:
             raise StackError(f"sensor '{self.name}': quantity must be one of {', '.join(QUANTITIES)}")
-        object.__setattr__(self, "point", _vec3(self.point, f"sensor '{self.name}': point"))
-        try:
-            object.__setattr__(self, "direction", unit_vector(self.direction))
-        except ValueError as exc:
-            raise StackError(f"sensor '{self.name}': {exc}") from None
+        _place(self, "sensor")
 
     @classmethod
     def dof(cls, name: str, body: Body, dof: str, quantity: str = "displacement") -> "Sensor":
@@ -350,11 +351,7 @@ class Actuator:
             raise StackError("an actuator needs a name")
         if self.body_a == self.body_b:
             raise StackError(f"actuator '{self.name}': acts between '{self.body_a}' and itself")
-        object.__setattr__(self, "point", _vec3(self.point, f"actuator '{self.name}': point"))
-        try:
-            object.__setattr__(self, "direction", unit_vector(self.direction))
-        except ValueError as exc:
-            raise StackError(f"actuator '{self.name}': {exc}") from None
+        _place(self, "actuator")
         f = float(self.force_limit)
         if not f > 0:
             raise StackError(f"actuator '{self.name}': force_limit must be positive, got {self.force_limit!r}")
@@ -395,11 +392,7 @@ class ControlSensor:
             raise StackError(f"control sensor '{self.name}': quantity must be one of {', '.join(QUANTITIES)}")
         if self.reference == self.body:
             raise StackError(f"control sensor '{self.name}': measures '{self.body}' against itself")
-        object.__setattr__(self, "point", _vec3(self.point, f"control sensor '{self.name}': point"))
-        try:
-            object.__setattr__(self, "direction", unit_vector(self.direction))
-        except ValueError as exc:
-            raise StackError(f"control sensor '{self.name}': {exc}") from None
+        _place(self, "control sensor")
         if not isinstance(self.noise, NoiseASD):
             raise StackError(f"control sensor '{self.name}': noise must be a NoiseASD")
 
