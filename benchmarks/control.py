@@ -2,7 +2,7 @@
 and LQG, in one run: design time, achieved gamma (weighted H-infinity norm of the full-order
 closed loop, all frequencies), peak reduction, amplification and modulus margin (direct solve).
 
-    python benchmarks/control.py [--stack active-platform] [--orders 8 12 20 0]
+    python benchmarks/control.py [--stack active-platform] [--orders 8 12 20 0] [--state-space active-40m]
 
 Order 0 designs on the full realization. Medians of --repeats runs for the design times.
 """
@@ -11,6 +11,7 @@ import argparse
 import os
 import sys
 import warnings
+from dataclasses import replace
 
 sys.path = [p for p in sys.path if os.path.abspath(p or ".") != os.path.dirname(os.path.abspath(__file__))]
 
@@ -27,12 +28,15 @@ def main():
     ap.add_argument("--stack", nargs="+", default=["active-platform", "active-40m"])
     ap.add_argument("--orders", type=int, nargs="+", default=[8, 12, 20, 0])
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--state-space", nargs="*", default=["active-40m"],
+                    help="stacks to design also with a MIMO state space of the filters' order, started from "
+                         "the filters (on the spec's reduced order; one run)")
     a = ap.parse_args()
     for name in a.stack:
-        run(name, a.orders, a.repeats)
+        run(name, a.orders, a.repeats, name in a.state_space)
 
 
-def run(name, orders, repeats):
+def run(name, orders, repeats, state_space=False):
     class A:
         pass
     a = A()
@@ -54,6 +58,16 @@ def run(name, orders, repeats):
         print(f"{'ours (CasADi)':18s} {res.reduced_order:11d} {res.controller.order:7d} {np.median(times):8.2f} "
               f"{res.gamma_full:9.4g} {m.peak_reduction_db:11.1f} {m.worst_amplification_db:8.2f} "
               f"{m.modulus_margin:8.3f} {res.stable_on_full_model}", flush=True)
+    if state_space:
+        k = next(iter(rows.values())).controller.order
+        ss = replace(spec, structure="state-space", initial="filters", controller_order=k)
+        res = design(stack, ss)
+        m = res.full
+        print(f"{'ours (CasADi, ss)':18s} {res.reduced_order:11d} {res.controller.order:7d} {res.design_time_s:8.2f} "
+              f"{res.gamma_full:9.4g} {m.peak_reduction_db:11.1f} {m.worst_amplification_db:8.2f} "
+              f"{m.modulus_margin:8.3f} {res.stable_on_full_model}   (its filter start: grid gamma "
+              f"{res.warm_start_gamma:.4g}, after: {res.reduced.gamma:.4g})", flush=True)
+        rows["ss"] = res
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         for order in a.orders:
@@ -76,7 +90,7 @@ def run(name, orders, repeats):
     if 0 in rows:
         ref = rows[0].gamma_full
         for order, r in rows.items():
-            if order:
+            if order and order != "ss":
                 print(f"performance lost designing on order {r.reduced_order}: gamma {r.gamma_full:.4g} vs "
                       f"{ref:.4g} on the full model ({100 * (r.gamma_full / ref - 1):+.1f} %)")
 

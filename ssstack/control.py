@@ -22,10 +22,12 @@ an epigraph variable ``t = gamma^2`` subject to
   inside the grid, so a high-gain loop of the wrong sign (small ``|S|``, unstable) cannot
   hide above it.
 
-Every ``sigma_max(X) <= b`` is imposed exactly in the limit by cutting planes: a solve
-imposes ``|u^H X v| <= b`` for the singular pairs ``(u, v)`` of ``X`` collected so far, the
-top pair at the solution is added at each grid frequency, and the loop stops when no
-``sigma_max`` exceeds its bound by more than 0.5 % (then rescaled to the exact value).
+Every ``sigma_max(X) <= b`` is imposed exactly in the limit by cuts: a solve imposes
+``|X v| <= b`` for the right singular vectors ``v`` of ``X`` collected so far (``|X v|`` is
+``sigma_max`` for the top one, and below it for any other), the top vector at the solution
+is added at each grid frequency, and the loop stops when no ``sigma_max`` exceeds its bound
+by more than 0.5 %. A state-space controller's rounds move in a trust region around the
+best point (see :func:`_solve`).
 Closed-loop stability is checked on the full model after each design (and reported for the
 reduced one); an unstable one is restarted from another start, and a controller that destabilises the
 full model is an error (:class:`ControlDesignError`), never a result.
@@ -34,13 +36,13 @@ full model is an error (:class:`ControlDesignError`), never a result.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from reduction.descriptor import DescriptorSystem
 
-from .controllers import FilterController, StateSpaceController
+from .controllers import FilterController, StateSpaceController, state_space_parameters
 from .controlspec import ControlSpec
 from .errors import SsstackError
 from .plant import ControlPlant, control_plant
@@ -235,8 +237,8 @@ def _constraint_function(ctrl, nw, nu, nz, ny, spec, n_cuts):
 
     ``data`` holds ``w``, ``W_p(i w)`` (re, im), the four plant blocks (re, im, column-major),
     ``sqrt(df) * ground ASD`` (nw), ``sqrt(df) * noise ASD`` (ny), ``1 / bound`` of the
-    amplification; ``cuts`` holds ``n_cuts`` singular pairs (u, v; re, im) for each of
-    the weighted matrix M, the sensitivity S and ``T_zw``.
+    amplification and of the roll-off; ``cuts`` holds ``n_cuts`` right singular vectors (re,
+    im) for each of the weighted matrix M, the sensitivity S, ``T_zw`` and the loop ``P_yu K``.
     """
     import casadi as ca
 
@@ -281,20 +283,17 @@ def _constraint_function(ctrl, nw, nu, nz, ny, spec, n_cuts):
     M = (ca.vertcat(top[0], ca.horzcat(Tuw[0] * spec.w_disturbance, R[0] * spec.w_noise) * spec.w_effort),
          ca.vertcat(top[1], ca.horzcat(Tuw[1] * spec.w_disturbance, R[1] * spec.w_noise) * spec.w_effort))
     shapes = (("M", M, nz + nu, nw + ny), ("S", S, ny, ny), ("T", Tzw, nz, nw), ("L", PK, ny, ny))
-    n_c = sum(2 * (p + q) for _, _, p, q in shapes)
+    n_c = sum(2 * q for _, _, p, q in shapes)
     c = ca.SX.sym("c", n_c * n_cuts)
     g = []
     j = 0
     for r in range(n_cuts):
         for name, X, p, q in shapes:
-            u = (c[j:j + p], c[j + p:j + 2 * p])
-            v = (c[j + 2 * p:j + 2 * p + q], c[j + 2 * p + q:j + 2 * p + 2 * q])
-            j += 2 * (p + q)
+            v = (c[j:j + q], c[j + q:j + 2 * q])
+            j += 2 * q
             a = X[0] @ v[0] - X[1] @ v[1]
             b = X[0] @ v[1] + X[1] @ v[0]
-            re = ca.dot(u[0], a) + ca.dot(u[1], b)
-            im = ca.dot(u[0], b) - ca.dot(u[1], a)
-            q2 = re * re + im * im
+            q2 = ca.sumsqr(a) + ca.sumsqr(b)          # |X v|^2 <= sigma_max(X)^2, equal for the top v
             g.append({"M": q2 - t, "S": q2, "T": q2 * inv_amp * inv_amp, "L": q2 * inv_l * inv_l}[name])
     g_nu, g_nz = ca.repmat(g_n, nu, 1), ca.repmat(g_n, nz, 1)
     force = ca.sum2((Tuw[0] * g_w) ** 2 + (Tuw[1] * g_w) ** 2) + ca.sum2((R[0] * g_nu) ** 2 + (R[1] * g_nu) ** 2)
@@ -303,13 +302,23 @@ def _constraint_function(ctrl, nw, nu, nz, ny, spec, n_cuts):
 
 
 def _top_pairs(X, k=1):
-    """The top ``k`` singular pairs of each X[f]: (u, v) with ``u^H X v = sigma``."""
+    """The top ``k`` singular pairs of each X[f]: (u, v) with ``X v = sigma u``."""
     U, _, Vh = np.linalg.svd(X)
     return [(U[:, :, i], Vh[:, i, :].conj()) for i in range(min(k, min(X.shape[1:])))]
 
 
-def _solve(ctrl, x0, P, f, spec, plant, ol_smax, verbose=False, max_rounds=10):
-    """Cutting-plane rounds of IPOPT; returns (x, gamma, rounds)."""
+def _solve(ctrl, x0, P, f, spec, plant, ol_smax, verbose=False, max_rounds=10, accept=None, trust=None):
+    """Cutting-plane rounds of IPOPT; returns (x, gamma, rounds).
+
+    The answer is the best round that meets the requirements (within 0.5 %) and that
+    ``accept(x)`` (the closed loop's stability) allows; the last round if none does.
+
+    With ``trust`` (a step scale per parameter) each round is confined to a box of
+    ``radius * trust`` around the best point so far: the radius doubles after a round that
+    improves on it and halves after one that does not (whose cuts are kept). Without it a
+    MIMO state space, whose parameters can move far, leaves the few cuts of the first rounds
+    far behind (gamma 0.49 against 0.07 predicted on the 40 m stack).
+    """
     import casadi as ca
 
     nz, nw = plant.n_z, plant.n_w
@@ -342,41 +351,102 @@ def _solve(ctrl, x0, P, f, spec, plant, ol_smax, verbose=False, max_rounds=10):
         A, B, C, D = ctrl.realization(xv)
         return loop_responses(P, Controller(A, B, C, D, (), ()).response(f), nw, nz)
 
+    def violation_of(resp):
+        """The largest requirement over its bound, squared (1: just met)."""
+        v = max((_smax(resp["S"]).max() / s_max) ** 2, ((_smax(resp["Tzw"]) / (amp * ol_smax)).max()) ** 2,
+                (_smax(resp["L"][-1:])[0] * inv_l[-1]) ** 2)
+        if spec.force_rms:
+            fin = np.isfinite(limits)
+            v = max(v, ((_rms(f, resp, spec, plant)[0][fin] / limits[fin]) ** 2).max(initial=0.0))
+        return v
+
     def pack(pairs):
         parts = []
-        for u, v in pairs:
-            parts += [u.real, u.imag, v.real, v.imag]
+        for _, v in pairs:
+            parts += [v.real, v.imag]
         return np.hstack(parts)
 
+    center, radius = x, 0.25
+    active, rms_active = np.zeros(nf, bool), spec.noise_rms is not None
+
+    def near(resp, level=0.6):
+        """Frequencies where a requirement is above ``level`` of its bound (with neighbours),
+        and whether an rms requirement is."""
+        on = _smax(weighted_matrix(resp, wp, spec)) >= level * max(np.sqrt(t_ref[0]), 1e-300)
+        on |= _smax(resp["S"]) >= level * s_max
+        on |= _smax(resp["Tzw"]) >= level * amp * ol_smax
+        if spec.rolloff is not None:
+            on[-1] = True
+        on = on | np.roll(on, 1) | np.roll(on, -1)
+        fin = np.isfinite(limits)
+        rms = bool(spec.force_rms and fin.any()
+                   and (_rms(f, resp, spec, plant)[0][fin] / limits[fin]).max(initial=0.0) >= level)
+        return on, rms
+
+    t_ref = [np.inf]
+    if accept is not None:             # the start itself, if it meets the requirements
+        resp = numeric(x)
+        if violation_of(resp) <= 1.005 ** 2 and accept(x):
+            best = (float(_smax(weighted_matrix(resp, wp, spec)).max()), x.copy())
+    if trust is not None:
+        max_rounds = 3 * max_rounds
     for rounds in range(1, max_rounds + 1):
         resp = numeric(x)
         M = weighted_matrix(resp, wp, spec)
         tops = [_top_pairs(X, 2) for X in (M, resp["S"], resp["Tzw"], resp["L"])]
         for k in range(1 if rounds > 1 else 2):       # the first round takes the top two pairs
             cuts.append(pack([t[min(k, len(t) - 1)] for t in tops]))
-        F = _constraint_function(ctrl, nw, nu, nz, ny, spec, len(cuts)).map(nf, "serial")
         X = ca.MX.sym("x", ctrl.n_params)
         t = ca.MX.sym("t")
-        G, force, noise = F(X, t, data, np.hstack(cuts).T)
+        all_cuts = np.hstack(cuts).T
+        if trust is None:
+            F = _constraint_function(ctrl, nw, nu, nz, ny, spec, len(cuts)).map(nf, "serial")
+            G, force, noise = F(X, t, data, all_cuts)
+            n_on, rms_on = nf, True
+        else:
+            # only the frequencies where a requirement is near its bound (at the latest point
+            # or at the centre; kept once seen), and the rms integrals only when near theirs:
+            # the trust region keeps the others away, the check after the round catches any
+            rc = numeric(center)
+            t_ref[0] = float(_smax(weighted_matrix(rc, wp, spec)).max() ** 2)
+            for r_ in (resp, rc):
+                on, near_rms = near(r_)
+                active |= on
+                rms_active = rms_active or near_rms
+            idx = np.nonzero(active)[0].tolist()
+            F = _constraint_function(ctrl, nw, nu, nz, ny, spec, len(cuts)).map(len(idx), "serial")
+            G, _, _ = F(X, t, data[:, idx], all_cuts[:, idx])
+            n_on, rms_on = len(idx), rms_active
+            if rms_on:
+                F0 = _constraint_function(ctrl, nw, nu, nz, ny, spec, 0).map(nf, "serial")
+                _, force, noise = F0(X, t, data, np.zeros((0, nf)))
         g = [ca.vec(G)]
-        ubg = [np.tile(np.array([0.0, s_max ** 2, 1.0, 1.0] * len(cuts)), nf)]
-        if spec.force_rms:
+        ubg = [np.tile(np.array([0.0, s_max ** 2, 1.0, 1.0] * len(cuts)), n_on)]
+        if spec.force_rms and rms_on:
             fin = np.isfinite(limits)
             if fin.any():
                 g.append(ca.sum2(force)[np.nonzero(fin)[0].tolist()] / (limits[fin] ** 2))
                 ubg.append(np.ones(int(fin.sum())))
-        if spec.noise_rms is not None:
+        if spec.noise_rms is not None and rms_on:
             g.append(ca.sum2(noise) / spec.noise_rms ** 2)
             ubg.append(np.ones(nz))
-        t0 = float(_smax(M).max() ** 2)
+        if trust is None:
+            center, lo_r, hi_r = x, lo, hi
+        else:
+            lo_r = np.maximum(lo, center - radius * trust)
+            hi_r = np.minimum(hi, center + radius * trust)
+        t0 = t_ref[0] if trust is not None else float(_smax(M).max() ** 2)
         nlp = {"x": ca.vertcat(X, t), "f": t / t0, "g": ca.vertcat(*g)}
-        opts = {"ipopt.print_level": 5 if verbose > 1 else 0, "print_time": False, "ipopt.max_iter": 600,
+        opts = {"ipopt.print_level": 5 if verbose > 1 else 0, "print_time": False,
+                "ipopt.max_iter": 600 if trust is None else 200,
                 "ipopt.tol": 1e-7, "ipopt.acceptable_tol": 1e-4, "ipopt.sb": "yes",
-                "ipopt.hessian_approximation": "limited-memory"}
+                # a state space's trust-region rounds converge with the exact Hessian (in 10-40
+                # iterations); with L-BFGS they stalled at the iteration limit
+                "ipopt.hessian_approximation": "limited-memory" if trust is None else "exact"}
         solver = ca.nlpsol("design", "ipopt", nlp, opts)
         ubg = np.concatenate(ubg)
-        sol = solver(x0=np.concatenate([x, [t0]]), lbx=np.concatenate([lo, [0]]), ubx=np.concatenate([hi, [np.inf]]),
-                     lbg=np.full(len(ubg), -np.inf), ubg=ubg)
+        sol = solver(x0=np.concatenate([center, [t0]]), lbx=np.concatenate([lo_r, [0]]),
+                     ubx=np.concatenate([hi_r, [np.inf]]), lbg=np.full(len(ubg), -np.inf), ubg=ubg)
         xn = np.array(sol["x"]).ravel()
         status = solver.stats()["return_status"]
         if not np.all(np.isfinite(xn)):
@@ -384,22 +454,33 @@ def _solve(ctrl, x0, P, f, spec, plant, ol_smax, verbose=False, max_rounds=10):
         x, t_opt = xn[:-1], xn[-1]
         resp = numeric(x)
         gamma = float(_smax(weighted_matrix(resp, wp, spec)).max())
-        violation = max((_smax(resp["S"]).max() / s_max) ** 2, ((_smax(resp["Tzw"]) / (amp * ol_smax)).max()) ** 2,
-                        (_smax(resp["L"][-1:])[0] * inv_l[-1]) ** 2)
-        if spec.force_rms:
-            fr, _ = _rms(f, resp, spec, plant)
-            fin = np.isfinite(limits)
-            violation = max(violation, ((fr[fin] / limits[fin]) ** 2).max(initial=0.0))
+        violation = violation_of(resp)
         excess = max(gamma ** 2 / max(t_opt, 1e-300), violation)
         solved = status in ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Maximum_Iterations_Exceeded")
+        # the best point that meets the requirements (within 0.5 %) is the answer if later rounds fail
+        improved = violation <= 1.005 ** 2 and gamma < best[0] and (accept is None or accept(x))
         if verbose:
             print(f"round {rounds}: gamma {gamma:.4g}, sqrt(t) {np.sqrt(t_opt):.4g}, excess {excess:.4f}, "
-                  f"{status}")
-        # the best point that meets the requirements (within 0.5 %) is the answer if later rounds fail
-        if violation <= 1.005 ** 2 and gamma < best[0]:
+                  f"{status}" + ("" if trust is None else f", radius {radius:.3g}, {'better' if improved else 'not better'}"))
+        gain = 1.0 - gamma / best[0] if np.isfinite(best[0]) else 1.0
+        if improved:
             best = (gamma, x.copy())
-        if excess <= 1.005 ** 2 or not solved:
-            break
+        if trust is None:
+            if excess <= 1.005 ** 2 or not solved:
+                break
+            continue
+        if improved:
+            on_box = np.any(np.abs(x - center) >= 0.99 * radius * trust)
+            center = x
+            if excess <= 1.005 ** 2 and (not on_box or gain < 1e-3):
+                break
+            radius = min(2 * radius, 8.0)
+        elif best[1] is None:
+            center = x                  # no feasible point yet: move on from the latest
+        elif not (gamma < best[0] and violation <= 1.1 ** 2):
+            radius *= 0.5               # no progress: a smaller box (the new cuts stay)
+            if radius < 1e-2:
+                break
     if best[1] is not None:
         return best[1], best[0], rounds
     return x, gamma, rounds
@@ -458,6 +539,7 @@ class DesignResult:
     spec: ControlSpec
     plant: ControlPlant
     state_space_error: float = float("nan")
+    warm_start_gamma: float = float("nan")
 
     def to_json(self) -> dict:
         m = self.full
@@ -472,31 +554,96 @@ class DesignResult:
                 "reduction_time_s": self.reduction_time_s, "iterations": self.iterations,
                 "restarts": self.restarts, "max_pole_real": self.max_pole_real,
                 "structure": self.controller.structure, "state_space_vs_direct_solve": self.state_space_error,
+                "warm_start_gamma_grid": (None if not np.isfinite(self.warm_start_gamma)
+                                          else self.warm_start_gamma),
                 "targets": {"peak_reduction_db": self.spec.peak_reduction_db,
                             "max_amplification_db": self.spec.max_amplification_db,
                             "modulus_margin": self.spec.modulus_margin}}
 
 
-def _controller_for(spec: ControlSpec, plant: ControlPlant, P: np.ndarray, f):
+def _filters_for(spec: ControlSpec, plant: ControlPlant, P: np.ndarray, f) -> FilterController:
     ny, nu = len(plant.sensors), len(plant.actuators)
-    nz, nw = plant.n_z, plant.n_w
-    Pyu = P[:, nz:, nw:]
-    if spec.structure == "filters":
-        loops = []
-        for s, a in spec.loops:
-            if s not in plant.sensors:
-                raise ControlDesignError(f"{spec.source}: controller.loops: '{s}' is not a control sensor of the plant "
-                                         f"({', '.join(plant.sensors)})")
-            if a not in plant.actuators:
-                raise ControlDesignError(f"{spec.source}: controller.loops: '{a}' is not an actuator of the plant "
-                                         f"({', '.join(plant.actuators)})")
-            loops.append((plant.sensors.index(s), plant.actuators.index(a)))
-        g0 = tuple(float(1.0 / np.median(np.abs(Pyu[:, s, a]))) for s, a in loops)
-        f_ref = float(np.sqrt(f[0] * f[-1]))
-        return FilterController(tuple(loops), ny, nu, spec.zeros, spec.poles, spec.notches, spec.shared, g0, f_ref,
-                                spec.sign)
+    Pyu = P[:, plant.n_z:, plant.n_w:]
+    loops = []
+    for s, a in spec.loops:
+        if s not in plant.sensors:
+            raise ControlDesignError(f"{spec.source}: controller.loops: '{s}' is not a control sensor of the plant "
+                                     f"({', '.join(plant.sensors)})")
+        if a not in plant.actuators:
+            raise ControlDesignError(f"{spec.source}: controller.loops: '{a}' is not an actuator of the plant "
+                                     f"({', '.join(plant.actuators)})")
+        loops.append((plant.sensors.index(s), plant.actuators.index(a)))
+    g0 = tuple(float(1.0 / np.median(np.abs(Pyu[:, s, a]))) for s, a in loops)
+    f_ref = float(np.sqrt(f[0] * f[-1]))
+    return FilterController(tuple(loops), ny, nu, spec.zeros, spec.poles, spec.notches, spec.shared, g0, f_ref,
+                            spec.sign)
+
+
+def _state_space_for(spec: ControlSpec, plant: ControlPlant, P: np.ndarray, f) -> StateSpaceController:
+    ny, nu = len(plant.sensors), len(plant.actuators)
+    Pyu = P[:, plant.n_z:, plant.n_w:]
     g0 = float(1.0 / np.median(np.abs(Pyu)[np.abs(Pyu) > 0])) if np.any(Pyu) else 1.0
-    return StateSpaceController(ny, nu, spec.controller_order, spec.complex_pairs, g0, True, float(f[-1]))
+    return StateSpaceController(ny, nu, spec.controller_order, spec.complex_pairs, g0, True, 30.0 * float(f[-1]))
+
+
+@dataclass(frozen=True)
+class _Candidate:
+    controller: Controller
+    x: np.ndarray
+    gamma: float
+    rounds: int
+    closed_loop: DescriptorSystem
+    stable_reduced: bool
+    max_pole_real: float
+
+
+def _search(ctrl, starts, P, f, spec, plant, red, full, verbose=False):
+    """Designs from successive starts until ``spec.starts`` are stable on the full model (at most
+    ``spec.restarts`` may fail); returns (best candidate, attempts, design time).
+
+    ``starts(attempt, rng)`` gives the start of each attempt.
+    """
+    nw, nz = plant.n_w, plant.n_z
+    ol = _smax(P[:, :nz, :nw])
+    rng = np.random.default_rng(spec.seed)
+
+    def controller(x):
+        A, B, C, D = ctrl.realization(x)
+        return Controller(A, B, C, D, plant.sensors, plant.actuators, spec.structure, x)
+
+    def stable_full(x):
+        return _stable(closed_loop(full, controller(x), nw, nz))[0]
+
+    t_design, failures, found = 0.0, [], []
+    attempt = -1
+    for attempt in range(spec.restarts + spec.starts):
+        x0 = starts(attempt, rng)
+        t1 = time.perf_counter()
+        trust = ctrl.trust_steps(x0) if hasattr(ctrl, "trust_steps") else None
+        x, gamma, rounds = _solve(ctrl, x0, P, f, spec, plant, ol, verbose, max_rounds=spec.rounds,
+                                  accept=stable_full, trust=trust)
+        t_design += time.perf_counter() - t1
+        K = controller(x)
+        ok_red, _ = _stable(closed_loop(red, K, nw, nz))
+        cl = closed_loop(full, K, nw, nz)
+        ok_full, pmax = _stable(cl)
+        if verbose:
+            print(f"{ctrl.__class__.__name__} start {attempt}: gamma {gamma:.4g}, stable reduced {ok_red}, "
+                  f"full {ok_full}")
+        if ok_full:
+            found.append(_Candidate(K, x, gamma, rounds, cl, ok_red, pmax))
+            if len(found) == spec.starts:
+                break
+        else:
+            failures.append(f"start {attempt}: {'stable' if ok_red else 'unstable'} on the reduced model, "
+                            f"unstable on the full model (max Re(pole) {pmax:.3g} 1/s)")
+            if len(failures) > spec.restarts:
+                break
+    if not found:
+        raise ControlDesignError(f"{spec.source}: no stabilising {spec.structure} controller in {attempt + 1} "
+                                 "starts: " + "; ".join(failures))
+    # the lowest gamma, preferring designs also stable on the reduced model they were designed on
+    return min(found, key=lambda c: (not c.stable_reduced, c.gamma)), attempt, t_design
 
 
 def _stable(sys_: DescriptorSystem):
@@ -541,30 +688,44 @@ def design(stack, spec: ControlSpec, *, order: int | None = None, verbose: bool 
     nw, nz = plant.n_w, plant.n_z
     f = np.geomspace(spec.f_min, spec.f_max, spec.points)
     P = red.freqresp(f)
-    ctrl = _controller_for(spec, plant, P, f)
-    ol = _smax(P[:, :nz, :nw])
-    rng = np.random.default_rng(spec.seed)
-    t_design = 0.0
-    failures = []
-    for attempt in range(spec.restarts + 1):
-        x0 = ctrl.initial(None if attempt == 0 else rng)
-        t1 = time.perf_counter()
-        x, gamma, rounds = _solve(ctrl, x0, P, f, spec, plant, ol, verbose)
-        t_design += time.perf_counter() - t1
-        A, B, C, D = ctrl.realization(x)
-        K = Controller(A, B, C, D, plant.sensors, plant.actuators, spec.structure, x)
-        ok_red, _ = _stable(closed_loop(red, K, nw, nz))
-        cl = closed_loop(full, K, nw, nz)
-        ok_full, pmax = _stable(cl)
-        if verbose:
-            print(f"start {attempt}: gamma {gamma:.4g}, stable reduced {ok_red}, full {ok_full}")
-        if ok_full:
-            break
-        failures.append(f"start {attempt}: {'stable' if ok_red else 'unstable'} on the reduced model, "
-                        f"{'stable' if ok_full else 'unstable'} on the full model (max Re(pole) {pmax:.3g} 1/s)")
-    else:
-        raise ControlDesignError(f"{spec.source}: no stabilising controller in {spec.restarts + 1} starts: "
-                                 + "; ".join(failures))
+    t_design, attempts, warm = 0.0, 0, float("nan")
+    if spec.structure == "filters" or spec.initial == "filters":
+        fc = _filters_for(spec, plant, P, f)
+        fspec = replace(spec, structure="filters")
+        best, attempts, t_design = _search(fc, lambda k, rng: fc.initial(None if k == 0 else rng), P, f, fspec,
+                                           plant, red, full, verbose)
+    if spec.structure == "state-space":
+        ctrl = _state_space_for(spec, plant, P, f)
+        if spec.initial == "filters":
+            K0, warm = best.controller, best.gamma
+            lam = np.linalg.eigvals(K0.A)
+            top = float(np.abs(lam).max(initial=0.0)) / (2 * np.pi)
+            pairs = max(ctrl.complex_pairs, int(np.sum(lam.imag > 0)))     # the notches' poles, if complex
+            if ctrl.order - 2 * pairs >= int(np.sum(lam.imag == 0)):
+                ctrl = replace(ctrl, complex_pairs=pairs)
+            ctrl = replace(ctrl, f_max=max(ctrl.f_max, 1.01 * top))      # the filters' poles in the bounds
+            try:
+                x_warm = state_space_parameters(ctrl, K0.A, K0.B, K0.C, K0.D)
+            except ValueError as exc:
+                raise ControlDesignError(f"{spec.source}: controller.order: cannot start the state space from the "
+                                         f"filters ({exc}); raise the order or the complex_pairs") from None
+
+            def starts(k, rng):
+                if k == 0:
+                    return x_warm
+                x = x_warm.copy()
+                nb = ctrl.n_real + 2 * ctrl.complex_pairs
+                x[nb:] *= 1 + 0.3 * rng.normal(size=len(x) - nb)
+                lo, hi = ctrl.bounds()
+                return np.clip(x, lo, hi)
+        else:
+            def starts(k, rng):
+                return ctrl.initial(None if k == 0 else rng)
+        best, attempts2, t2 = _search(ctrl, starts, P, f, spec, plant, red, full, verbose)
+        attempts, t_design = attempts + attempts2, t_design + t2
+    K, cl, ok_red, pmax, rounds = best.controller, best.closed_loop, best.stable_reduced, best.max_pole_real, \
+        best.rounds
+    ok_full = True
     Kf = K.response(f)
     m_red = metrics(f, loop_responses(P, Kf, nw, nz), spec, plant)
     fv = np.geomspace(spec.f_min, spec.f_max, verify_points)
@@ -578,7 +739,7 @@ def design(stack, spec: ControlSpec, *, order: int | None = None, verbose: bool 
                           np.concatenate([resp_v["Tuw"], resp_v["Tun"]], axis=2)], axis=1)[::20]
     ss_err = float(np.max(np.abs(H_ss - ref)) / np.max(np.abs(ref)))
     return DesignResult(K, m_red, m_full, gamma_full, cl, ok_full, ok_red, t_design, t_red, full.order, red.order,
-                        rounds, attempt, pmax, fv, resp_v, spec, plant, ss_err)
+                        rounds, attempts, pmax, fv, resp_v, spec, plant, ss_err, warm)
 
 
 def weighted_system(cl: DescriptorSystem, spec: ControlSpec, n_z: int, n_w: int) -> DescriptorSystem:

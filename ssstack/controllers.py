@@ -258,8 +258,9 @@ class StateSpaceController:
         return np.clip(x, lo, hi)
 
     def bounds(self):
-        """Poles from 3 mHz up to ``f_max`` (the design grid's top: beyond it the controller rolls
-        off, so no encirclement can hide above the grid), ``D = 0`` when strictly proper."""
+        """Poles from 3 mHz up to ``f_max`` (the design's roll-off requirement keeps the loop
+        gain small at the grid's top, so no encirclement hides above it), ``D = 0`` when
+        strictly proper."""
         n = self.n_real + 2 * self.complex_pairs
         top = np.log10(self.f_max)
         lo = np.concatenate([np.full(n, -2.5), np.full(self.n_params - n, -1e4)])
@@ -269,6 +270,15 @@ class StateSpaceController:
             lo[-nd:] = 0.0
             hi[-nd:] = 0.0
         return lo, hi
+
+    def trust_steps(self, x):
+        """Step scales of a trust region around ``x``: 0.3 decade for the poles, the entry's
+        size (at least 0.3 of the typical entry) for ``B``, ``C`` and ``D``."""
+        x = np.asarray(x, float)
+        n = self.n_real + 2 * self.complex_pairs
+        rest = np.abs(x[n:])
+        typical = float(np.sqrt(np.mean(rest[rest > 0] ** 2))) if np.any(rest > 0) else 1.0
+        return np.concatenate([np.full(n, 0.3), np.maximum(rest, 0.3 * typical)])
 
     def realization(self, x):
         x = np.asarray(x, float)
@@ -281,3 +291,101 @@ class StateSpaceController:
             s, om = -self._hz(a_pair[2 * p]), self._hz(a_pair[2 * p + 1])
             A[r0:r0 + 2, r0:r0 + 2] = [[s, om], [-om, s]]
         return A, np.array(B, float), self.g0 * np.array(C, float), self.g0 * np.array(D, float)
+
+
+def _components(A, tol=0.0):
+    """Index groups of the block-diagonal structure of ``A`` (connected components of its pattern)."""
+    n = A.shape[0]
+    link = (np.abs(A) > tol) | (np.abs(A.T) > tol)
+    seen, groups = np.zeros(n, bool), []
+    for i in range(n):
+        if seen[i]:
+            continue
+        stack, g = [i], []
+        seen[i] = True
+        while stack:
+            j = stack.pop()
+            g.append(j)
+            for k in np.nonzero(link[j] & ~seen)[0]:
+                seen[k] = True
+                stack.append(k)
+        groups.append(sorted(g))
+    return groups
+
+
+def real_modal_form(A, B, C):
+    """A realization in real modal form: ``(real poles, complex poles (Im > 0), Bm, Cm)``.
+
+    The states of ``Bm``/``Cm`` are ordered as :class:`StateSpaceController` expects: one per
+    real pole, then a pair ``(Re v, Im v)`` per complex pole, where ``A`` acts on the pair as
+    ``[[s, w], [-w, s]]``. Block-diagonal parts of ``A`` are diagonalised separately, so
+    repeated poles of identical loops (a shared filter) are no obstacle.
+
+    Raises
+    ------
+    ValueError
+        When a block is not diagonalisable (a repeated pole inside one loop's filter).
+    """
+    A, B, C = (np.asarray(M, float) for M in (A, B, C))
+    real, pairs = [], []
+    for g in _components(A):
+        lam, V = np.linalg.eig(A[np.ix_(g, g)])
+        if np.linalg.cond(V) > 1e10:
+            raise ValueError("a repeated pole: the controller has no modal form")
+        Vi = np.linalg.inv(V)
+        Bg, Cg = Vi @ B[g], C[:, g] @ V
+        for i, l in enumerate(lam):
+            if abs(l.imag) <= 1e-12 * max(abs(l), 1.0):
+                # a real eigenvector: scale so that Vi row / V column are real
+                real.append((l.real, np.real(Bg[i]), np.real(Cg[:, i])))
+            elif l.imag < 0:
+                # states (Re, Im) of the complex coordinate q of l = s - i w: q' = l q + b y,
+                # u = 2 Re(c q); A acts on (Re q, Im q) as [[s, w], [-w, s]]
+                b, c = Bg[i], Cg[:, i]
+                pairs.append((np.conj(l), np.vstack([b.real, b.imag]), np.column_stack([2 * c.real, -2 * c.imag])))
+    Bm = np.vstack([r[1][None] for r in real] + [p[1] for p in pairs]) if real or pairs else np.zeros((0, B.shape[1]))
+    Cm = np.hstack([r[2][:, None] for r in real] + [p[2] for p in pairs]) if real or pairs else np.zeros((C.shape[0], 0))
+    return np.array([r[0] for r in real]), np.array([p[0] for p in pairs]), Bm, Cm
+
+
+def state_space_parameters(ctrl: StateSpaceController, A, B, C, D, rng=None):
+    """The parameter vector of ``ctrl`` that realises ``(A, B, C, D)`` (a warm start).
+
+    States beyond the given controller's are added with poles spread over the band, small
+    input gains and zero output gains (so the start is the given controller exactly).
+    """
+    lam_r, lam_c, Bm, Cm = real_modal_form(A, B, C)
+    nr, npair = len(lam_r), len(lam_c)
+    if nr > ctrl.n_real or npair > ctrl.complex_pairs:
+        raise ValueError(f"the start has {nr} real and {npair} complex poles; the structure allows "
+                         f"{ctrl.n_real} and {ctrl.complex_pairs}")
+    rng = rng or np.random.default_rng(0)
+    lo, hi = ctrl.bounds()
+    top = hi[0]
+    ex_r, ex_c = ctrl.n_real - nr, ctrl.complex_pairs - npair
+    a_real = list(np.log10(-lam_r / (2 * np.pi))) + list(np.linspace(0.0, top - 0.5, max(ex_r, 1))[:ex_r])
+    a_pair = []
+    for l in lam_c:
+        a_pair += [np.log10(-l.real / (2 * np.pi)), np.log10(l.imag / (2 * np.pi))]
+    for f in np.linspace(0.0, top - 0.5, max(ex_c, 1))[:ex_c]:
+        a_pair += [f - 0.3, f]
+    ny, nu = ctrl.ny, ctrl.nu
+    # rows of B / columns of C in the structure's order: real states, then pairs
+    Bn = np.zeros((ctrl.order, ny))
+    Cn = np.zeros((nu, ctrl.order))
+    Bn[:nr], Cn[:, :nr] = Bm[:nr], Cm[:, :nr]
+    Bn[nr:ctrl.n_real] = 1e-2 * rng.normal(size=(ex_r, ny))
+    j = ctrl.n_real
+    Bn[j:j + 2 * npair], Cn[:, j:j + 2 * npair] = Bm[nr:], Cm[:, nr:]
+    Bn[j + 2 * npair:] = 1e-2 * rng.normal(size=(2 * ex_c, ny))
+    # balance each state's input and output gains (the modal form's free scaling)
+    # (one factor per real state, one per complex pair: the pair's block is a rotation)
+    groups = [[i] for i in range(ctrl.n_real)] + [[j, j + 1] for j in range(ctrl.n_real, ctrl.order, 2)]
+    for g in groups:
+        nb, nc = np.linalg.norm(Bn[g]), np.linalg.norm(Cn[:, g]) / ctrl.g0
+        if nb > 0 and nc > 0:
+            s = np.sqrt(nc / nb)
+            Bn[g] *= s
+            Cn[:, g] /= s
+    x = np.concatenate([a_real, a_pair, Bn.ravel(), (Cn / ctrl.g0).ravel(), (np.asarray(D, float) / ctrl.g0).ravel()])
+    return np.clip(x, lo, hi)

@@ -17,7 +17,12 @@ A spec is a TOML file (``ssstack control STACK --spec SPEC.toml``)::
     zeros = 1                         # real zeros per filter
     poles = 2                         # real poles per filter
     notches = []                      # notch frequencies (Hz or strings with units)
-    # state-space: order = 4, complex_pairs = 0
+    # state-space: order = 4, complex_pairs = 0, initial = "filters" (the default: start from
+    #   the per-loop filter design given by loops/zeros/poles, in modal form) or "random"
+    restarts = 4                      # starts that may fail (unstable on the full model)
+    starts = 1                        # stable designs to compare; the lowest gamma is kept
+    rounds = 10                       # cutting-plane rounds per start (state-space: 3x, in a
+                                      #   trust region)
 
     [weights]                         # the weighted H-infinity problem (also for hinfsyn)
     performance = { gain = 1.0, poles = ["20 Hz", "20 Hz"], highpass = ["0.1 Hz"] }   # W_p(s), Hz
@@ -137,6 +142,9 @@ class ControlSpec:
     force_rms: bool = True
     noise_rms: float | None = None
     restarts: int = 4
+    starts: int = 1
+    rounds: int = 10
+    initial: str = "random"
     seed: int = 0
     notes: tuple = field(default=())
 
@@ -144,7 +152,7 @@ class ControlSpec:
 _SECTIONS = {
     "plant": {"disturbances", "performance", "actuators", "sensors", "order"},
     "controller": {"structure", "loops", "shared", "sign", "zeros", "poles", "notches", "order", "complex_pairs",
-                   "restarts", "seed"},
+                   "restarts", "starts", "rounds", "initial", "seed"},
     "weights": {"performance", "effort", "noise", "disturbance"},
     "requirements": {"frequencies", "peak_below", "peak_reduction", "max_amplification", "modulus_margin", "rolloff",
                      "ground", "force_rms", "noise_rms"},
@@ -288,6 +296,15 @@ def spec_from_dict(data: dict, source: str = "<spec>") -> ControlSpec:
     if 2 * kw["complex_pairs"] > kw["controller_order"]:
         raise r.err("controller.complex_pairs", "more complex pole pairs than the order allows")
     kw["restarts"] = r.integer(c.get("restarts", 4), "controller.restarts")
+    kw["starts"] = r.integer(c.get("starts", 1), "controller.starts", 1)
+    kw["rounds"] = r.integer(c.get("rounds", 10), "controller.rounds", 1)
+    initial = c.get("initial", "filters" if structure == "state-space" else "random")
+    if initial not in ("filters", "random"):
+        raise r.err("controller.initial", f"expected 'filters' or 'random', got {initial!r}")
+    if initial == "filters" and not loops:
+        raise r.err("controller.loops", "a state-space design started from filters needs [sensor, actuator] loops "
+                                        "(or controller.initial = \"random\")")
+    kw["initial"] = initial
     kw["seed"] = r.integer(c.get("seed", 0), "controller.seed")
     kw["w_performance"] = r.weight(w.get("performance", 1.0), "weights.performance")
     for k in ("effort", "noise", "disturbance"):

@@ -241,3 +241,51 @@ def test_controller_structures_response_equals_realization(make):
     fun = ca.Function("k", [X], [ca.vertcat(*[ca.horzcat(*r) for r in re]), ca.vertcat(*[ca.horzcat(*r) for r in im])])
     kr, ki = fun(x)
     assert np.allclose(np.array(kr) + 1j * np.array(ki), ref[7], rtol=1e-9, atol=1e-12 * np.abs(ref).max())
+
+
+@pytest.mark.parametrize("notches, shared, pairs, extra", [((), True, 0, 0), ((23.0,), False, 2, 2), ((), False, 2, 3)])
+def test_state_space_warm_start_is_the_filter_controller(notches, shared, pairs, extra):
+    """A filter design put in the modal state-space form has the same response, also with
+    repeated poles (a shared filter) and with states added beyond the filters' order."""
+    from ssstack.controllers import FilterController, StateSpaceController, state_space_parameters
+
+    fc = FilterController(((0, 0), (1, 1), (2, 1)), 3, 2, zeros=1, poles=2, notches=notches, shared=shared,
+                          g0=(3.0, 0.5, 2.0), f_ref=10.0)
+    rng = np.random.default_rng(4)
+    xf = fc.initial(rng)
+    A, B, C, D = fc.realization(xf)
+    lam = np.linalg.eigvals(A)
+    n_pairs = int(np.sum(lam.imag > 0))
+    assert n_pairs > 0 or not notches
+    ss = StateSpaceController(3, 2, order=fc.order + extra, complex_pairs=n_pairs + pairs // 2, g0=7.0, f_max=1e5)
+    x = state_space_parameters(ss, A, B, C, D, rng)
+    f = np.geomspace(0.05, 3000, 80)
+    ref = Controller(A, B, C, D, (), ()).response(f)
+    got = Controller(*ss.realization(x), (), ()).response(f)
+    assert np.allclose(got, ref, rtol=1e-9, atol=1e-12 * np.abs(ref).max())
+    with pytest.raises(ValueError, match="structure allows"):
+        state_space_parameters(StateSpaceController(3, 2, order=max(fc.order - 1, 1)), A, B, C, D)
+
+
+def test_state_space_design_starts_from_filters_and_stays_stable():
+    """A MIMO state-space design (2 sensors x 2 actuators, order 4) on the 40 m stack: it starts
+    from the per-loop filter design in modal form, every accepted round is stable on the full
+    model, and the result is at least as good as the start."""
+    import dataclasses
+
+    from ssstack.control import design
+    from ssstack.controlspec import bundled_spec
+    from ssstack.examples import load
+
+    spec = dataclasses.replace(bundled_spec("active-40m"), structure="state-space", initial="filters",
+                               controller_order=4, starts=1)
+    res = design(load("active-40m"), spec)
+    d = res.to_json()
+    assert d["structure"] == "state-space" and d["controller_order"] == 4
+    assert d["stable_on_full_model"] is True
+    poles = res.closed_loop.poles()
+    assert np.all(poles[np.isfinite(poles)].real < 0)
+    assert np.isfinite(d["warm_start_gamma_grid"])
+    assert d["gamma_grid_reduced"] <= d["warm_start_gamma_grid"] * (1 + 1e-9)
+    K = res.controller
+    assert np.all(np.linalg.eigvals(K.A).real < 0)
