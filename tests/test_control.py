@@ -115,6 +115,14 @@ def test_spec_errors_name_file_and_key():
         spec_from_dict({"plant": {"bogus": 1}}, "s.toml")
     with pytest.raises(ControlSpecError, match="max_amplification"):
         spec_from_dict({"controller": {"loops": [["a", "b"]]}, "requirements": {"max_amplification": "3 dBx"}}, "s")
+    with pytest.raises(ControlSpecError, match=r"s: controller\.starts: expected an integer >= 1"):
+        spec_from_dict({"controller": {"loops": [["a", "b"]], "starts": 0}}, "s")
+    with pytest.raises(ControlSpecError, match=r"s: controller\.initial"):
+        spec_from_dict({"controller": {"loops": [["a", "b"]], "initial": "zeros"}}, "s")
+    with pytest.raises(ControlSpecError, match=r"s: controller\.loops: a state-space design started from filters"):
+        spec_from_dict({"controller": {"structure": "state-space"}}, "s")
+    ok = spec_from_dict({"controller": {"structure": "state-space", "initial": "random"}}, "s")
+    assert ok.initial == "random" and ok.rolloff == 0.5 and ok.starts == 1 and ok.rounds == 10
 
 
 def _peaks(f, s, below):
