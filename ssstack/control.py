@@ -28,9 +28,11 @@ Every ``sigma_max(X) <= b`` is imposed exactly in the limit by cuts: a solve imp
 is added at each grid frequency, and the loop stops when no ``sigma_max`` exceeds its bound
 by more than 0.5 %. A state-space controller's rounds move in a trust region around the
 best point (see :func:`_solve`).
-Closed-loop stability is checked on the full model after each design (and reported for the
-reduced one); an unstable one is restarted from another start, and a controller that destabilises the
-full model is an error (:class:`ControlDesignError`), never a result.
+Closed-loop stability with the full model is a condition for keeping a round's point at all;
+a start that ends without a stable point is restarted from another, ``spec.starts`` stable
+designs are compared, and a controller that destabilises the full model is an error
+(:class:`ControlDesignError`), never a result. State-space controllers start from the filter
+design in modal form, so their result is stable and never worse than the filters'.
 """
 
 from __future__ import annotations

@@ -170,6 +170,23 @@ def test_bundled_designs_meet_targets_from_npz_alone(tmp_path, capsys, name, pas
     S = np.eye(ny) + H[:, -ny:, -ny:]
     assert 1 / np.linalg.svd(S, compute_uv=False)[:, 0].max() >= 0.5
     assert d["peak_reduction_db"] >= 20 and d["worst_amplification_db"] <= 3 and d["modulus_margin"] >= 0.5
+    if name == "active-40m":
+        # the last target: gamma within 20 % of full-order hinfsyn on the same weighted problem
+        # (the platform's full-order hinfsyn takes 1.5 minutes: benchmarks/control.py, 1.087)
+        import warnings
+
+        from ssstack.baselines import hinfsyn_baseline
+        from ssstack.control import design_plants
+        from ssstack.controlspec import bundled_spec
+        from ssstack.examples import load
+
+        spec = bundled_spec(name)
+        plant, full, _, _ = design_plants(load(name), spec, 0)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            h = hinfsyn_baseline(full, full, spec, plant)
+        assert h.stable_on_full_model
+        assert d["gamma"] <= 1.2 * h.gamma, (d["gamma"], h.gamma)
 
 
 def test_baselines_on_a_small_plant():
@@ -286,7 +303,7 @@ def test_state_space_design_starts_from_filters_and_stays_stable():
     from ssstack.examples import load
 
     spec = dataclasses.replace(bundled_spec("active-40m"), structure="state-space", initial="filters",
-                               controller_order=4, starts=1)
+                               controller_order=4, starts=1, rounds=2)
     res = design(load("active-40m"), spec)
     d = res.to_json()
     assert d["structure"] == "state-space" and d["controller_order"] == 4
