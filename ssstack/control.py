@@ -379,7 +379,10 @@ def _solve(ctrl, x0, P, f, spec, plant, ol_smax, verbose=False, max_rounds=10, a
         on |= _smax(resp["Tzw"]) >= level * amp * ol_smax
         if spec.rolloff is not None:
             on[-1] = True
-        on = on | np.roll(on, 1) | np.roll(on, -1)
+        grown = on.copy()                     # and their neighbours
+        grown[1:] |= on[:-1]
+        grown[:-1] |= on[1:]
+        on = grown
         fin = np.isfinite(limits)
         rms = bool(spec.force_rms and fin.any()
                    and (_rms(f, resp, spec, plant)[0][fin] / limits[fin]).max(initial=0.0) >= level)

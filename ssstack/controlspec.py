@@ -11,7 +11,8 @@ A spec is a TOML file (``ssstack control STACK --spec SPEC.toml``)::
 
     [controller]
     structure = "filters"             # or "state-space"
-    loops = [["g1", "a1"], ["g2", "a2"]]   # (sensor, actuator) pairs, filters only
+    loops = [["g1", "a1"], ["g2", "a2"]]   # (sensor, actuator) pairs: the filters (and a state
+                                      #   space's start)
     shared = true                     # one filter for every loop
     sign = "negative"                 # feedback sign of the filters: negative, positive, free
     zeros = 1                         # real zeros per filter
