@@ -21,7 +21,6 @@ sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != HERE]
 _c = runpy.run_path(str(HERE / "_common.py"))   # by path: this folder stays off sys.path
 median_time, chain = _c["median_time"], _c["chain"]
 
-import numpy as np
 
 from reduction.norms import h2_norm, hinf_norm, hinf_norm_ab13dd
 from ssstack import example, realize

@@ -37,7 +37,6 @@ import numpy as np
 
 from elastomers.fitting import fit_stiffness
 from elastomers.fractional import FractionalZener
-from elastomers.passivity import check
 from elastomers.rational import RationalStiffness
 from elastomers.viton import viton_table1
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from elastomers.models import Constant, FourPole
-from ssstack import (Axis, Body, GroundMotion, PointLoad, Sensor, Spring, Stack, assemble, example,
+from ssstack import (Axis, GroundMotion, PointLoad, Sensor, Spring, Stack, assemble, example,
                      example_names, frequency_response)
 from ssstack.geometry import point_kinematics, skew
 from ssstack.solve import residual, solve_dofs
@@ -133,7 +133,6 @@ def _chain(n_bodies, model=None):
     for i in range(n_bodies):
         b = box_body(f"b{i}", 5.0 + i % 3, (0.01 * i, 0, 0.2 * i + 0.1))
         bodies.append(b)
-        kz = model if model is not None else 1e4
         springs += four_springs(f"s{i}_", lower, b.name, 0.2 * i, 2e3, 2.5e3, 1e4, cx=3.0, cz=5.0)
         if model is not None:
             springs[-1] = Spring(springs[-1].name, lower, b.name, springs[-1].point_a, springs[-1].point_b,

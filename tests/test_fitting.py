@@ -10,7 +10,6 @@ import pytest
 
 from elastomers.fitting import fit_stiffness
 from elastomers.kramers_kronig import implied_storage, kk_check
-from elastomers.maxwell import maxwell_fit
 from elastomers.models import FourPole
 from elastomers.passivity import check, crossings, enforce
 from elastomers.rational import RationalStiffness

@@ -3,12 +3,11 @@
 import copy
 import tomllib
 
-import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st_
 
-from ssstack import StackError, StackFileError, example, example_names, read_stack, write_stack
+from ssstack import StackFileError, example, example_names, read_stack, write_stack
 from ssstack.examples import example_path
 from ssstack.stackfile import dumps, stack_from_dict, stack_to_dict
 from ssstack.units import QuantityError, quantity, vector
