@@ -234,8 +234,13 @@ def _emb(re, im):
     return ca.vertcat(ca.horzcat(re, -im), ca.horzcat(im, re))
 
 
-def _constraint_function(ctrl, nw, nu, nz, ny, spec, n_cuts):
+def _constraint_function(ctrl, nw, nu, nz, ny, spec, n_cuts, gauss_newton=False):
     """A CasADi function at one frequency: ``(x, t, data, cuts) -> (g, force^2 df, noise^2 df)``.
+
+    With ``gauss_newton`` it also gives the residual vectors whose squared norms the cut and the
+    rms terms are, and their transposed Jacobians (``n_params`` rows): every requirement is
+    ``|r(x)|^2 <= b`` (less ``t`` for the weighted gain), so ``2 sum_j lambda_j J_j^T J_j`` is a
+    positive semidefinite Hessian of the Lagrangian (see `_gauss_newton_hessian`).
 
     ``data`` holds ``w``, ``W_p(i w)`` (re, im), the four plant blocks (re, im, column-major),
     ``sqrt(df) * ground ASD`` (nw), ``sqrt(df) * noise ASD`` (ny), ``1 / bound`` of the
@@ -287,7 +292,36 @@ def _constraint_function(ctrl, nw, nu, nz, ny, spec, n_cuts):
     shapes = (("M", M, nz + nu, nw + ny), ("S", S, ny, ny), ("T", Tzw, nz, nw), ("L", PK, ny, ny))
     n_c = sum(2 * q for _, _, p, q in shapes)
     c = ca.SX.sym("c", n_c * n_cuts)
-    g = []
+    scale = {"M": 1, "S": 1, "T": inv_amp, "L": inv_l}
+    g, res, jac = [], [], []
+    if gauss_newton:
+        # dY = A_Y dK B_Y for every closed-loop map Y (U = (I - K P_yu)^-1 = I + R P_yu):
+        # dR = U dK S, dS = S P_yu dK S, dT_zw = P_zu U dK S P_yw, dL = P_yu dK, and M's blocks
+        U = (ca.SX.eye(nu) + mul(R, blk["Pyu"])[0], mul(R, blk["Pyu"])[1])
+        PzuU = mul(blk["Pzu"], U)
+        SPyw = mul(S, blk["Pyw"])
+        wp_nz = (wp[0] * ca.SX.eye(nz), wp[1] * ca.SX.eye(nz))
+        WPU = mul(wp_nz, PzuU)
+        left = {"M": (ca.vertcat(WPU[0], U[0] * spec.w_effort), ca.vertcat(WPU[1], U[1] * spec.w_effort)),
+                "S": mul(S, blk["Pyu"]), "T": PzuU, "L": blk["Pyu"]}
+        right = {"M": (ca.horzcat(SPyw[0] * spec.w_disturbance, S[0] * spec.w_noise),
+                       ca.horzcat(SPyw[1] * spec.w_disturbance, S[1] * spec.w_noise)),
+                 "S": S, "T": SPyw, "L": (ca.SX.eye(ny), ca.SX.zeros(ny, ny))}
+        dKr, dKi = ca.jacobian(ca.vec(K[0]), x), ca.jacobian(ca.vec(K[1]), x)    # (nu ny) x n, column-major
+
+        def dK_times(b):
+            """``dK/dx b`` for a complex ny-vector b: (re, im), nu x n."""
+            zr, zi = 0, 0
+            for col in range(ny):
+                Br, Bi = dKr[col * nu:(col + 1) * nu, :], dKi[col * nu:(col + 1) * nu, :]
+                zr = zr + Br * b[0][col] - Bi * b[1][col]
+                zi = zi + Br * b[1][col] + Bi * b[0][col]
+            return zr, zi
+
+        def d_of(Amat, b, sc=1):
+            """Transposed real Jacobian of ``[Re; Im](A dK b) * sc``: n x 2 rows(A)."""
+            J = mul(Amat, dK_times(b))
+            return ca.vertcat(J[0], J[1]).T * sc
     j = 0
     for r in range(n_cuts):
         for name, X, p, q in shapes:
@@ -297,10 +331,160 @@ def _constraint_function(ctrl, nw, nu, nz, ny, spec, n_cuts):
             b = X[0] @ v[1] + X[1] @ v[0]
             q2 = ca.sumsqr(a) + ca.sumsqr(b)          # |X v|^2 <= sigma_max(X)^2, equal for the top v
             g.append({"M": q2 - t, "S": q2, "T": q2 * inv_amp * inv_amp, "L": q2 * inv_l * inv_l}[name])
+            res.append(ca.vertcat(a, b) * scale[name])
+            if gauss_newton:
+                Bv = mul(right[name], v)
+                jac.append(d_of(left[name], Bv, scale[name]))
     g_nu, g_nz = ca.repmat(g_n, nu, 1), ca.repmat(g_n, nz, 1)
-    force = ca.sum2((Tuw[0] * g_w) ** 2 + (Tuw[1] * g_w) ** 2) + ca.sum2((R[0] * g_nu) ** 2 + (R[1] * g_nu) ** 2)
-    noise = ca.sum2((Tzn[0] * g_nz) ** 2 + (Tzn[1] * g_nz) ** 2)
-    return ca.Function("at_f", [x, t, d, c], [ca.vertcat(*g), force, noise])
+    f_parts = (Tuw[0] * g_w, Tuw[1] * g_w, R[0] * g_nu, R[1] * g_nu)
+    n_parts = (Tzn[0] * g_nz, Tzn[1] * g_nz)
+    force = sum(ca.sum2(q ** 2) for q in f_parts)
+    noise = sum(ca.sum2(q ** 2) for q in n_parts)
+    outs = [ca.vertcat(*g), force, noise]
+    if gauss_newton:
+        # residual rows: per cut and requirement; then per actuator its force terms, per z its noise terms
+        rms = [ca.horzcat(*f_parts)[i, :].T for i in range(nu)] + [ca.horzcat(*n_parts)[k, :].T for k in range(nz)]
+        r_cuts = ca.vertcat(*res) if res else ca.SX(0, 1)
+        r_rms = ca.vertcat(*rms)
+        # the rms rows' Jacobians, column by column: dT_uw[:, c] = U dK (S P_yw)[:, c],
+        # dR[:, c] = U dK S[:, c], dT_zn[:, c] = P_zu U dK S[:, c]
+        cols_w = [d_of(U, (SPyw[0][:, k], SPyw[1][:, k])) for k in range(nw)]      # n x 2 nu
+        cols_n = [d_of(U, (S[0][:, k], S[1][:, k])) for k in range(ny)]
+        cols_z = [d_of(PzuU, (S[0][:, k], S[1][:, k])) for k in range(ny)]         # n x 2 nz
+        jr = []
+        for i in range(nu):
+            jr += [cols_w[k][:, i] * g_w[i, k] for k in range(nw)]
+            jr += [cols_w[k][:, nu + i] * g_w[i, k] for k in range(nw)]
+            jr += [cols_n[k][:, i] * g_n[k] for k in range(ny)]
+            jr += [cols_n[k][:, nu + i] * g_n[k] for k in range(ny)]
+        for i in range(nz):
+            jr += [cols_z[k][:, i] * g_n[k] for k in range(ny)]
+            jr += [cols_z[k][:, nz + i] * g_n[k] for k in range(ny)]
+        outs += [r_cuts, r_rms, ca.horzcat(*jac) if jac else ca.SX(ctrl.n_params, 0), ca.horzcat(*jr)]
+    return ca.Function("at_f", [x, t, d, c], outs)
+
+
+def _derivative_functions(ctrl, xt, g_expr, dims, spec, n_cuts, data, all_cuts, idx, nf, n_cut_g, rms_on, limits):
+    """IPOPT's ``jac_g``, ``(x, p) -> (g, dg/dx)``, and ``hess_lag``, ``(x, p, lam_f, lam_g) ->
+    triu(H)``, from the residuals and their Jacobians (`_constraint_function`): ``dg_j/dx =
+    2 J_j^T r_j`` (less ``dt`` for the weighted gain) and the Gauss-Newton Hessian
+    (`_gauss_newton_hessian`), one evaluation of the residual map each.
+
+    The constraints ``g_expr`` are ordered as `_solve` builds them: the cuts at the frequencies
+    ``idx``, then (when ``rms_on``) the force rms of each actuator with a finite limit, then the
+    noise rms of each performance output.
+    """
+    import casadi as ca
+
+    nw, nu, nz, ny = dims
+    n = ctrl.n_params
+    X = xt[:n]
+    t = xt[n]
+    n_on = len(idx)
+    sizes = {"M": nz + nu, "S": ny, "T": nz, "L": ny}
+    row_of_cut = []
+    for r in range(n_cuts):
+        for k, name in enumerate("MSTL"):
+            row_of_cut += [4 * r + k] * (2 * sizes[name])
+    n_per = 4 * n_cuts
+    F = _constraint_function(ctrl, nw, nu, nz, ny, spec, n_cuts, gauss_newton=True).map(n_on, "serial")
+    out = F(X, t, data[:, idx], all_cuts[:, idx])
+    r_cuts, JT_cuts = out[3], out[5]
+    fin = np.isfinite(limits)
+    n_force = int(fin.sum()) if (spec.force_rms and rms_on and fin.any()) else 0
+    n_noise = nz if (spec.noise_rms is not None and rms_on) else 0
+    n_g = n_cut_g + n_force + n_noise
+    p = ca.MX.sym("p", 0)
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_g)
+
+    def aggregate(JT, r, rows, n_req, n_rep):
+        """``2 sum_k JT[:, k] r[k]`` per requirement: n x (n_req * n_rep)."""
+        R = len(rows)
+        k = np.arange(R * n_rep)
+        col = (k // R) * n_req + np.asarray(rows)[k % R]
+        agg = ca.DM.triplet(k.tolist(), col.tolist(), ca.DM.ones(len(k)), R * n_rep, n_req * n_rep)
+        return ca.mtimes(JT * ca.repmat(2 * ca.vec(r).T, n, 1), agg)
+
+    grads = [aggregate(JT_cuts, r_cuts, row_of_cut, n_per, n_on).T]
+    JT_rms, row_of_rms, weights = None, [], None
+    if n_force or n_noise:
+        F0 = _constraint_function(ctrl, nw, nu, nz, ny, spec, 0, gauss_newton=True).map(nf, "serial")
+        out0 = F0(X, t, data, np.zeros((0, nf)))
+        r_rms, JT_rms = out0[4], out0[6]
+        for i in range(nu):
+            row_of_rms += [i] * (2 * (nw + ny))
+        for k in range(nz):
+            row_of_rms += [nu + k] * (2 * ny)
+        per = ca.mtimes(aggregate(JT_rms, r_rms, row_of_rms, nu + nz, nf),
+                        ca.DM(np.tile(np.eye(nu + nz), (nf, 1))))          # summed over frequencies
+        w = [ca.MX(0)] * (nu + nz)
+        pos = n_cut_g
+        for i in np.nonzero(fin)[0] if n_force else []:
+            w[i] = lam_g[pos] / limits[i] ** 2
+            grads.append(per[:, int(i)].T / limits[i] ** 2)
+            pos += 1
+        for k in range(n_noise):
+            w[nu + k] = lam_g[pos] / spec.noise_rms ** 2
+            grads.append(per[:, nu + k].T / spec.noise_rms ** 2)
+            pos += 1
+        weights = ca.vertcat(*w)
+    dt = np.zeros((n_g, 1))
+    dt[np.arange(0, n_cut_g, n_per)[:, None] + 4 * np.arange(n_cuts)[None, :], 0] = -1.0     # M: q2 - t
+    J = ca.horzcat(ca.vertcat(*grads), ca.DM(dt))
+    jac_g = ca.Function("design_jac_g", [xt, p], [g_expr, J])
+    H = _gauss_newton_hessian(JT_cuts, np.array(row_of_cut, int), n_on, JT_rms, np.array(row_of_rms, int), nf,
+                              lam_g, n_cut_g, weights)
+    Hx = ca.MX(n + 1, n + 1)
+    Hx[:n, :n] = H
+    return jac_g, ca.Function("design_hess_lag", [xt, p, lam_f, lam_g], [ca.triu(Hx)])
+
+
+def _gauss_newton_hessian(JT_cuts, row_of_cut, n_on, JT_rms, row_of_rms, nf, lam_g, n_cut_g, rms_weights):
+    """``2 sum_j lambda_j J_j^T J_j`` over the cut and rms requirements (an MX expression).
+
+    ``JT_cuts`` (n x rows*n_on) and ``JT_rms`` (n x rows*nf) are the mapped transposed residual
+    Jacobians; ``row_of_cut[k]`` / ``row_of_rms[k]`` the requirement (index into the per-frequency
+    cut constraints, or into the rms constraints) that residual row ``k`` belongs to;
+    ``rms_weights`` (MX, one per rms residual row's requirement) the multipliers of the rms
+    constraints over their bounds.
+    """
+    import casadi as ca
+
+    n_g = n_cut_g // max(n_on, 1) if n_on else 0
+    H = 0
+    if n_on and len(row_of_cut):
+        E = np.zeros((len(row_of_cut), n_g))
+        E[np.arange(len(row_of_cut)), row_of_cut] = 2.0
+        W = ca.mtimes(ca.DM(E), ca.reshape(lam_g[:n_cut_g], n_g, n_on))
+        w = ca.vec(W).T
+        H = ca.mtimes(JT_cuts * ca.repmat(w, JT_cuts.shape[0], 1), JT_cuts.T)
+    if JT_rms is not None and len(row_of_rms):
+        E = np.zeros((len(row_of_rms), rms_weights.shape[0]))
+        E[np.arange(len(row_of_rms)), row_of_rms] = 2.0
+        w = ca.repmat(ca.mtimes(ca.DM(E), rms_weights), nf, 1).T
+        H = H + ca.mtimes(JT_rms * ca.repmat(w, JT_rms.shape[0], 1), JT_rms.T)
+    return H
+
+
+def _frequency_data(P, f, spec, plant, ol_smax):
+    """The ``data`` columns of `_constraint_function`, one per grid frequency."""
+    nz, nw = plant.n_z, plant.n_w
+    nf = len(f)
+    wp = spec.w_performance.at(f)
+    amp = 10 ** (spec.max_amplification_db / 20) * 0.97
+    df = _df(f)
+    Gs = np.sqrt(df)[:, None] * _ground_asd(spec, plant, f)
+    Ns = np.sqrt(df)[:, None] * plant.noise_asd(f)
+    blocks = [P[:, :nz, :nw], P[:, :nz, nw:], P[:, nz:, :nw], P[:, nz:, nw:]]
+    cols = [2 * np.pi * f, wp.real, wp.imag]
+    for b in blocks:
+        flat = b.transpose(0, 2, 1).reshape(nf, -1)         # column-major, as ca.reshape
+        cols += [flat.real.T, flat.imag.T]
+    inv_l = np.zeros(nf)
+    if spec.rolloff is not None:
+        inv_l[-1] = 1.0 / spec.rolloff      # the loop gain at the grid's top frequency
+    return np.vstack([np.atleast_2d(c) for c in cols] + [Gs.T, Ns.T, np.atleast_2d(1 / (amp * ol_smax)),
+                                                        np.atleast_2d(inv_l)])
 
 
 def _top_pairs(X, k=1):
@@ -329,20 +513,9 @@ def _solve(ctrl, x0, P, f, spec, plant, ol_smax, verbose=False, max_rounds=10, a
     wp = spec.w_performance.at(f)
     amp = 10 ** (spec.max_amplification_db / 20) * 0.97
     s_max = 1 / spec.modulus_margin * 0.97
-    df = _df(f)
-    Gs = np.sqrt(df)[:, None] * _ground_asd(spec, plant, f)
-    Ns = np.sqrt(df)[:, None] * plant.noise_asd(f)
     limits = plant.force_limits()
-    blocks = [P[:, :nz, :nw], P[:, :nz, nw:], P[:, nz:, :nw], P[:, nz:, nw:]]
-    cols = [2 * np.pi * f, wp.real, wp.imag]
-    for b in blocks:
-        flat = b.transpose(0, 2, 1).reshape(nf, -1)         # column-major, as ca.reshape
-        cols += [flat.real.T, flat.imag.T]
-    inv_l = np.zeros(nf)
-    if spec.rolloff is not None:
-        inv_l[-1] = 1.0 / spec.rolloff      # the loop gain at the grid's top frequency
-    data = np.vstack([np.atleast_2d(c) for c in cols] + [Gs.T, Ns.T, np.atleast_2d(1 / (amp * ol_smax)),
-                                                        np.atleast_2d(inv_l)])
+    data = _frequency_data(P, f, spec, plant, ol_smax)
+    inv_l = data[-1]
     lo, hi = ctrl.bounds()
     x = np.asarray(x0, float)
     cuts = []          # per round: (nf, n_c) array
@@ -401,9 +574,10 @@ def _solve(ctrl, x0, P, f, spec, plant, ol_smax, verbose=False, max_rounds=10, a
         tops = [_top_pairs(X, 2) for X in (M, resp["S"], resp["Tzw"], resp["L"])]
         for k in range(1 if rounds > 1 else 2):       # the first round takes the top two pairs
             cuts.append(pack([t[min(k, len(t) - 1)] for t in tops]))
-        X = ca.MX.sym("x", ctrl.n_params)
-        t = ca.MX.sym("t")
+        xt = ca.MX.sym("x", ctrl.n_params + 1)
+        X, t = xt[:ctrl.n_params], xt[ctrl.n_params]
         all_cuts = np.hstack(cuts).T
+        derivs = None
         if trust is None:
             F = _constraint_function(ctrl, nw, nu, nz, ny, spec, len(cuts)).map(nf, "serial")
             G, force, noise = F(X, t, data, all_cuts)
@@ -441,13 +615,20 @@ def _solve(ctrl, x0, P, f, spec, plant, ol_smax, verbose=False, max_rounds=10, a
             lo_r = np.maximum(lo, center - radius * trust)
             hi_r = np.minimum(hi, center + radius * trust)
         t0 = t_ref[0] if trust is not None else float(_smax(M).max() ** 2)
-        nlp = {"x": ca.vertcat(X, t), "f": t / t0, "g": ca.vertcat(*g)}
+        g = ca.vertcat(*g)
+        if trust is not None:
+            derivs = _derivative_functions(ctrl, xt, g, (nw, nu, nz, ny), spec, len(cuts), data, all_cuts, idx,
+                                           nf, int(ubg[0].shape[0]), rms_on, limits)
+        nlp = {"x": xt, "f": t / t0, "g": g}
         opts = {"ipopt.print_level": 5 if verbose > 1 else 0, "print_time": False,
                 "ipopt.max_iter": 600 if trust is None else 200,
                 "ipopt.tol": 1e-7, "ipopt.acceptable_tol": 1e-4, "ipopt.sb": "yes",
-                # a state space's trust-region rounds converge with the exact Hessian (in 10-40
-                # iterations); with L-BFGS they stalled at the iteration limit
+                # a state space's trust-region rounds converge with a Gauss-Newton Hessian (with
+                # L-BFGS they stalled at the iteration limit; the exact one took 2-3 s an iteration
+                # on the 4x4 platform); both it and the Jacobian come from analytic residual Jacobians
                 "ipopt.hessian_approximation": "limited-memory" if trust is None else "exact"}
+        if derivs is not None:
+            opts["jac_g"], opts["hess_lag"] = derivs
         solver = ca.nlpsol("design", "ipopt", nlp, opts)
         ubg = np.concatenate(ubg)
         sol = solver(x0=np.concatenate([center, [t0]]), lbx=np.concatenate([lo_r, [0]]),

@@ -314,3 +314,94 @@ def test_state_space_design_starts_from_filters_and_stays_stable():
     assert d["gamma_grid_reduced"] <= d["warm_start_gamma_grid"] * (1 + 1e-9)
     K = res.controller
     assert np.all(np.linalg.eigvals(K.A).real < 0)
+
+
+def test_gauss_newton_hessian_is_the_residuals_jacobian_product():
+    """Every requirement of a state-space round is |r(x)|^2 <= b: the residuals' squared norms
+    are the constraints, their analytic Jacobians match finite differences, IPOPT's constraint
+    Jacobian (2 J^T r) is CasADi's AD of the constraints, and its Hessian is
+    2 sum_j lambda_j J_j^T J_j over the cut and rms requirements (assembled here independently)."""
+    import casadi as ca
+    import dataclasses
+
+    from ssstack.control import (_constraint_function, _derivative_functions, _frequency_data, _smax,
+                                 _state_space_for, design_plants)
+
+    stack = _two_bodies()
+    spec = spec_from_dict({"plant": {"disturbances": ["z_g"], "performance": ["z_top"], "sensors": ["geo", "rel_g"],
+                                     "actuators": ["a_gnd", "a_mid"], "order": 0},
+                           "controller": {"structure": "state-space", "order": 3, "initial": "random"},
+                           "weights": {"performance": {"poles": ["20 Hz"], "highpass": ["0.1 Hz"]},
+                                       "effort": 1e-4, "noise": 0.1},
+                           "requirements": {"frequencies": {"min": "1 Hz", "max": "100 Hz", "points": 20},
+                                            "force_rms": True, "rolloff": 0.5}}, "small")
+    spec = dataclasses.replace(spec, noise_rms=1e-6)
+    plant, full, red, _ = design_plants(stack, spec)
+    nz, nw, ny, nu = plant.n_z, plant.n_w, len(plant.sensors), len(plant.actuators)
+    f = np.geomspace(spec.f_min, spec.f_max, spec.points)
+    P = red.freqresp(f)
+    ctrl = _state_space_for(spec, plant, P, f)
+    data = _frequency_data(P, f, spec, plant, _smax(P[:, :nz, :nw]))
+    rng = np.random.default_rng(3)
+    n_cuts, n = 2, ctrl.n_params
+    F = _constraint_function(ctrl, nw, nu, nz, ny, spec, n_cuts, gauss_newton=True)
+    cuts = rng.normal(size=(F.size1_in(3), len(f)))
+    lo, hi = ctrl.bounds()
+    x = np.clip(ctrl.initial(rng), lo, hi)
+    t = 0.3
+    sizes = {"M": nz + nu, "S": ny, "T": nz, "L": ny}
+    rows = [4 * r + k for r in range(n_cuts) for k, name in enumerate("MSTL") for _ in range(2 * sizes[name])]
+    rms_rows = [i for i in range(nu) for _ in range(2 * (nw + ny))] + [nu + k for k in range(nz)
+                                                                       for _ in range(2 * ny)]
+    limits = plant.force_limits()
+    assert np.isfinite(limits).sum() == 1                 # a_mid has a limit, a_gnd none
+    JT_all, JTr_all = [], []
+    for j in range(len(f)):
+        g, force, noise, r, rr, JT, JTr = (np.array(v) for v in F(x, t, data[:, j], cuts[:, j]))
+        r, rr = r.ravel(), rr.ravel()
+        sq = np.bincount(rows, r ** 2, minlength=4 * n_cuts)
+        sq[0::4] -= t                                      # the weighted gain's epigraph
+        assert np.allclose(g.ravel(), sq, rtol=1e-10, atol=1e-14)
+        sqr = np.bincount(rms_rows, rr ** 2, minlength=nu + nz)
+        assert np.allclose(sqr, np.concatenate([force.ravel(), noise.ravel()]), rtol=1e-10, atol=1e-300)
+        def central(k, step, out):
+            e = np.zeros(n)
+            e[k] = step
+            rp = np.array(F(x + e, t, data[:, j], cuts[:, j])[out]).ravel()
+            rm = np.array(F(x - e, t, data[:, j], cuts[:, j])[out]).ravel()
+            return (rp - rm) / (2 * step)
+
+        for k in rng.choice(n, 6, replace=False):
+            # central differences converge as h^2 until roundoff: the best of three steps
+            for out, Jk in ((3, JT[k]), (4, JTr[k])):
+                err = min(np.abs(central(k, h, out) - Jk).max() for h in (1e-3, 1e-4, 1e-5))
+                assert err <= 1e-5 * max(np.abs(Jk).max(), 1e-300), (out, k)
+        JT_all.append(JT)
+        JTr_all.append(JTr)
+    # IPOPT's jac_g and hess_lag at all frequencies, the rms constraints on, with g as _solve builds it
+    idx = list(range(len(f)))
+    n_cut_g = 4 * n_cuts * len(f)
+    xt = ca.MX.sym("x", n + 1)
+    G, force, noise = _constraint_function(ctrl, nw, nu, nz, ny, spec, n_cuts).map(len(f))(xt[:n], xt[n], data, cuts)
+    fin = np.nonzero(np.isfinite(limits))[0].tolist()
+    g_expr = ca.vertcat(ca.vec(G), ca.sum2(force)[fin] / limits[fin] ** 2, ca.sum2(noise) / spec.noise_rms ** 2)
+    jac, H = _derivative_functions(ctrl, xt, g_expr, (nw, nu, nz, ny), spec, n_cuts, data, cuts, idx, len(f),
+                                   n_cut_g, True, limits)
+    xt0 = np.concatenate([x, [t]])
+    g0, J0 = (np.array(ca.densify(v)) for v in jac(xt0, np.zeros(0)))
+    g_ad, J_ad = (np.array(v) for v in ca.Function("ad", [xt], [g_expr, ca.jacobian(g_expr, xt)])(xt0))
+    assert np.allclose(g0, g_ad, rtol=1e-12, atol=0)
+    assert np.allclose(J0, J_ad, rtol=1e-8, atol=1e-10 * np.abs(J_ad).max())     # against CasADi's AD
+    lam = rng.uniform(0, 1, n_cut_g + 1 + nz)
+    Hn = np.array(H(xt0, np.zeros(0), 1.0, lam))
+    ref = np.zeros((n, n))
+    lam_c = lam[:n_cut_g].reshape(len(f), 4 * n_cuts)
+    w_rms = np.zeros(nu + nz)
+    w_rms[np.nonzero(np.isfinite(limits))[0]] = lam[n_cut_g] / limits[np.isfinite(limits)] ** 2
+    w_rms[nu:] = lam[n_cut_g + 1:] / spec.noise_rms ** 2
+    for j in range(len(f)):
+        ref += 2 * (JT_all[j] * lam_c[j][rows]) @ JT_all[j].T
+        ref += 2 * (JTr_all[j] * w_rms[rms_rows]) @ JTr_all[j].T
+    assert np.allclose(Hn[:n, :n], np.triu(ref), rtol=1e-9, atol=1e-12 * np.abs(ref).max())
+    assert np.all(Hn[n] == 0) and np.all(Hn[:, n] == 0)
+    assert np.linalg.eigvalsh(ref).min() >= -1e-9 * np.abs(ref).max()
