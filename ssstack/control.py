@@ -644,10 +644,13 @@ def _solve(ctrl, x0, P, f, spec, plant, ol_smax, verbose=False, max_rounds=10, a
         excess = max(gamma ** 2 / max(t_opt, 1e-300), violation)
         solved = status in ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Maximum_Iterations_Exceeded")
         # the best point that meets the requirements (within 0.5 %) is the answer if later rounds fail
-        improved = violation <= 1.005 ** 2 and gamma < best[0] and (accept is None or accept(x))
+        stable = accept is None or accept(x)
+        improved = violation <= 1.005 ** 2 and gamma < best[0] and stable
         if verbose:
+            tail = "" if trust is None else (f", radius {radius:.3g}, {'better' if improved else 'not better'}"
+                                             + ("" if stable else " (unstable on the full model)"))
             print(f"round {rounds}: gamma {gamma:.4g}, sqrt(t) {np.sqrt(t_opt):.4g}, excess {excess:.4f}, "
-                  f"{status}" + ("" if trust is None else f", radius {radius:.3g}, {'better' if improved else 'not better'}"))
+                  f"{status}{tail}")
         gain = 1.0 - gamma / best[0] if np.isfinite(best[0]) else 1.0
         if improved:
             best = (gamma, x.copy())
@@ -663,8 +666,10 @@ def _solve(ctrl, x0, P, f, spec, plant, ol_smax, verbose=False, max_rounds=10, a
             radius = min(2 * radius, 8.0)
         elif best[1] is None:
             center = x                  # no feasible point yet: move on from the latest
-        elif not (gamma < best[0] and violation <= 1.1 ** 2):
-            radius *= 0.5               # no progress: a smaller box (the new cuts stay)
+        elif not (gamma < best[0] and violation <= 1.1 ** 2 and stable):
+            # no progress, or a closed loop unstable on the full model (which new cuts would not
+            # change): a smaller box (the new cuts stay)
+            radius *= 0.5
             if radius < 1e-2:
                 break
     if best[1] is not None:
