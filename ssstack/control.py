@@ -709,6 +709,9 @@ class DesignResult:
     state_space_error : float
         Largest difference of the closed loop's state space and the direct solve, relative
         to the largest response (the realization's elastomer fits).
+    warm_start_gamma, warm_start_gamma_full : float
+        A state space started from the filters: the start's gamma on the design grid, and on
+        the full model (the result is the start itself when the full model rates it better).
     """
 
     controller: Controller
@@ -731,6 +734,7 @@ class DesignResult:
     plant: ControlPlant
     state_space_error: float = float("nan")
     warm_start_gamma: float = float("nan")
+    warm_start_gamma_full: float = float("nan")
 
     def to_json(self) -> dict:
         m = self.full
@@ -747,6 +751,8 @@ class DesignResult:
                 "structure": self.controller.structure, "state_space_vs_direct_solve": self.state_space_error,
                 "warm_start_gamma_grid": (None if not np.isfinite(self.warm_start_gamma)
                                           else self.warm_start_gamma),
+                "warm_start_gamma": (None if not np.isfinite(self.warm_start_gamma_full)
+                                     else self.warm_start_gamma_full),
                 "targets": {"peak_reduction_db": self.spec.peak_reduction_db,
                             "max_amplification_db": self.spec.max_amplification_db,
                             "modulus_margin": self.spec.modulus_margin}}
@@ -879,7 +885,7 @@ def design(stack, spec: ControlSpec, *, order: int | None = None, verbose: bool 
     nw, nz = plant.n_w, plant.n_z
     f = np.geomspace(spec.f_min, spec.f_max, spec.points)
     P = red.freqresp(f)
-    t_design, attempts, warm = 0.0, 0, float("nan")
+    t_design, attempts, warm, warm_full = 0.0, 0, float("nan"), float("nan")
     if spec.structure == "filters" or spec.initial == "filters":
         fc = _filters_for(spec, plant, P, f)
         fspec = replace(spec, structure="filters")
@@ -914,6 +920,18 @@ def design(stack, spec: ControlSpec, *, order: int | None = None, verbose: bool 
                 return ctrl.initial(None if k == 0 else rng)
         best, attempts2, t2 = _search(ctrl, starts, P, f, spec, plant, red, full, verbose)
         attempts, t_design = attempts + attempts2, t_design + t2
+        if spec.initial == "filters":
+            # never worse than the start on the full model: the reduced model's errors can
+            # rate a MIMO design well on the grid that the full model rates badly
+            A0, B0, C0, D0 = ctrl.realization(x_warm)
+            K_w = Controller(A0, B0, C0, D0, plant.sensors, plant.actuators, spec.structure, x_warm)
+            cl_w = closed_loop(full, K_w, nw, nz)
+            warm_full = _weighted_hinf(cl_w, spec, plant)
+            if not warm_full >= _weighted_hinf(best.closed_loop, spec, plant):
+                if verbose:
+                    print(f"the full model rates the start better ({warm_full:.4g}): keeping it")
+                best = _Candidate(K_w, x_warm, warm, 0, cl_w, _stable(closed_loop(red, K_w, nw, nz))[0],
+                                  _stable(cl_w)[1])
     K, cl, ok_red, pmax, rounds = best.controller, best.closed_loop, best.stable_reduced, best.max_pole_real, \
         best.rounds
     ok_full = True
@@ -930,7 +948,7 @@ def design(stack, spec: ControlSpec, *, order: int | None = None, verbose: bool 
                           np.concatenate([resp_v["Tuw"], resp_v["Tun"]], axis=2)], axis=1)[::20]
     ss_err = float(np.max(np.abs(H_ss - ref)) / np.max(np.abs(ref)))
     return DesignResult(K, m_red, m_full, gamma_full, cl, ok_full, ok_red, t_design, t_red, full.order, red.order,
-                        rounds, attempts, pmax, fv, resp_v, spec, plant, ss_err, warm)
+                        rounds, attempts, pmax, fv, resp_v, spec, plant, ss_err, warm, warm_full)
 
 
 def weighted_system(cl: DescriptorSystem, spec: ControlSpec, n_z: int, n_w: int) -> DescriptorSystem:

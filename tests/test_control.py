@@ -312,6 +312,7 @@ def test_state_space_design_starts_from_filters_and_stays_stable():
     assert np.all(poles[np.isfinite(poles)].real < 0)
     assert np.isfinite(d["warm_start_gamma_grid"])
     assert d["gamma_grid_reduced"] <= d["warm_start_gamma_grid"] * (1 + 1e-9)
+    assert d["gamma"] <= d["warm_start_gamma"] * (1 + 1e-9)        # and never worse on the full model
     K = res.controller
     assert np.all(np.linalg.eigvals(K.A).real < 0)
 
