@@ -234,11 +234,12 @@ def _emb(re, im):
     return ca.vertcat(ca.horzcat(re, -im), ca.horzcat(im, re))
 
 
-def _constraint_function(ctrl, nw, nu, nz, ny, spec, n_cuts, gauss_newton=False):
+def _constraint_function(ctrl, nw, nu, nz, ny, spec, n_cuts, gauss_newton=()):
     """A CasADi function at one frequency: ``(x, t, data, cuts) -> (g, force^2 df, noise^2 df)``.
 
-    With ``gauss_newton`` it also gives the residual vectors whose squared norms the cut and the
-    rms terms are, and their transposed Jacobians (``n_params`` rows): every requirement is
+    With ``gauss_newton`` (``"cuts"``, ``"rms"`` or both) it also gives the residual vectors whose
+    squared norms the cut and the rms terms are, and the transposed Jacobians (``n_params`` rows)
+    of those asked for (the others empty): every requirement is
     ``|r(x)|^2 <= b`` (less ``t`` for the weighted gain), so ``2 sum_j lambda_j J_j^T J_j`` is a
     positive semidefinite Hessian of the Lagrangian (see `_gauss_newton_hessian`).
 
@@ -332,7 +333,7 @@ def _constraint_function(ctrl, nw, nu, nz, ny, spec, n_cuts, gauss_newton=False)
             q2 = ca.sumsqr(a) + ca.sumsqr(b)          # |X v|^2 <= sigma_max(X)^2, equal for the top v
             g.append({"M": q2 - t, "S": q2, "T": q2 * inv_amp * inv_amp, "L": q2 * inv_l * inv_l}[name])
             res.append(ca.vertcat(a, b) * scale[name])
-            if gauss_newton:
+            if "cuts" in gauss_newton:
                 Bv = mul(right[name], v)
                 jac.append(d_of(left[name], Bv, scale[name]))
     g_nu, g_nz = ca.repmat(g_n, nu, 1), ca.repmat(g_n, nz, 1)
@@ -348,19 +349,21 @@ def _constraint_function(ctrl, nw, nu, nz, ny, spec, n_cuts, gauss_newton=False)
         r_rms = ca.vertcat(*rms)
         # the rms rows' Jacobians, column by column: dT_uw[:, c] = U dK (S P_yw)[:, c],
         # dR[:, c] = U dK S[:, c], dT_zn[:, c] = P_zu U dK S[:, c]
-        cols_w = [d_of(U, (SPyw[0][:, k], SPyw[1][:, k])) for k in range(nw)]      # n x 2 nu
-        cols_n = [d_of(U, (S[0][:, k], S[1][:, k])) for k in range(ny)]
-        cols_z = [d_of(PzuU, (S[0][:, k], S[1][:, k])) for k in range(ny)]         # n x 2 nz
         jr = []
-        for i in range(nu):
+        if "rms" in gauss_newton:
+            cols_w = [d_of(U, (SPyw[0][:, k], SPyw[1][:, k])) for k in range(nw)]      # n x 2 nu
+            cols_n = [d_of(U, (S[0][:, k], S[1][:, k])) for k in range(ny)]
+            cols_z = [d_of(PzuU, (S[0][:, k], S[1][:, k])) for k in range(ny)]         # n x 2 nz
+        for i in range(nu if "rms" in gauss_newton else 0):
             jr += [cols_w[k][:, i] * g_w[i, k] for k in range(nw)]
             jr += [cols_w[k][:, nu + i] * g_w[i, k] for k in range(nw)]
             jr += [cols_n[k][:, i] * g_n[k] for k in range(ny)]
             jr += [cols_n[k][:, nu + i] * g_n[k] for k in range(ny)]
-        for i in range(nz):
+        for i in range(nz if "rms" in gauss_newton else 0):
             jr += [cols_z[k][:, i] * g_n[k] for k in range(ny)]
             jr += [cols_z[k][:, nz + i] * g_n[k] for k in range(ny)]
-        outs += [r_cuts, r_rms, ca.horzcat(*jac) if jac else ca.SX(ctrl.n_params, 0), ca.horzcat(*jr)]
+        outs += [r_cuts, r_rms, ca.horzcat(*jac) if jac and "cuts" in gauss_newton else ca.SX(ctrl.n_params, 0),
+                 ca.horzcat(*jr) if "rms" in gauss_newton else ca.SX(ctrl.n_params, 0)]
     return ca.Function("at_f", [x, t, d, c], outs)
 
 
@@ -387,7 +390,7 @@ def _derivative_functions(ctrl, xt, g_expr, dims, spec, n_cuts, data, all_cuts, 
         for k, name in enumerate("MSTL"):
             row_of_cut += [4 * r + k] * (2 * sizes[name])
     n_per = 4 * n_cuts
-    F = _constraint_function(ctrl, nw, nu, nz, ny, spec, n_cuts, gauss_newton=True).map(n_on, "serial")
+    F = _constraint_function(ctrl, nw, nu, nz, ny, spec, n_cuts, gauss_newton=("cuts",)).map(n_on, "serial")
     out = F(X, t, data[:, idx], all_cuts[:, idx])
     r_cuts, JT_cuts = out[3], out[5]
     fin = np.isfinite(limits)
@@ -408,7 +411,7 @@ def _derivative_functions(ctrl, xt, g_expr, dims, spec, n_cuts, data, all_cuts, 
     grads = [aggregate(JT_cuts, r_cuts, row_of_cut, n_per, n_on).T]
     JT_rms, row_of_rms, weights = None, [], None
     if n_force or n_noise:
-        F0 = _constraint_function(ctrl, nw, nu, nz, ny, spec, 0, gauss_newton=True).map(nf, "serial")
+        F0 = _constraint_function(ctrl, nw, nu, nz, ny, spec, 0, gauss_newton=("rms",)).map(nf, "serial")
         out0 = F0(X, t, data, np.zeros((0, nf)))
         r_rms, JT_rms = out0[4], out0[6]
         for i in range(nu):
@@ -644,11 +647,13 @@ def _solve(ctrl, x0, P, f, spec, plant, ol_smax, verbose=False, max_rounds=10, a
         excess = max(gamma ** 2 / max(t_opt, 1e-300), violation)
         solved = status in ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Maximum_Iterations_Exceeded")
         # the best point that meets the requirements (within 0.5 %) is the answer if later rounds fail
-        stable = accept is None or accept(x)
-        improved = violation <= 1.005 ** 2 and gamma < best[0] and stable
+        # a candidate (better, requirements nearly met) is checked on the full model
+        candidate = gamma < best[0] and violation <= 1.1 ** 2
+        stable = candidate and (accept is None or accept(x))
+        improved = violation <= 1.005 ** 2 and stable
         if verbose:
             tail = "" if trust is None else (f", radius {radius:.3g}, {'better' if improved else 'not better'}"
-                                             + ("" if stable else " (unstable on the full model)"))
+                                             + (" (unstable on the full model)" if candidate and not stable else ""))
             print(f"round {rounds}: gamma {gamma:.4g}, sqrt(t) {np.sqrt(t_opt):.4g}, excess {excess:.4f}, "
                   f"{status}{tail}")
         gain = 1.0 - gamma / best[0] if np.isfinite(best[0]) else 1.0
@@ -666,7 +671,7 @@ def _solve(ctrl, x0, P, f, spec, plant, ol_smax, verbose=False, max_rounds=10, a
             radius = min(2 * radius, 8.0)
         elif best[1] is None:
             center = x                  # no feasible point yet: move on from the latest
-        elif not (gamma < best[0] and violation <= 1.1 ** 2 and stable):
+        elif not stable:
             # no progress, or a closed loop unstable on the full model (which new cuts would not
             # change): a smaller box (the new cuts stay)
             radius *= 0.5
@@ -885,7 +890,7 @@ def design(stack, spec: ControlSpec, *, order: int | None = None, verbose: bool 
     nw, nz = plant.n_w, plant.n_z
     f = np.geomspace(spec.f_min, spec.f_max, spec.points)
     P = red.freqresp(f)
-    t_design, attempts, warm, warm_full = 0.0, 0, float("nan"), float("nan")
+    t_design, attempts, warm, warm_full, gamma_full = 0.0, 0, float("nan"), float("nan"), float("nan")
     if spec.structure == "filters" or spec.initial == "filters":
         fc = _filters_for(spec, plant, P, f)
         fspec = replace(spec, structure="filters")
@@ -927,11 +932,13 @@ def design(stack, spec: ControlSpec, *, order: int | None = None, verbose: bool 
             K_w = Controller(A0, B0, C0, D0, plant.sensors, plant.actuators, spec.structure, x_warm)
             cl_w = closed_loop(full, K_w, nw, nz)
             warm_full = _weighted_hinf(cl_w, spec, plant)
-            if not warm_full >= _weighted_hinf(best.closed_loop, spec, plant):
+            gamma_full = _weighted_hinf(best.closed_loop, spec, plant)
+            if not warm_full >= gamma_full:
                 if verbose:
                     print(f"the full model rates the start better ({warm_full:.4g}): keeping it")
                 best = _Candidate(K_w, x_warm, warm, 0, cl_w, _stable(closed_loop(red, K_w, nw, nz))[0],
                                   _stable(cl_w)[1])
+                gamma_full = warm_full
     K, cl, ok_red, pmax, rounds = best.controller, best.closed_loop, best.stable_reduced, best.max_pole_real, \
         best.rounds
     ok_full = True
@@ -940,7 +947,8 @@ def design(stack, spec: ControlSpec, *, order: int | None = None, verbose: bool 
     fv = np.geomspace(spec.f_min, spec.f_max, verify_points)
     Pv = plant.frequency_response(fv)
     resp_v = loop_responses(Pv, K.response(fv), nw, nz)
-    gamma_full = _weighted_hinf(cl, spec, plant)
+    if not np.isfinite(gamma_full):
+        gamma_full = _weighted_hinf(cl, spec, plant)
     m_full = metrics(fv, resp_v, spec, plant, gamma=gamma_full)
     # the closed loop's state space against the direct solve
     H_ss = cl.freqresp(fv[::20])[:, :plant.n_z + len(plant.actuators)]

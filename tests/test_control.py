@@ -345,7 +345,7 @@ def test_gauss_newton_hessian_is_the_residuals_jacobian_product():
     data = _frequency_data(P, f, spec, plant, _smax(P[:, :nz, :nw]))
     rng = np.random.default_rng(3)
     n_cuts, n = 2, ctrl.n_params
-    F = _constraint_function(ctrl, nw, nu, nz, ny, spec, n_cuts, gauss_newton=True)
+    F = _constraint_function(ctrl, nw, nu, nz, ny, spec, n_cuts, gauss_newton=("cuts", "rms"))
     cuts = rng.normal(size=(F.size1_in(3), len(f)))
     lo, hi = ctrl.bounds()
     x = np.clip(ctrl.initial(rng), lo, hi)
