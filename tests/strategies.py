@@ -93,7 +93,7 @@ _log_uniform = lambda lo, hi: st.floats(np.log10(lo), np.log10(hi)).map(lambda x
 
 
 @st.composite
-def axis_model(draw, k, f_hz, kinds=ALL_KINDS, light=False, loss=True):
+def axis_model(draw, k, f_hz, kinds=ALL_KINDS, light=False, loss=True, min_damping=1e-3):
     """One spring axis of stiffness scale ``k`` (N/m) whose dynamics sit near ``f_hz``.
 
     Returns ``(Axis, kind, damping)`` where ``damping`` is the damping ratio (viscous) or
@@ -103,7 +103,7 @@ def axis_model(draw, k, f_hz, kinds=ALL_KINDS, light=False, loss=True):
     w = 2 * np.pi * f_hz
     if light:
         kind = draw(st.sampled_from(("viscous", "loss") if loss else ("viscous",)))
-        zeta = draw(_log_uniform(1e-3, 0.03))
+        zeta = draw(_log_uniform(min_damping, 0.03))
         if kind == "viscous":
             return Axis(Constant(k), 2 * zeta * k / w), kind, zeta
         return Axis(Constant(k), 0.0, 2 * zeta), kind, 2 * zeta
@@ -151,7 +151,8 @@ def axis_model(draw, k, f_hz, kinds=ALL_KINDS, light=False, loss=True):
 
 
 @st.composite
-def scaled_stacks(draw, max_bodies=6, kinds=ALL_KINDS, light=False, min_bodies=1, max_fitted=2):
+def scaled_stacks(draw, max_bodies=6, kinds=ALL_KINDS, light=False, min_bodies=1, max_fitted=2,
+                  min_damping=1e-3):
     """Random stacks of ``min_bodies..max_bodies`` rigid bodies, well posed at any scale.
 
     The stack draws a mass scale (1e-2..1e4 kg), a size scale (0.05..2 m) and a target
@@ -164,7 +165,8 @@ def scaled_stacks(draw, max_bodies=6, kinds=ALL_KINDS, light=False, min_bodies=1
     per axis (lateral, axial), drawn from ``kinds``; at most ``max_fitted`` fitted models
     (table, complex, loss factor, fractional: each costs a rational fit) a stack, the
     other springs exact. ``light``: constant springs with light viscous damping or (within
-    the fitted budget) a light loss factor, for the modes check.
+    the fitted budget) a light loss factor, for the modes check; ``min_damping``: their
+    smallest damping ratio (loss factor / 2).
 
     Excitations: the six ground motions and two point loads on random bodies at random
     points; sensors: displacements collocated with the loads (for reciprocity), the top
@@ -212,7 +214,7 @@ def scaled_stacks(draw, max_bodies=6, kinds=ALL_KINDS, light=False, min_bodies=1
                 # a fitted model costs a rational fit (seconds): at most max_fitted a stack
                 budget = n_fitted < max_fitted
                 usable = kinds if budget else tuple(k for k in kinds if k in EXACT_KINDS) or EXACT_KINDS
-                ax, kind, d = draw(axis_model(kk, fc, usable, light, budget))
+                ax, kind, d = draw(axis_model(kk, fc, usable, light, budget, min_damping))
                 n_fitted += kind in FITTED_KINDS
                 axes.append(ax)
                 info["kinds"].add(kind)

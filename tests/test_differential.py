@@ -98,13 +98,26 @@ def assert_clear_refusal(exc, stack):
 
 
 def realize_or_refuse(stack):
-    """``realize(stack)``, or None after checking that a refusal is a clear one."""
+    """``realize(stack)``, or None after checking that a refusal is a clear one.
+
+    The warnings ``realize`` gave are kept as ``sys_`` 's attribute-free companion in
+    :data:`LAST_WARNINGS` (a realization above its tolerance must warn).
+    """
+    LAST_WARNINGS.clear()
     try:
-        return realize(stack)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            warnings.filterwarnings("error", category=RuntimeWarning)   # as pyproject: NaN/inf are errors
+            sys_ = realize(stack)
+        LAST_WARNINGS.extend(str(w.message) for w in caught)
+        return sys_
     except SsstackError as exc:
         assert_clear_refusal(exc, stack)
         event(f"refused: {type(exc).__name__}")
         return None
+
+
+LAST_WARNINGS = []
 
 
 def check_grid(stack, n=160, pad=10.0, extra=()):
@@ -177,10 +190,14 @@ def allowed_vs_direct(stack, sys_):
         return EXACT_TOL, "exact"
     if v is None:
         return FITTED_TOL, "fitted (no verification record yet)"
+    assert np.isfinite(v.max_error) and v.tolerance > 0
+    assert v.ok == (v.max_error <= v.tolerance), f"verification.ok {v.ok} with max_error {v.max_error:.3g}, tolerance {v.tolerance:.3g}"
+    if not v.ok:
+        # an explained mismatch: realize() said so (and refuses with strict)
+        assert LAST_WARNINGS, f"realization error {v.max_error:.3g} above tolerance {v.tolerance:.3g} without a warning"
+        event("fitted: reported above tolerance")
     # our grid is not the realization's check grid: allow a quarter more than it reports
-    assert v.ok, f"the realization's own check failed: max error {v.max_error:.3g} at {v.at_hz} Hz"
-    assert v.max_error <= v.tolerance
-    return 1.25 * v.max_error + EXACT_TOL, "fitted (reported)"
+    return 1.25 * v.max_error + EXACT_TOL, f"fitted (reported {v.max_error:.3g} at {v.at_hz} Hz)"
 
 
 # -- 1. direct solve vs realization; 5. reciprocity and DC ------------------------------
@@ -281,7 +298,12 @@ def test_realization_matches_python_control(drawn):
     Hc = np.moveaxis(ctrl(2j * np.pi * f), -1, 0)
     Hs = sys_.freqresp(f)
     err = tf_errors(Hc, Hs, stack, f)
-    assert err.max() <= CONTROL_TOL, f"python-control vs realization: {worst(err, sys_)}"
+    # python-control evaluates C (sI - A)^-1 B with A = E^-1 A as given: accurate to
+    # eps * cond(A) (the realization's own solve is structured and checked against the
+    # direct solve above); fast fitted poles make cond(A) large
+    tol = max(CONTROL_TOL, 10 * np.finfo(float).eps * np.linalg.cond(ctrl.A))
+    note(f"cond(A) {np.linalg.cond(ctrl.A):.3g}, worst {worst(err, sys_)}")
+    assert err.max() <= tol, f"python-control vs realization: {worst(err, sys_)} > {tol:.3g}"
 
 
 # -- 3. balanced truncation -----------------------------------------------------------
@@ -326,6 +348,14 @@ def test_balanced_truncation_within_its_bound(drawn, data):
     res = balanced_truncation(sys_, order=order, band=band)
     event("guaranteed" if res.bound_guaranteed else "not guaranteed")
     check_reduction(stack, sys_, res, band)
+
+
+@examples(15)
+@given(scaled_stacks(max_bodies=3, light=True, min_damping=1e-6), st.data())
+def test_balanced_truncation_bound_on_nearly_undamped_stacks(drawn, data):
+    # damping ratios down to 1e-6: nearly uncontrollable/unobservable directions, Hankel
+    # singular values at round-off (issue #16, "a guaranteed bound that does not hold")
+    test_balanced_truncation_within_its_bound.hypothesis.inner_test(drawn, data)
 
 
 # -- 4. modes vs poles ----------------------------------------------------------------
@@ -450,7 +480,8 @@ def test_four_pads_closed_form_for_every_model(kind):
     assert np.abs(Hs - H).max() <= tol * np.abs(H).max()
 
 
-@pytest.mark.parametrize("kinds", [(k, k) for k in ALL_KINDS] + [("four-pole", "loss"), ("table", "fractional")])
+@pytest.mark.parametrize("kinds", [(k, k) for k in ALL_KINDS] + [("four-pole", "loss"), ("table", "fractional")],
+                         ids="/".join)
 def test_two_body_chain_for_every_model(kinds):
     stack = two_body_stack(*kinds)
     sys_, (f, Hd, Hs) = compare_direct(stack)
@@ -485,6 +516,7 @@ def _census_checks():
     return {"direct": (direct, scaled_stacks()), "exact": (direct, scaled_stacks(kinds=EXACT_KINDS)),
             "reciprocity-dc": (reciprocity, scaled_stacks()), "control": (control_, scaled_stacks(max_bodies=4)),
             "reduction": (reduction, scaled_stacks(max_bodies=4)),
+            "reduction-light": (reduction, scaled_stacks(max_bodies=3, light=True, min_damping=1e-6)),
             "modes": (lambda drawn, data: assert_modes_are_poles(*drawn), scaled_stacks(light=True))}
 
 
