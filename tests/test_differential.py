@@ -299,10 +299,12 @@ def test_realization_matches_python_control(drawn):
     Hs = sys_.freqresp(f)
     err = tf_errors(Hc, Hs, stack, f)
     # python-control evaluates C (sI - A)^-1 B with A = E^-1 A as given: accurate to
-    # eps * cond(A) (the realization's own solve is structured and checked against the
-    # direct solve above); fast fitted poles make cond(A) large
-    tol = max(CONTROL_TOL, 10 * np.finfo(float).eps * np.linalg.cond(ctrl.A))
-    note(f"cond(A) {np.linalg.cond(ctrl.A):.3g}, worst {worst(err, sys_)}")
+    # eps * cond(sI - A) (the realization's own solve is structured and checked against
+    # the direct solve above); light damping and fast fitted poles make that large
+    A = np.asarray(ctrl.A)
+    cond = max(np.linalg.cond(2j * np.pi * x * np.eye(len(A)) - A) for x in f)
+    tol = max(CONTROL_TOL, 10 * np.finfo(float).eps * cond)
+    note(f"max cond(sI - A) {cond:.3g}, worst {worst(err, sys_)}")
     assert err.max() <= tol, f"python-control vs realization: {worst(err, sys_)} > {tol:.3g}"
 
 
