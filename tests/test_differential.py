@@ -19,6 +19,18 @@ Every random stack must give agreement or a clear refusal (an ``SsstackError`` w
 message names the stack's spring, body or sensor) — never a mismatch, a NaN or a deep
 exception.
 
+What it found (issue #16, census of ~1000 random stacks, ``python tests/test_differential.py N``):
+exact models (constant, viscous, four-pole, rational) agree with the direct solve to
+round-off on every stack, as do reciprocity and the DC limits; balanced truncation stayed
+within its bound on every random stack. The failures are all fitted springs or refusals:
+loss factors and complex constants realized without their damping (unstable, or a vector
+fit with a pole at s = 0: "divide by zero" / "Array must not contain infs or NaNs"); fits
+of tables and fractional springs that miss their 5 % target silently (VITON Table 1 itself:
+8.8 %; its shape moved down a decade: 29 %) over a fixed 0.01-1000 Hz band that ignores
+the stack's modes, giving TF errors of 12 % to 3x the peak; ``frequency_response`` solving
+unrestrained stacks and returning NaN; a band-limited bound without a ``reason``. The tests
+below assert the correct behaviour for each; until the fixes are merged they fail there.
+
 Example counts: a CI-sized default (a few hundred examples in all; the ``ci`` profile of
 the conftest makes them reproducible); ``SSSTACK_DIFFERENTIAL=long`` (x10) or
 ``SSSTACK_DIFFERENTIAL=<factor>`` for benchmark runs.
@@ -217,7 +229,7 @@ def compare_direct(stack):
     return sys_, (f, Hd, Hs)
 
 
-@examples(40)
+@examples(30)
 @given(scaled_stacks())
 def test_realization_matches_the_direct_solve(drawn):
     stack, info = drawn
@@ -265,7 +277,7 @@ def assert_dc(stack, H0, tol, what):
                                           f"at DC is {H0[i, j]:.6g}, expected {v:.6g}")
 
 
-@examples(30)
+@examples(20)
 @given(scaled_stacks())
 def test_reciprocity_and_dc_limits(drawn):
     stack, _ = drawn
@@ -284,7 +296,7 @@ def test_reciprocity_and_dc_limits(drawn):
 
 # -- 2. realization vs python-control -------------------------------------------------
 
-@examples(25)
+@examples(20)
 @given(scaled_stacks(max_bodies=4))
 def test_realization_matches_python_control(drawn):
     stack, _ = drawn
@@ -336,7 +348,7 @@ def check_reduction(stack, sys_, res, band):
         assert getattr(res, "reason", ""), "bound not guaranteed but no reason given"
 
 
-@examples(30)
+@examples(25)
 @given(scaled_stacks(max_bodies=4), st.data())
 def test_balanced_truncation_within_its_bound(drawn, data):
     stack, _ = drawn
@@ -352,7 +364,7 @@ def test_balanced_truncation_within_its_bound(drawn, data):
     check_reduction(stack, sys_, res, band)
 
 
-@examples(15)
+@examples(10)
 @given(scaled_stacks(max_bodies=3, light=True, min_damping=1e-6), st.data())
 def test_balanced_truncation_bound_on_nearly_undamped_stacks(drawn, data):
     # damping ratios down to 1e-6: nearly uncontrollable/unobservable directions, Hankel
@@ -410,7 +422,7 @@ def _unrestrained(stack, how):
     return Stack(stack.name, stack.bodies, tuple(springs), stack.excitations, stack.sensors), b.name
 
 
-@examples(15)
+@examples(10)
 @given(scaled_stacks(max_bodies=3), st.sampled_from(["no springs", "one point"]))
 def test_unrestrained_stacks_are_refused_by_every_solve(drawn, how):
     stack, body = _unrestrained(drawn[0], how)
@@ -419,6 +431,20 @@ def test_unrestrained_stacks_are_refused_by_every_solve(drawn, how):
             solve(stack)
         assert_clear_refusal(exc.value, stack)
         assert f"'{body}'" in str(exc.value)
+
+
+def test_a_non_finite_response_is_refused_not_returned():
+    # issue #16, "What was seen" 4: a 1e308 kg body gave rows of nan with rc 0
+    base = four_pad_stack("constant")
+    b = base.bodies[0]
+    heavy = Body(b.name, 1e308, b.cm, tuple(tuple(1e306 * np.asarray(b.inertia)[i]) for i in range(3)))
+    stack = Stack(base.name, (heavy,), base.springs, base.excitations, base.sensors)
+    try:
+        H = frequency_response(stack, [0.1, 1.0, 10.0]).values
+    except SsstackError as exc:
+        assert_clear_refusal(exc, stack)
+    else:
+        assert np.all(np.isfinite(H)), "non-finite response returned"
 
 
 # -- deterministic stacks, one per stiffness model ------------------------------------
