@@ -117,9 +117,11 @@ def realize_or_refuse(stack):
     """
     LAST_WARNINGS.clear()
     try:
-        with warnings.catch_warnings(record=True) as caught:
+        # NaN/inf stay errors (as pyproject's RuntimeWarning filter), whatever category
+        # realize() chooses for its own warnings
+        with warnings.catch_warnings(record=True) as caught, np.errstate(divide="raise", invalid="raise",
+                                                                         over="raise"):
             warnings.simplefilter("always")
-            warnings.filterwarnings("error", category=RuntimeWarning)   # as pyproject: NaN/inf are errors
             sys_ = realize(stack)
         LAST_WARNINGS.extend(str(w.message) for w in caught)
         return sys_
