@@ -22,7 +22,9 @@ exception.
 What it found (issue #16, census of ~1000 random stacks, ``python tests/test_differential.py N``):
 exact models (constant, viscous, four-pole, rational) agree with the direct solve to
 round-off on every stack, as do reciprocity and the DC limits; balanced truncation stayed
-within its bound on every random stack. The failures are all fitted springs or refusals:
+within its bound on every random stack, but on nearly undamped ones (zeta 1e-6) its reported
+``achieved_error`` (an H-infinity norm) fell below what a grid through the poles sees
+(0.74 vs 0.89). The failures are all fitted springs or refusals:
 loss factors and complex constants realized without their damping (unstable, or a vector
 fit with a pole at s = 0: "divide by zero" / "Array must not contain infs or NaNs"); fits
 of tables and fractional springs that miss their 5 % target silently (VITON Table 1 itself:
