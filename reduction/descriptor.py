@@ -9,13 +9,64 @@ systems, band LU after a reverse Cuthill–McKee ordering for chains.
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.linalg
 
 from .linsolve import choose, solve_sum
 from .structured import structured_solve
+
+
+@dataclass(frozen=True)
+class Verification:
+    """How a system was checked against a reference frequency response.
+
+    Attributes
+    ----------
+    reference : str
+        What it was compared with (e.g. ``"direct solve of 'stack'"``).
+    max_error : float
+        Max over the TFs and the grid of ``|H - H_ref| / max_f |H_ref|`` (each TF against
+        its own peak).
+    at_hz : float
+        Where that maximum is.
+    at : str
+        Which TF (``"output/input"``).
+    tolerance : float
+    fmin_hz, fmax_hz : float
+        The check band.
+    n_points : int
+        Frequencies checked.
+    ok : bool
+        ``max_error <= tolerance``.
+    """
+
+    reference: str
+    max_error: float
+    at_hz: float
+    at: str
+    tolerance: float
+    fmin_hz: float
+    fmax_hz: float
+    n_points: int
+    ok: bool
+
+    def to_json(self) -> dict:
+        return {"reference": self.reference, "max_error": float(self.max_error), "at_hz": float(self.at_hz),
+                "at": self.at, "tolerance": float(self.tolerance), "fmin_hz": float(self.fmin_hz),
+                "fmax_hz": float(self.fmax_hz), "n_points": int(self.n_points), "ok": bool(self.ok)}
+
+    @classmethod
+    def from_json(cls, d: dict) -> "Verification":
+        return cls(str(d["reference"]), float(d["max_error"]), float(d["at_hz"]), str(d["at"]),
+                   float(d["tolerance"]), float(d["fmin_hz"]), float(d["fmax_hz"]), int(d["n_points"]),
+                   bool(d["ok"]))
+
+    def __str__(self) -> str:
+        return (f"max error vs {self.reference} {self.max_error:.3g} (of each TF's peak) at {self.at_hz:.4g} Hz "
+                f"in {self.at}; {self.n_points} frequencies {self.fmin_hz:.3g}-{self.fmax_hz:.3g} Hz; "
+                f"tolerance {self.tolerance:.3g}: {'ok' if self.ok else 'EXCEEDED'}")
 
 
 class AlgebraicStatesEliminated(UserWarning):
@@ -59,6 +110,9 @@ class DescriptorSystem:
         and the equations that pivot on them (e.g. the elastomers' internal
         states, then the momenta, of a realized stack); see
         :mod:`reduction.structured`. It changes no result, only the speed.
+    verification : Verification, optional
+        How this system was checked against a reference (not part of equality; a
+        system derived from it, e.g. by :meth:`select`, drops it).
     """
 
     E: np.ndarray
@@ -70,6 +124,7 @@ class DescriptorSystem:
     inputs: tuple = None
     outputs: tuple = None
     plan: tuple = ()
+    verification: Verification | None = field(default=None, compare=False)
 
     def __post_init__(self):
         A = np.asarray(self.A)
@@ -95,6 +150,12 @@ class DescriptorSystem:
         if any(len(r) != len(c) for r, c in plan):
             raise ValueError("plan: each stage pairs as many rows as states")
         object.__setattr__(self, "plan", plan)
+        if self.verification is not None and not isinstance(self.verification, Verification):
+            raise ValueError("verification must be a Verification")
+
+    def with_verification(self, verification: "Verification | None") -> "DescriptorSystem":
+        """The same system carrying ``verification``."""
+        return replace(self, verification=verification)
 
     # -- sizes -----------------------------------------------------------------
     @property
@@ -295,7 +356,9 @@ class DescriptorSystem:
     def to_npz(self, path) -> None:
         """Write ``E, A, B, C, D, states, inputs, outputs`` (no pickle needed to read),
         and the plan as ``elimination_stage`` (stage of each state, -1 if kept) and
-        ``pivot_row`` (the equation that gives it)."""
+        ``pivot_row`` (the equation that gives it), and the :attr:`verification` as JSON
+        text ``verification_json``."""
+        import json
         import io
         from pathlib import Path
 
@@ -307,19 +370,26 @@ class DescriptorSystem:
         buf = io.BytesIO()      # serialise first: a failure never leaves a partial file
         np.savez(buf, E=self.E, A=self.A, B=self.B, C=self.C, D=self.D,
                  states=np.array(self.states, dtype=str), inputs=np.array(self.inputs, dtype=str),
-                 outputs=np.array(self.outputs, dtype=str), elimination_stage=stage, pivot_row=pivot_row)
+                 outputs=np.array(self.outputs, dtype=str), elimination_stage=stage, pivot_row=pivot_row,
+                 **({"verification_json": np.array(json.dumps(self.verification.to_json()))}
+                    if self.verification is not None else {}))
         Path(path).write_bytes(buf.getvalue())
 
     @classmethod
     def from_npz(cls, path) -> "DescriptorSystem":
+        import json
+
         with np.load(path, allow_pickle=False) as z:
+            ver = None
+            if "verification_json" in z.files:
+                ver = Verification.from_json(json.loads(str(z["verification_json"])))
             plan = ()
             if "elimination_stage" in z.files and "pivot_row" in z.files:
                 st, pr = z["elimination_stage"], z["pivot_row"]
                 plan = tuple((tuple(pr[st == k]), tuple(np.nonzero(st == k)[0]))
                              for k in range(int(st.max(initial=-1)) + 1))
             return cls(z["E"], z["A"], z["B"], z["C"], z["D"], list(z["states"]), list(z["inputs"]),
-                       list(z["outputs"]), plan)
+                       list(z["outputs"]), plan, ver)
 
 
 def _prefixed(a, b):

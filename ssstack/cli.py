@@ -43,6 +43,12 @@ def _parser() -> argparse.ArgumentParser:
     ss.add_argument("--fit-tol", type=float, help="max relative error of those fits (default 0.05, best passive fit)")
     ss.add_argument("--fit-method", choices=("vf", "maxwell"), default="vf",
                     help="vector fitting (complex poles) or generalized Maxwell (real springs and dashpots)")
+    ss.add_argument("--band", nargs=2, type=float, metavar=("FMIN", "FMAX"),
+                    help="fit and check band, Hz (default: a decade below the lowest mode to a decade above the highest)")
+    ss.add_argument("--strict", action="store_true", help="refuse a realization that differs from the direct solve "
+                    "by more than the check tolerance")
+    ss.add_argument("--check-tol", type=float, help="tolerance of that check, of each TF's peak (default: 1e-6 for an "
+                    "exact realization, the fits' level otherwise)")
     fs = sub.add_parser("fit-stiffness", help="passive rational fit of a complex stiffness table")
     fs.add_argument("table", nargs="?", help="CSV with columns freq_hz,re,im or freq_hz,k1,k2")
     fs.add_argument("--viton", action="store_true", help="fit the bundled VITON Table 1 (K0 = 1)")
@@ -64,6 +70,8 @@ def _parser() -> argparse.ArgumentParser:
     rd.add_argument("--method", choices=("truncate", "matchdc"), default="truncate")
     rd.add_argument("--out", metavar="FILE.npz")
     rd.add_argument("--json", action="store_true")
+    rd.add_argument("--strict", action="store_true", help="refuse when the full realization differs from the "
+                    "direct solve by more than its check tolerance")
     sg = sub.add_parser("sigma", help="SVD worst and best case over frequency of a block of TFs")
     sg.add_argument("stack")
     sg.add_argument("--inputs", nargs="+", required=True)
@@ -321,19 +329,22 @@ def run(argv=None) -> int:
             frf.write_csv(sys.stdout, names)
         return 0
     if args.command == "ss":
-        from .fitted import fit_springs
-        from .realization import internal_states, realize
+        from .realization import internal_states, realize_with_fits
 
-        fitted, fits = fit_springs(stack, order=args.fit_order, tol=args.fit_tol, method=args.fit_method)
-        sys_ = realize(fitted)
+        band = tuple(args.band) if args.band else None
+        sys_, fits = realize_with_fits(stack, fit_order=args.fit_order, fit_tol=args.fit_tol,
+                                       fit_method=args.fit_method, band=band, strict=args.strict,
+                                       tolerance=args.check_tol)
         if args.out:
             sys_.to_npz(args.out)
+        ver = sys_.verification
         info = {"stack": stack.name, "order": sys_.order, "internal_states": len(internal_states(sys_)),
                 "algebraic_states": len(sys_.algebraic_states), "stable": sys_.is_stable(),
                 "inputs": list(sys_.inputs), "outputs": list(sys_.outputs),
-                "fits": [{"stiffness": ft.source, "used_by": len(ft.used_by), "order": ft.result.order,
-                          "max_rel_error": ft.result.max_rel_error, "passive": ft.result.passive}
-                         for ft in fits]}
+                "max_error_vs_direct": ver.max_error, "max_error_at_hz": ver.at_hz, "max_error_tf": ver.at,
+                "check_band_hz": [ver.fmin_hz, ver.fmax_hz], "check_points": ver.n_points,
+                "check_tolerance": ver.tolerance, "check_ok": ver.ok,
+                "fits": [ft.to_json() for ft in fits]}
         if args.json:
             print(json.dumps(info, indent=1))
         else:
@@ -341,15 +352,19 @@ def run(argv=None) -> int:
                   f"{info['algebraic_states']} algebraic), {'stable' if info['stable'] else 'NOT stable'}; "
                   f"{len(sys_.inputs)} inputs, {len(sys_.outputs)} outputs"
                   + (f"; wrote {args.out}" if args.out else ""))
+            print(f"  check: {ver}")
             for ft in fits:
-                print(f"  fitted {ft.source} ({len(ft.used_by)} spring axes): order {ft.result.order}, "
-                      f"max rel error {ft.result.max_rel_error:.3g}, passive {ft.result.passive}")
+                print(f"  fitted {ft.source} ({len(ft.used_by)} spring axes) over {ft.band[0]:.3g}-{ft.band[1]:.3g} Hz: "
+                      f"order {ft.result.order}, at the modal frequencies storage {ft.modal_storage_error:.2%} and "
+                      f"loss {ft.modal_loss_error:.2%} (target {ft.target:.0%}), DC {ft.dc_stiffness:.4g} "
+                      f"(storage {ft.dc_reference:.4g} at {ft.band[0]:.3g} Hz), passive {ft.result.passive}")
+                for note in ft.notes:
+                    print(f"    note: {note}")
         return 0
     if args.command in ("reduce", "sigma"):
-        from .fitted import fit_springs
         from .realization import realize
 
-        sys_ = realize(fit_springs(stack)[0])
+        sys_ = realize(stack, strict=getattr(args, "strict", False))
         if args.command == "reduce":
             from reduction.balanced import balanced_truncation
 

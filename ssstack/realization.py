@@ -31,6 +31,8 @@ feedthrough, that physics gives them.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from elastomers.models import Constant, FourPole
@@ -45,6 +47,14 @@ from .model import GroundMotion, PointLoad, Stack
 
 class NotRealizableError(StackError):
     """A spring's stiffness has no exact finite-dimensional realization (yet)."""
+
+
+class RealizationError(StackError):
+    """A realization differs from the direct solve by more than the tolerance (``strict=True``)."""
+
+
+class RealizationWarning(UserWarning):
+    """A realization differs from the direct solve by more than the tolerance."""
 
 
 def _classify(stack: Stack, spring, j: int, axis):
@@ -71,30 +81,163 @@ def _classify(stack: Stack, spring, j: int, axis):
                              "be realized (elastomers); realize() takes constants, viscous dampers and four-pole models")
 
 
-def realize(stack: Stack, *, fit: bool = True) -> DescriptorSystem:
-    """The descriptor realization of ``stack``: exact for constant, viscous, four-pole and
-    rational springs.
+def realize(stack: Stack, *, fit: bool = True, check: bool = True, band=None, strict: bool = False,
+            tolerance: float | None = None, fit_order: int | None = None, fit_tol: float | None = None,
+            fit_method: str = "vf") -> DescriptorSystem:
+    """The descriptor realization of ``stack``, checked against the direct solve.
 
-    With ``fit=True`` (default) table, complex-constant, loss-factor and fractional springs
-    are first replaced by passive rational fits (:func:`ssstack.fitted.fit_springs`, with
-    its defaults; call it yourself to choose the order or see the fits' errors); with
-    ``fit=False`` they raise :class:`NotRealizableError`.
+    Exact for constant, viscous, four-pole and rational springs. With ``fit=True``
+    (default) table, complex-constant, loss-factor and fractional springs are first
+    replaced by passive rational fits over the stack's band
+    (:func:`ssstack.fitted.fit_springs` with ``fit_order``, ``fit_tol``, ``fit_method``);
+    with ``fit=False`` they raise :class:`NotRealizableError`.
+
+    With ``check=True`` (default) the realization is evaluated on a grid over the band
+    (:func:`check_grid`) against :func:`ssstack.solve.frequency_response` of ``stack``
+    itself — with its loss factors and tables — and the result is carried as
+    :attr:`~reduction.descriptor.DescriptorSystem.verification`; above ``tolerance``
+    (default :func:`default_tolerance`) a :class:`RealizationWarning` is issued, or with
+    ``strict=True`` a :class:`RealizationError` naming the TF and frequency is raised.
 
     States: DOF displacements ``body.x ... body.rz`` (and ``node.x, .y, .z``),
-    body velocities ``body.vx ... body.vrz`` and one internal state per four-pole
-    axis, ``spring.axis.maxwell``. Inputs: the excitations; outputs: the
-    sensors.
+    body velocities ``body.vx ... body.vrz`` and the elastomers' internal states
+    (``spring.axis.maxwell``, ``spring.axis.poleK``). Inputs: the excitations;
+    outputs: the sensors.
 
     Raises
     ------
     NotRealizableError
         Naming the spring whose stiffness (table, complex constant, loss factor)
         has no exact realization, or a sensor/damper combination that is not proper.
+    RealizationError
+        With ``strict=True``, when the check exceeds the tolerance.
     """
-    if fit:
-        from .fitted import fit_springs
+    return realize_with_fits(stack, fit=fit, check=check, band=band, strict=strict, tolerance=tolerance,
+                             fit_order=fit_order, fit_tol=fit_tol, fit_method=fit_method)[0]
 
-        stack = fit_springs(stack)[0]
+
+def realize_with_fits(stack: Stack, *, fit: bool = True, check: bool = True, band=None, strict: bool = False,
+                      tolerance: float | None = None, fit_order: int | None = None, fit_tol: float | None = None,
+                      fit_method: str = "vf"):
+    """As :func:`realize`, and the fits made: ``(DescriptorSystem, tuple of SpringFit)``."""
+    from .fitted import fit_springs, stack_band
+
+    sb = stack_band(stack, band)
+    fits = ()
+    target = stack
+    if fit:
+        target, fits = fit_springs(stack, order=fit_order, tol=fit_tol, method=fit_method,
+                                   band=(sb.fmin_hz, sb.fmax_hz))
+    sys_ = _realize_exact(target)
+    if not check:
+        return sys_, fits
+    tol = default_tolerance(fits, sb) if tolerance is None else float(tolerance)
+    if not (np.isfinite(tol) and tol > 0):
+        raise StackError(f"realization check tolerance must be > 0, got {tolerance}")
+    ver = verify(sys_, stack, sb, tol)
+    sys_ = sys_.with_verification(ver)
+    if not ver.ok:
+        msg = (f"stack '{stack.name}': the realization differs from the direct solve by {ver.max_error:.3g} of "
+               f"the peak of TF {ver.at} at {ver.at_hz:.4g} Hz (tolerance {ver.tolerance:.3g})")
+        bad = [f"{ft.source}: {n}" for ft in fits for n in ft.notes]
+        if bad:
+            msg += "; " + "; ".join(bad)
+        if strict:
+            raise RealizationError(msg)
+        warnings.warn(msg, RealizationWarning, stacklevel=3)
+    return sys_, fits
+
+
+#: tolerance of the check of an exact realization (constants, four-pole, rational springs)
+EXACT_TOLERANCE = 1e-6
+
+
+def default_tolerance(fits, band) -> float:
+    """The check's tolerance: ``EXACT_TOLERANCE`` for an exact realization; with fits, what
+    their stiffness errors at the modal frequencies allow.
+
+    A relative stiffness error ``e`` at a mode of damping ratio ``zeta`` changes the
+    response near its peak by about ``e / (2 zeta)`` of the peak; the tolerance is twice
+    that for the fits' largest modal error (storage or loss, in units of ``|K|``),
+    the lightest-damped mode of the band, and never above 1 (an error as large as the
+    peak is never a fit's level).
+    """
+    if not fits:
+        return EXACT_TOLERANCE
+    errs = []
+    for ft in fits:
+        f, K = ft.result.freq_hz, ft.result.data
+        fm = np.asarray(band.modal_hz, float)
+        pts = fm if len(fm) else f
+        H = ft.result.model.at(pts)
+        Kp = K[np.searchsorted(f, pts).clip(0, len(f) - 1)]
+        errs.append(float(np.max(np.abs(H - Kp) / np.abs(Kp))))
+    z = [x for x in band.damping if x > 0]
+    zeta = min(z) if z else 0.5 * max(errs)
+    return float(min(1.0, max(EXACT_TOLERANCE, 2 * max(errs) / (2 * max(zeta, 1e-6)))))
+
+
+#: bounds of the check grid
+GRID_LOG_POINTS = 200
+GRID_MAX_MODES = 25
+GRID_PER_MODE = 8
+
+
+def check_grid(band) -> np.ndarray:
+    """Frequencies to check a realization at: ``GRID_LOG_POINTS`` log-spaced over the band
+    and, around each of up to ``GRID_MAX_MODES`` modes (the lightest damped first),
+    ``GRID_PER_MODE`` points within 3 half-power bandwidths ``2 zeta f`` (0.1 % of f for an
+    undamped mode; the modal frequency itself is left out, where an undamped direct solve
+    is singular)."""
+    lo, hi = band.fmin_hz, band.fmax_hz
+    f = [np.geomspace(lo, hi, GRID_LOG_POINTS)]
+    modes = sorted(zip(band.damping, band.modal_hz))[:GRID_MAX_MODES]
+    t = np.concatenate([-np.geomspace(3, 0.1, GRID_PER_MODE // 2), np.geomspace(0.1, 3, GRID_PER_MODE // 2)])
+    for z, fm in modes:
+        bw = fm * max(2 * z, 1e-3)
+        f.append(fm + bw * t)
+    f = np.concatenate(f)
+    return np.unique(f[(f >= lo) & (f <= hi)])
+
+
+def verify(sys_: DescriptorSystem, stack: Stack, band, tolerance: float):
+    """Check ``sys_`` against the direct solve of ``stack`` on :func:`check_grid`.
+
+    Each TF's error is ``max_f |H - H_ref| / max_f |H_ref|``; a TF that vanishes (by
+    symmetry) is judged against ``1e-8`` of the geometric mean of the largest TF of its
+    sensor and of its excitation.
+
+    Returns
+    -------
+    reduction.descriptor.Verification
+    """
+    from reduction.descriptor import Verification
+
+    from .solve import frequency_response
+
+    f = check_grid(band)
+    ref = frequency_response(stack, f).values
+    try:
+        H = sys_.freqresp(f)
+    except np.linalg.LinAlgError:
+        H = sys_.freqresp(f, "dense")
+    peak = np.abs(ref).max(axis=0)                                  # (p, m)
+    row, col = peak.max(axis=1, initial=0.0), peak.max(axis=0, initial=0.0)
+    floor = 1e-8 * np.sqrt(np.outer(row, col))
+    scale = np.maximum(peak, np.maximum(floor, 1e-300))
+    err = np.abs(H - ref) / scale[None]
+    if not np.all(np.isfinite(err)):
+        err = np.where(np.isfinite(err), err, np.inf)
+    k, i, j = np.unravel_index(int(np.argmax(err)), err.shape) if err.size else (0, 0, 0)
+    e = float(err[k, i, j]) if err.size else 0.0
+    at = f"{sys_.outputs[i]}/{sys_.inputs[j]}" if err.size else ""
+    return Verification(f"direct solve of '{stack.name}'", e, float(f[k]) if err.size else float("nan"), at,
+                        float(tolerance), float(band.fmin_hz), float(band.fmax_hz), int(len(f)),
+                        bool(e <= tolerance))
+
+
+def _realize_exact(stack: Stack) -> DescriptorSystem:
+    """The exact realization of a stack of constant, viscous, four-pole and rational springs."""
     asm = assemble(stack)
     offsets = dof_offsets(stack)
     n = stack.n_dofs
