@@ -27,7 +27,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from elastomers.fitting import FitResult, _errors
+from elastomers.fitting import FitResult, _errors, fit_stiffness
 from elastomers.maxwell import maxwell_fit
 from elastomers.models import Constant, FourPole, FrequencyTable
 from elastomers.passivity import check, enforce
@@ -39,8 +39,11 @@ from .model import Axis, Stack
 
 #: default target of the storage and the loss at the modal frequencies (relative to each)
 MODAL_TARGET = 0.02
-#: weight of a modal frequency against a point of the band grid
-MODAL_WEIGHT = 300.0
+#: total weight of the modal frequencies against that of the band grid (shared among the modes,
+#: so that a stack with many modes still has its band fitted)
+MODAL_WEIGHT = 3.0
+#: target of the max relative error over the whole band (data; a flat loss gets 1.5 x its floor)
+BAND_TARGET = 0.05
 #: points per decade of the fit grid
 PER_DECADE = 12
 #: enforcing passivity (an optimisation) is tried only up to this order; above it a
@@ -226,7 +229,8 @@ def _target(axis: Axis, band: StackBand):
     K = m.at(f) * (1 + 1j * axis.loss_factor)
     if axis.loss_factor:
         what += f" x (1 + {axis.loss_factor:g} i)"
-    w = np.where(np.isin(f, np.asarray(band.modal_hz, float)), MODAL_WEIGHT, 1.0)
+    modal = np.isin(f, np.asarray(band.modal_hz, float))
+    w = np.where(modal, max(1.0, MODAL_WEIGHT * (~modal).sum() / max(modal.sum(), 1)), 1.0)
     return f, K, w, what
 
 
@@ -258,6 +262,8 @@ class _Judged:
     dc: float
     dc_error: float
     ok_dc: bool
+    band_error: float
+    ok_band: bool
 
     def score(self):
         """What the target is judged on: the larger modal error."""
@@ -268,7 +274,7 @@ class _Judged:
         return self.storage + self.loss if np.isfinite(self.storage) else 0.0
 
 
-def _judge(model, rep, cost, fm, Km, dc_ref, dc_tol):
+def _judge(model, rep, cost, fm, Km, dc_ref, dc_tol, f, K, band_tol):
     if len(fm):
         H = model.at(fm)
         storage = float(np.max(np.abs(H.real - Km.real) / np.maximum(np.abs(Km.real), 1e-300)))
@@ -277,20 +283,38 @@ def _judge(model, rep, cost, fm, Km, dc_ref, dc_tol):
         storage = loss = float("nan")
     dc = float(np.real(model.dc()))
     dc_err = abs(dc - dc_ref) / max(abs(dc_ref), 1e-300)
-    return _Judged(model, rep, cost, storage, loss, dc, dc_err, dc > 0 and dc_err <= dc_tol)
+    band_err = float(np.max(np.abs(model.at(f) - K) / np.abs(K)))
+    return _Judged(model, rep, cost, storage, loss, dc, dc_err, dc > 0 and dc_err <= dc_tol, band_err,
+                   band_err <= band_tol)
 
 
-def _fit_one(f, K, w, band: StackBand, *, order, tol, method, max_order):
+def _key(j, target, band_tol, flat=True):
+    """Order of preference: a sane DC, then the smaller of the worst error in units of its
+    target (storage and loss at the modes, the band)."""
+    return (j.ok_dc, -_badness(j, target, band_tol, flat))
+
+
+def _badness(j, target, band_tol, flat=True):
+    """The worst error in units of its target (storage and loss at the modes, the band)."""
+    return max(j.score() / target, j.band_error / band_tol)
+
+
+def _fit_one(f, K, w, band: StackBand, *, order, tol, method, max_order, flat):
     """Lowest order whose storage and loss at the modal frequencies are within the target
     (and DC sane, passive, stable); else the best such fit, marked not met."""
     target = MODAL_TARGET if tol is None else float(tol)
     fm = np.asarray(band.modal_hz, float)
     Km = K[np.searchsorted(f, fm)]          # the modal frequencies are fit points
-    weights = np.array([w / np.maximum(np.abs(K.real), 1e-300), w / _loss_scale(K)])
+    # a flat loss: storage and loss each relative to itself; data (tables): both relative to |K|
+    weights = (np.array([w / np.maximum(np.abs(K.real), 1e-300), w / _loss_scale(K)]) if flat
+               else np.array([w / np.abs(K), w / np.abs(K)]))
     i0 = int(np.argmin(f))
     dc_ref = float(K[i0].real)
     tan_d = float(abs(K[i0].imag) / max(abs(K[i0].real), 1e-300))
     dc_tol = 0.1 + 2 / np.pi * tan_d * np.log(100.0)   # two decades of relaxation below the band
+    # over the whole band: what a causal model can do there (the floor of a flat loss over
+    # the band, 5 % for data such as tables)
+    band_tol = max(BAND_TARGET, 1.5 * causality_floor(f, K)) if flat else BAND_TARGET
     orders = [order] if order else range(1, max_order + 1)
     best = None
     stale = 0
@@ -310,13 +334,22 @@ def _fit_one(f, K, w, band: StackBand, *, order, tol, method, max_order):
                     continue
                 if not rep.passive:
                     continue
-            j = _judge(cand, rep, cost, fm, Km, dc_ref, dc_tol)
-            if best is None or (j.ok_dc, j.score() <= target, -j.rank()) > (best.ok_dc, best.score() <= target, -best.rank()):
+            j = _judge(cand, rep, cost, fm, Km, dc_ref, dc_tol, f, K, band_tol)
+            if best is None or _key(j, target, band_tol, flat) > _key(best, target, band_tol, flat):
                 best = j
-        if best is not None and best.ok_dc and best.score() <= target and not order:
+        if best is not None and best.ok_dc and _badness(best, target, band_tol, flat) <= 1 and not order:
             break
+        if n == orders[-1] and not order and not flat:
+            # data (tables): also the unweighted band fit of elastomers.fitting (passivity
+            # enforced at every order), judged alike
+            plain = fit_stiffness(f, K, tol=BAND_TARGET, method=method, max_order=max_order)
+            if plain.passive and plain.stable:
+                j = _judge(plain.model, plain.passivity, plain.passivity_cost, fm, Km, dc_ref, dc_tol, f, K,
+                           band_tol)
+                if _key(j, target, band_tol, flat) > _key(best, target, band_tol, flat):
+                    best = j
         stale = stale + 1 if best is before else 0
-        if stale >= PATIENCE:
+        if stale >= PATIENCE and (order or flat):
             break
     if best is None:
         raise StackError(f"no passive stable fit of order {'<= ' + str(max_order) if not order else order} "
@@ -385,16 +418,19 @@ def fit_springs(stack: Stack, *, order: int | None = None, tol: float | None = N
 
 def _spring_fit(axis: Axis, sb: StackBand, *, order, tol, method, max_order) -> SpringFit:
     f, K, w, what = _target(axis, sb)
-    j, target, dc_tol, Km = _fit_one(f, K, w, sb, order=order, tol=tol, method=method, max_order=max_order)
+    flat = isinstance(axis.stiffness, Constant)
+    j, target, dc_tol, Km = _fit_one(f, K, w, sb, order=order, tol=tol, method=method, max_order=max_order,
+                                     flat=flat)
     errs = _errors(j.model, f, K)
     res = FitResult(j.model, j.model.order, "vector-fitting" if method == "vf" else "maxwell", "both", f, K,
                     *errs, j.model.stable, j.report.passive, j.report, j.cost)
     fm = np.asarray(sb.modal_hz, float)
-    flat = not isinstance(axis.stiffness, FrequencyTable) and isinstance(axis.stiffness, Constant)
     floor = causality_floor(fm, Km) if len(fm) and flat else 0.0
     notes = []
     score = j.score()
-    met = j.ok_dc and score <= target
+    met = j.ok_dc and j.ok_band and score <= target
+    if not j.ok_band:
+        notes.append(f"max error {j.band_error:.1%} over the band {f[0]:.3g}-{f[-1]:.3g} Hz")
     if not j.ok_dc:
         notes.append(f"DC stiffness {j.dc:.4g} is {j.dc_error:.1%} from the storage {K[0].real:.4g} at "
                      f"{f[0]:.3g} Hz (allowed {dc_tol:.1%})")

@@ -47,14 +47,18 @@ def _analysis_sections(stack, frf, tmp, out, figures, tol):
     from reduction.balanced import balanced_truncation
     from reduction.norms import sigma
 
-    from .fitted import fit_springs
+    import warnings
+
     from .noise import noise_budget
     from .plots import hsv_plot, noise_plot, reduced_bode, sigma_plot
-    from .realization import realize
+    from .realization import RealizationWarning, realize
 
     parts = []
     f = frf.freq_hz
-    sys_ = realize(fit_springs(stack)[0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RealizationWarning)     # shown in the report instead
+        sys_ = realize(stack)
+    check = _check_line(sys_.verification)
     res = balanced_truncation(sys_, tol=tol, method="matchdc")
     blocks = [_figure(tmp, out, figures, "reduction-hsv.png", hsv_plot(res), "Hankel singular values",
                       f"Hankel singular values of the {res.full_order}-state realization; {res.order} kept")]
@@ -63,11 +67,17 @@ def _analysis_sections(stack, frf, tmp, out, figures, tol):
     Hr = res.reduced.freqresp(f)
     red = np.stack([Hr[:, res.reduced.outputs.index(stack.resolve_tf(n).sensor),
                        res.reduced.inputs.index(stack.resolve_tf(n).excitation)] for n in names], axis=1)
+    ver = sys_.verification
+    title = f"{stack.name}: direct solve vs order {res.order}"
+    if ver is not None and not ver.ok:
+        title += (f"\nWARNING: the {res.full_order}-state realization it reduces is off by {ver.max_error:.3g} "
+                  f"of the peak ({ver.at} at {ver.at_hz:.3g} Hz)")
     blocks.append(_figure(tmp, out, figures, "reduction-bode.png",
-                          reduced_bode(f, full, red, names, title=f"{stack.name}: direct solve vs order {res.order}"),
-                          "reduced vs full", "direct solve (full) against the reduced model"))
+                          reduced_bode(f, full, red, names, title=title),
+                          "reduced vs full", "direct solve (full) against the reduced model; " + check))
     parts.append(f"<h2>Reduced model (balanced truncation matching DC, tolerance {tol:g} of the H-infinity "
                  "norm: the error is absolute, so small TFs need a small tolerance)</h2>"
+                 f"<p class=\"check\">Realization check: {html.escape(check)}</p>"
                  f"<p>Order {res.order} of {res.full_order}; a-priori bound {res.bound:.4g}, achieved "
                  f"H-infinity error {res.achieved_error:.4g} (all inputs to all outputs, SI units).</p>"
                  + "\n".join(blocks))
@@ -90,6 +100,16 @@ def _analysis_sections(stack, frf, tmp, out, figures, tol):
                            "ground DOF, 0.1-10 Hz"))
         parts.append("<h2>Worst case and ground-noise budget</h2>" + "\n".join(sig))
     return "\n".join(parts)
+
+
+def _check_line(ver) -> str:
+    """One line: how far the realization is from the direct solve, and where."""
+    if ver is None:
+        return "not checked"
+    verdict = "within" if ver.ok else "ABOVE"
+    return (f"the {ver.n_points}-point check over {ver.fmin_hz:.3g}-{ver.fmax_hz:.3g} Hz differs from the direct "
+            f"solve by at most {ver.max_error:.3g} of the TF's peak ({ver.at} at {ver.at_hz:.4g} Hz), "
+            f"{verdict} the tolerance {ver.tolerance:.3g}")
 
 
 def _diagnosis_section(stack, data, tmp, out, figures):
