@@ -73,6 +73,16 @@ class ReductionResult:
         Whether ``achieved_error <= bound`` is a theorem (False for a band).
     polynomial_order : int
         Size of the exactly kept polynomial part (0 for proper systems).
+    reason : str
+        Why ``bound_guaranteed`` is False ("" when it is True): the achieved error exceeds
+        the bound, the bound is below the round-off floor, or the margin between bound and
+        achieved error is below the round-off floor plus the bound's uncertainty.
+    roundoff_floor : float
+        ``eps * n * ||G||_inf * ||W|| ||T||`` (``W, T`` the balancing projection): errors
+        below it are not resolved in floating point.
+    bound_uncertainty : float
+        ``2 sum |sigma_i - sigma_i'|`` over the discarded values, ``sigma'`` computed again in
+        coordinates turned by a Householder reflection: the rounding in the bound.
     variant : str
         ``"square-root"``; for a band ``"gawronski-juang"`` (exact band Gramians) or, when
         that truncation came out unstable, ``"gugercin-antoulas"`` (stability-preserving).
@@ -91,11 +101,17 @@ class ReductionResult:
     bound_guaranteed: bool = True
     polynomial_order: int = 0
     variant: str = "square-root"
+    reason: str = ""
+    roundoff_floor: float = 0.0
+    bound_uncertainty: float = 0.0
 
     def to_json(self) -> dict:
         out = {"order": self.order, "full_order": self.full_order, "hsv": [float(x) for x in self.hsv],
                "bound": self.bound, "achieved_error": self.achieved_error, "method": self.method,
-               "bound_guaranteed": self.bound_guaranteed}
+               "bound_guaranteed": self.bound_guaranteed, "roundoff_floor": self.roundoff_floor,
+               "bound_uncertainty": self.bound_uncertainty}
+        if not self.bound_guaranteed:
+            out["reason"] = self.reason
         if self.band is not None:
             out["band_hz"] = [float(x) for x in self.band]
             out["band_error"] = self.band_error
@@ -301,9 +317,8 @@ def balanced_truncation(sys_: DescriptorSystem, order: int | None = None, tol: f
         if not 0 < band[0] < band[1] < np.inf:
             raise ValueError(f"band must be 0 < fmin < fmax, got {band}")
     std, poly, gone = _proper(sys_)
-    A = np.linalg.solve(std.E, std.A)
-    B = np.linalg.solve(std.E, std.B)
-    C, D = np.array(std.C), np.array(std.D)
+    A, B, C = _scaled(np.linalg.solve(std.E, std.A), np.linalg.solve(std.E, std.B), np.array(std.C))
+    D = np.array(std.D)
     lam, V = np.linalg.eig(A)
     _check_stable(lam)
     condV = np.linalg.cond(V)
@@ -311,24 +326,24 @@ def balanced_truncation(sys_: DescriptorSystem, order: int | None = None, tol: f
     Wm = np.linalg.inv(V) if modal_ok else None
     full_modal = _Modal(parts=(lam, C @ V, Wm @ B, D)) if modal_ok else None
     T, Zs = scipy.linalg.schur(A, output="real")
-    norm = hinf_norm(std, modal=full_modal, band=band)[0] if order is None else None
     if order is None and tol is None:
         raise ValueError("give an order or a tolerance")
+    norm = hinf_norm(std, modal=full_modal, band=band)[0]
     variant = "square-root"
     if band is None:
         LP, LQ = _hammarling(T, Zs, B, "T"), _hammarling(T, Zs, C, "N")
-        red, hsv, r = _project(A, B, C, D, LP, LQ, order, tol, norm, method, std)
+        red, hsv, r, proj = _project(A, B, C, D, LP, LQ, order, tol, norm, method, std)
     else:
         if not modal_ok:
             raise ReductionError(f"frequency-limited truncation needs diagonalizable A (eigenvector condition {condV:.2g})")
         bw = (2 * np.pi * band[0], 2 * np.pi * band[1])
         # observability: the same integral for the dual system (A^T, C^T), eigenvectors W^T
         LP, LQ = _band_factor(lam, V, Wm, B, bw), _band_factor(lam, Wm.T, V.T, C.T, bw)
-        red, hsv, r = _project(A, B, C, D, LP, LQ, order, tol, norm, method, std)
+        red, hsv, r, proj = _project(A, B, C, D, LP, LQ, order, tol, norm, method, std)
         variant = "gawronski-juang"
         if not np.all(np.linalg.eigvals(red.A).real < 0):
             LP, LQ = _band_factors_stable(A, T, Zs, lam, V, Wm, B, C, bw)
-            red, hsv, r = _project(A, B, C, D, LP, LQ, order, tol, norm, method, std)
+            red, hsv, r, proj = _project(A, B, C, D, LP, LQ, order, tol, norm, method, std)
             variant = "gugercin-antoulas"
     lam_r, V_r = np.linalg.eig(red.A)
     if not np.all(lam_r.real < 0):
@@ -340,18 +355,111 @@ def balanced_truncation(sys_: DescriptorSystem, order: int | None = None, tol: f
     if modal_ok and np.linalg.cond(V_r) < 1e8:
         modal = full_modal.combined(_Modal(parts=(lam_r, red.C @ V_r, np.linalg.solve(V_r, red.B), red.D)))
     err_sys = error_system(std, red)
-    achieved = hinf_norm(err_sys, modal=modal, exact=exact)[0]
+    achieved, f_peak = hinf_norm(err_sys, modal=modal, exact=exact)
+    n = A.shape[0]
+    floor = _roundoff_floor(red, f_peak, *_projection_rounding(A, B, C, proj), n * _EPS * norm)
     band_err = hinf_norm(err_sys, modal=modal, exact=exact, band=band)[0] if band is not None else achieved
     if poly is not None:        # the polynomial part is kept exactly
         red = DescriptorSystem(scipy.linalg.block_diag(red.E, poly.E), scipy.linalg.block_diag(red.A, poly.A),
                                np.vstack([red.B, poly.B]), np.hstack([red.C, poly.C]), red.D,
                                list(red.states) + list(poly.states), red.inputs, red.outputs)
+    unc = 0.0
+    if band is None:
+        unc = float(2 * np.abs(_hsv_perturbed(A, B, C)[r:] - hsv[r:]).sum())
+        reason = _bound_reason(bound, float(achieved), floor, unc)
+    else:
+        reason = ("frequency-limited truncation: 2 x the discarded band Hankel singular values "
+                  "is not a bound on the error")
     return ReductionResult(red, hsv, r, sys_.order, bound, float(achieved), method, gone, band,
-                           float(band_err), band is None, 0 if poly is None else poly.order, variant)
+                           float(band_err), not reason, 0 if poly is None else poly.order, variant,
+                           reason, floor, unc)
+
+
+_EPS = np.finfo(float).eps
+
+
+def _scaled(A, B, C):
+    """The state coordinates scaled, ``x = S x_s`` with ``S`` diagonal (powers of 2, so exact),
+    by LAPACK's balancing of ``A`` (rows and columns of equal norm): a 1e6 kg body on soft
+    pads has velocity and position rows of ``E^-1 A`` 1e6 apart. The transfer function and
+    the Hankel singular values are unchanged; the Schur form, the Gramian factors and the
+    balancing projection are computed on better scaled numbers."""
+    if not A.size:
+        return A, B, C
+    _, (s, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    return A * s[None, :] / s[:, None], B / s[:, None], C * s[None, :]
+
+
+def _roundoff_floor(red, f_peak, dA, dB, dC, g_floor):
+    """The error that rounding alone puts into the reduced model, to first order: its
+    matrices ``W^T A T``, ``W^T B``, ``C T`` are wrong elementwise by up to ``dA, dB, dC``
+    (``n eps |W|^T |A| |T|`` etc.), which moves ``G_r(i w)`` by
+    ``|C_r R| dA |R B_r| + |C_r R| dB + dC |R B_r|`` (``R = (i w - A_r)^-1``, large at lightly
+    damped poles); taken at the error's peak and at every pole of ``G_r``, never below
+    ``g_floor`` (``n eps ||G||_inf``)."""
+    w = np.abs(np.linalg.eigvals(red.A).imag) if red.order else np.zeros(0)
+    if np.isfinite(f_peak):
+        w = np.append(w, 2 * np.pi * f_peak)
+    worst = 0.0
+    I = np.eye(red.order)
+    for wk in np.unique(w):
+        M = 1j * wk * I - red.A
+        try:
+            RB = np.abs(np.linalg.solve(M, red.B))
+            CR = np.abs(np.linalg.solve(M.T, red.C.T).T)
+        except np.linalg.LinAlgError:
+            return np.inf
+        worst = max(worst, np.linalg.norm(CR @ dA @ RB + CR @ dB + dC @ RB, 2))
+    return float(max(worst, g_floor))
+
+
+def _projection_rounding(A, B, C, proj):
+    """Elementwise rounding bounds ``(dA, dB, dC)`` of ``W^T A T``, ``W^T B``, ``C T``:
+    ``n eps |W|^T |A| |T|`` etc. (for ``matchdc`` those of the balanced matrices before the
+    residualization, which is taken as exact)."""
+    W, T = np.abs(proj[0]), np.abs(proj[1])
+    c = A.shape[0] * _EPS
+    return c * (W.T @ np.abs(A) @ T), c * (W.T @ np.abs(B)), c * (np.abs(C) @ T)
+
+
+def _hsv_perturbed(A, B, C):
+    """The Hankel singular values computed again in coordinates turned by one Householder
+    reflection ``H = I - 2 v v^T`` (``v`` the normalised ones vector): the same numbers in
+    exact arithmetic, so their difference from the first computation measures the
+    rounding the Schur form and Hammarling's method carry into them (large when
+    ``sep(A, -A^T)`` is tiny: lightly damped poles, nearly uncontrollable modes)."""
+    n = A.shape[0]
+    v = np.full(n, 1 / np.sqrt(n))
+
+    def h(X):                                   # H @ X
+        return X - 2 * np.outer(v, v @ X)
+
+    Ah = h(h(A).T).T
+    T, Z = scipy.linalg.schur(Ah, output="real")
+    LP, LQ = _hammarling(T, Z, h(B), "T"), _hammarling(T, Z, h(C.T).T, "N")
+    hsv = np.linalg.svd(LQ.T @ LP, compute_uv=False)
+    return np.concatenate([hsv, np.zeros(max(n - len(hsv), 0))])[:n]
+
+
+def _bound_reason(bound, achieved, floor, unc):
+    """Why ``achieved_error <= bound`` cannot be claimed ("" when it can): the computed error
+    exceeds it, it lies below the round-off floor, or the margin between them is smaller
+    than the numerical uncertainty of both (round-off floor plus the bound's uncertainty)."""
+    if not achieved <= bound:
+        return f"the achieved error {achieved:.6g} exceeds the bound {bound:.6g} (by {achieved - bound:.3g})"
+    if bound < floor:
+        return (f"the bound {bound:.4g} is below the round-off floor {floor:.4g} "
+                "(eps * n * ||G||_inf * ||W|| ||T|| of the balancing projection)")
+    if bound - achieved < floor + unc:
+        return (f"the margin bound - achieved error = {bound - achieved:.4g} is below the numerical "
+                f"uncertainty {floor + unc:.4g} (round-off floor {floor:.4g}; the bound's uncertainty "
+                f"{unc:.4g}: 2 x the change of the discarded Hankel singular values in rotated coordinates)")
+    return ""
 
 
 def _project(A, B, C, D, LP, LQ, order, tol, norm, method, std):
-    """Square-root projection on the Gramian factors: (reduced system, HSVs, order)."""
+    """Square-root projection on the Gramian factors: (reduced system, HSVs, order, and
+    the projection ``(W, T)`` of the kept states)."""
     U, hsv, Vt = np.linalg.svd(LQ.T @ LP, full_matrices=False)
     n = A.shape[0]
     hsv = np.concatenate([hsv, np.zeros(max(n - len(hsv), 0))])[:n]
@@ -377,4 +485,4 @@ def _project(A, B, C, D, LP, LQ, order, tol, norm, method, std):
     else:
         Ar, Br, Cr, Dr = Ab[:order, :order], Bb[:order], Cb[:, :order], D
     red = DescriptorSystem(np.eye(order), Ar, Br, Cr, Dr, [f"z{i}" for i in range(order)], std.inputs, std.outputs)
-    return red, hsv, order
+    return red, hsv, order, (Wp[:, :order], Tp[:, :order])

@@ -219,7 +219,7 @@ def test_an_unstable_band_truncation_falls_back_to_the_stable_variant(cubes):
     lam, V = np.linalg.eig(A)
     W = np.linalg.inv(V)
     bw = (2 * np.pi * 5, 2 * np.pi * 50)
-    red, _, _ = _project(A, np.linalg.solve(cubes.E, cubes.B), cubes.C, cubes.D,
+    red, _, _, _ = _project(A, np.linalg.solve(cubes.E, cubes.B), cubes.C, cubes.D,
                          _band_factor(lam, V, W, np.linalg.solve(cubes.E, cubes.B), bw),
                          _band_factor(lam, W.T, V.T, cubes.C.T, bw), 17, None, None, "truncate", cubes)
     assert not red.is_stable()
