@@ -98,7 +98,7 @@ class ReductionResult:
     eliminated: tuple = ()
     band: tuple | None = None
     band_error: float = float("nan")
-    bound_guaranteed: bool = True
+    bound_guaranteed: bool = False
     polynomial_order: int = 0
     variant: str = "square-root"
     reason: str = ""

@@ -698,6 +698,8 @@ class DesignResult:
     closed_loop : DescriptorSystem
         The full-order closed loop (inputs w and sensor noise; outputs z and forces).
     stable_on_full_model, stable_on_reduced_model : bool
+        Every finite pole of the full (reduced) closed loop in the open left half plane,
+        computed from the poles of ``closed_loop`` (of the reduced plant with the controller).
     design_time_s : float
         The IPOPT solves and their set-up (not the reduction or the verification).
     reduction_time_s : float
@@ -939,9 +941,10 @@ def design(stack, spec: ControlSpec, *, order: int | None = None, verbose: bool 
                 best = _Candidate(K_w, x_warm, warm, 0, cl_w, _stable(closed_loop(red, K_w, nw, nz))[0],
                                   _stable(cl_w)[1])
                 gamma_full = warm_full
-    K, cl, ok_red, pmax, rounds = best.controller, best.closed_loop, best.stable_reduced, best.max_pole_real, \
-        best.rounds
-    ok_full = True
+    K, cl, ok_red, rounds = best.controller, best.closed_loop, best.stable_reduced, best.rounds
+    # checked on the returned full closed loop itself (the search accepts only stable ones,
+    # but the field is a computation, not that promise)
+    ok_full, pmax = _stable(cl)
     Kf = K.response(f)
     m_red = metrics(f, loop_responses(P, Kf, nw, nz), spec, plant)
     fv = np.geomspace(spec.f_min, spec.f_max, verify_points)

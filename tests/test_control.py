@@ -310,6 +310,12 @@ def test_state_space_design_starts_from_filters_and_stays_stable():
     assert d["stable_on_full_model"] is True
     poles = res.closed_loop.poles()
     assert np.all(poles[np.isfinite(poles)].real < 0)
+    # the flag and max_pole_real are computed from this closed loop's poles
+    assert d["max_pole_real"] == pytest.approx(float(poles[np.isfinite(poles)].real.max()), rel=1e-6)
+    from ssstack.control import design_plants
+    red = design_plants(load("active-40m"), spec)[2]
+    rp = closed_loop(red, res.controller, res.plant.n_w, res.plant.n_z).poles()
+    assert d["stable_on_reduced_model"] is bool(np.all(rp[np.isfinite(rp)].real < 0))
     assert np.isfinite(d["warm_start_gamma_grid"])
     assert d["gamma_grid_reduced"] <= d["warm_start_gamma_grid"] * (1 + 1e-9)
     assert d["gamma"] <= d["warm_start_gamma"] * (1 + 1e-9)        # and never worse on the full model
