@@ -28,6 +28,14 @@ right-hand sides of the band Lyapunov equations replaced by their absolute value
 result says which. The a-priori bound then is not guaranteed (it is reported with
 ``bound_guaranteed = False``), and the achieved error is given both over the band and over
 all frequencies; a reduced model that is not stable is an error, never a result.
+
+In floating point the bound is only as good as the rounding of the reduced model, which
+near lightly damped poles is large (a relative ``eps`` in ``A`` moves a peak of damping
+``zeta`` by about ``eps / zeta`` of itself): ``bound_guaranteed`` is computed — the achieved
+error must not exceed the bound, the bound must lie above the round-off floor, and the
+margin between them must exceed that floor plus the bound's own uncertainty (the discarded
+Hankel singular values recomputed in rotated coordinates); ``reason`` says which failed.
+The state coordinates are scaled (LAPACK balancing) before the Gramians.
 """
 
 from __future__ import annotations
@@ -70,7 +78,8 @@ class ReductionResult:
     band_error : float
         ``sup sigma_max(G - G_r)`` over the band (equal to ``achieved_error`` without a band).
     bound_guaranteed : bool
-        Whether ``achieved_error <= bound`` is a theorem (False for a band).
+        Whether ``achieved_error <= bound`` is claimed: computed, never assumed — False for a
+        band, and whenever the checks named in ``reason`` fail.
     polynomial_order : int
         Size of the exactly kept polynomial part (0 for proper systems).
     reason : str
@@ -78,8 +87,9 @@ class ReductionResult:
         the bound, the bound is below the round-off floor, or the margin between bound and
         achieved error is below the round-off floor plus the bound's uncertainty.
     roundoff_floor : float
-        ``eps * n * ||G||_inf * ||W|| ||T||`` (``W, T`` the balancing projection): errors
-        below it are not resolved in floating point.
+        First-order estimate of the error rounding alone puts into ``G_r`` (the reduced
+        matrices' elementwise rounding bounds through ``|C_r R| dA |R B_r|``, ``R`` the
+        resolvent at the error's peak and the reduced poles); never below ``n eps ||G||``.
     bound_uncertainty : float
         ``2 sum |sigma_i - sigma_i'|`` over the discarded values, ``sigma'`` computed again in
         coordinates turned by a Householder reflection: the rounding in the bound.

@@ -375,7 +375,8 @@ def run(argv=None) -> int:
                           f"over all frequencies{wrote}")
                 else:
                     print(f"{stack.name}: order {res.order} of {res.full_order} ({res.method}); bound {res.bound:.4g}, "
-                          f"achieved H-infinity error {res.achieved_error:.4g}{wrote}")
+                          f"achieved H-infinity error {res.achieved_error:.4g}{wrote}"
+                          + ("" if res.bound_guaranteed else f"; bound not guaranteed: {res.reason}"))
             return 0
         from reduction.norms import sigma
 

@@ -127,6 +127,9 @@ def test_error_within_bound_on_every_bundled_example(name):
     res = balanced_truncation(sys_, tol=0.01)
     assert res.achieved_error <= res.bound * (1 + 1e-8)
     assert res.bound <= 0.01 * hinf_norm(sys_)[0] and res.reduced.is_stable()
+    # well-damped stacks keep the claim, and its margin exceeds the computed uncertainty
+    assert res.bound_guaranteed and res.reason == "", res.reason
+    assert res.bound - res.achieved_error >= res.roundoff_floor + res.bound_uncertainty
 
 
 def test_hammarling_factors_solve_the_lyapunov_equations():
