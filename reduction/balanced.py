@@ -338,7 +338,7 @@ def balanced_truncation(sys_: DescriptorSystem, order: int | None = None, tol: f
     T, Zs = scipy.linalg.schur(A, output="real")
     if order is None and tol is None:
         raise ValueError("give an order or a tolerance")
-    norm = hinf_norm(std, modal=full_modal, band=band)[0]
+    norm = hinf_norm(std, modal=full_modal, band=band)[0] if order is None else None
     variant = "square-root"
     if band is None:
         LP, LQ = _hammarling(T, Zs, B, "T"), _hammarling(T, Zs, C, "N")
@@ -367,7 +367,8 @@ def balanced_truncation(sys_: DescriptorSystem, order: int | None = None, tol: f
     err_sys = error_system(std, red)
     achieved, f_peak = hinf_norm(err_sys, modal=modal, exact=exact)
     n = A.shape[0]
-    floor = _roundoff_floor(red, f_peak, *_projection_rounding(A, B, C, proj), n * _EPS * norm)
+    g_low = norm if norm is not None else max(hsv[0] if len(hsv) else 0.0, np.linalg.norm(D, 2) if D.size else 0.0)
+    floor = _roundoff_floor(red, f_peak, *_projection_rounding(A, B, C, proj), n * _EPS * g_low)
     band_err = hinf_norm(err_sys, modal=modal, exact=exact, band=band)[0] if band is not None else achieved
     if poly is not None:        # the polynomial part is kept exactly
         red = DescriptorSystem(scipy.linalg.block_diag(red.E, poly.E), scipy.linalg.block_diag(red.A, poly.A),
@@ -406,7 +407,8 @@ def _roundoff_floor(red, f_peak, dA, dB, dC, g_floor):
     (``n eps |W|^T |A| |T|`` etc.), which moves ``G_r(i w)`` by
     ``|C_r R| dA |R B_r| + |C_r R| dB + dC |R B_r|`` (``R = (i w - A_r)^-1``, large at lightly
     damped poles); taken at the error's peak and at every pole of ``G_r``, never below
-    ``g_floor`` (``n eps ||G||_inf``)."""
+    ``g_floor`` (``n eps ||G||_inf``, or ``n eps max(sigma_1, ||D||)`` when the norm was not
+    computed: ``sigma_1 <= ||G||_inf``)."""
     w = np.abs(np.linalg.eigvals(red.A).imag) if red.order else np.zeros(0)
     if np.isfinite(f_peak):
         w = np.append(w, 2 * np.pi * f_peak)
