@@ -92,7 +92,8 @@ class ReductionResult:
         resolvent at the error's peak and the reduced poles); never below ``n eps ||G||``.
     bound_uncertainty : float
         ``2 sum |sigma_i - sigma_i'|`` over the discarded values, ``sigma'`` computed again in
-        coordinates turned by a Householder reflection: the rounding in the bound.
+        coordinates turned by a Householder reflection: the rounding in the bound (NaN, JSON
+        null, for a band).
     variant : str
         ``"square-root"``; for a band ``"gawronski-juang"`` (exact band Gramians) or, when
         that truncation came out unstable, ``"gugercin-antoulas"`` (stability-preserving).
@@ -113,13 +114,13 @@ class ReductionResult:
     variant: str = "square-root"
     reason: str = ""
     roundoff_floor: float = 0.0
-    bound_uncertainty: float = 0.0
+    bound_uncertainty: float = float("nan")
 
     def to_json(self) -> dict:
         out = {"order": self.order, "full_order": self.full_order, "hsv": [float(x) for x in self.hsv],
                "bound": self.bound, "achieved_error": self.achieved_error, "method": self.method,
                "bound_guaranteed": self.bound_guaranteed, "roundoff_floor": self.roundoff_floor,
-               "bound_uncertainty": self.bound_uncertainty}
+               "bound_uncertainty": self.bound_uncertainty if np.isfinite(self.bound_uncertainty) else None}
         if not self.bound_guaranteed:
             out["reason"] = self.reason
         if self.band is not None:
@@ -374,7 +375,7 @@ def balanced_truncation(sys_: DescriptorSystem, order: int | None = None, tol: f
         red = DescriptorSystem(scipy.linalg.block_diag(red.E, poly.E), scipy.linalg.block_diag(red.A, poly.A),
                                np.vstack([red.B, poly.B]), np.hstack([red.C, poly.C]), red.D,
                                list(red.states) + list(poly.states), red.inputs, red.outputs)
-    unc = 0.0
+    unc = float("nan")                  # not computed for a band: no claim to qualify
     if band is None:
         unc = float(2 * np.abs(_hsv_perturbed(A, B, C)[r:] - hsv[r:]).sum())
         reason = _bound_reason(bound, float(achieved), floor, unc)

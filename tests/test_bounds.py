@@ -79,6 +79,7 @@ def test_a_band_result_is_not_guaranteed_and_says_why():
     res = balanced_truncation(sys_, order=4, band=(2.0, 12.0))
     d = res.to_json()
     assert d["bound_guaranteed"] is False and "frequency-limited" in d["reason"]
+    assert d["bound_uncertainty"] is None and d["roundoff_floor"] > 0
 
 
 def test_a_well_conditioned_reduction_is_guaranteed_and_its_fields_are_computed():
