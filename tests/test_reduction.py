@@ -127,6 +127,9 @@ def test_error_within_bound_on_every_bundled_example(name):
     res = balanced_truncation(sys_, tol=0.01)
     assert res.achieved_error <= res.bound * (1 + 1e-8)
     assert res.bound <= 0.01 * hinf_norm(sys_)[0] and res.reduced.is_stable()
+    # well-damped stacks keep the claim, and its margin exceeds the computed uncertainty
+    assert res.bound_guaranteed and res.reason == "", res.reason
+    assert res.bound - res.achieved_error >= res.roundoff_floor + res.bound_uncertainty
 
 
 def test_hammarling_factors_solve_the_lyapunov_equations():
@@ -219,7 +222,7 @@ def test_an_unstable_band_truncation_falls_back_to_the_stable_variant(cubes):
     lam, V = np.linalg.eig(A)
     W = np.linalg.inv(V)
     bw = (2 * np.pi * 5, 2 * np.pi * 50)
-    red, _, _ = _project(A, np.linalg.solve(cubes.E, cubes.B), cubes.C, cubes.D,
+    red, _, _, _ = _project(A, np.linalg.solve(cubes.E, cubes.B), cubes.C, cubes.D,
                          _band_factor(lam, V, W, np.linalg.solve(cubes.E, cubes.B), bw),
                          _band_factor(lam, W.T, V.T, cubes.C.T, bw), 17, None, None, "truncate", cubes)
     assert not red.is_stable()
