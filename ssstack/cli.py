@@ -281,7 +281,7 @@ def run(argv=None) -> int:
 
         m = modes(stack, stiffness_at=args.at)
         if args.animate:
-            from .io_utils import atomic_directory
+            from .io_utils import check_directory, ensure_directory, save_figure
             from .plots import mode_animation, mode_shape_plot
             if args.animate == ["all"]:
                 which = list(range(1, len(m) + 1))
@@ -294,11 +294,13 @@ def run(argv=None) -> int:
                 if not 1 <= n <= len(m):
                     raise SsstackError(f"--animate: no mode {n} (modes 1..{len(m)})")
             import matplotlib.pyplot as plt
-            with atomic_directory(args.out) as tmp:
-                for n in which:
-                    mode_animation(stack, m, n - 1, tmp / f"mode-{n:02d}.gif")
-                    fig = mode_shape_plot(stack, m, n - 1)
-                    fig.savefig(tmp / f"mode-{n:02d}.png", dpi=100)
+            out = ensure_directory(check_directory(args.out))
+            for n in which:
+                mode_animation(stack, m, n - 1, out / f"mode-{n:02d}.gif")
+                fig = mode_shape_plot(stack, m, n - 1)
+                try:
+                    save_figure(fig, out / f"mode-{n:02d}.png", dpi=100)
+                finally:
                     plt.close(fig)
             print(f"wrote {len(which)} mode animation(s) to {args.out}", file=sys.stderr)
         if args.json:
@@ -327,7 +329,8 @@ def run(argv=None) -> int:
         fitted, fits = fit_springs(stack, order=args.fit_order, tol=args.fit_tol, method=args.fit_method)
         sys_ = realize(fitted)
         if args.out:
-            sys_.to_npz(args.out)
+            from .io_utils import save_npz
+            save_npz(sys_, args.out)
         info = {"stack": stack.name, "order": sys_.order, "internal_states": len(internal_states(sys_)),
                 "algebraic_states": len(sys_.algebraic_states), "stable": sys_.is_stable(),
                 "inputs": list(sys_.inputs), "outputs": list(sys_.outputs),
@@ -363,7 +366,8 @@ def run(argv=None) -> int:
             except ValueError as exc:
                 raise SsstackError(str(exc)) from None
             if args.out:
-                res.reduced.to_npz(args.out)
+                from .io_utils import save_npz
+                save_npz(res.reduced, args.out)
             if args.json:
                 print(json.dumps(res.to_json()))
             else:
@@ -510,6 +514,9 @@ def _control(args) -> int:
         spec = bundled_spec(args.spec or stack.name)
     else:
         spec = read_spec(args.spec)
+    if args.out:
+        from .io_utils import check_directory
+        check_directory(args.out)
     res = design(stack, spec, order=args.order, verbose=args.verbose)
     if args.out:
         write_design(res, args.out)

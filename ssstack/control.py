@@ -1012,14 +1012,14 @@ def _weighted_hinf(cl, spec, plant):
 
 
 def write_design(res: DesignResult, out) -> None:
-    """Write ``controller.npz``, ``closed_loop.npz`` (as ``ssstack ss``) and ``design.json`` to ``out``;
-    all or nothing."""
+    """Write ``controller.npz``, ``closed_loop.npz`` (as ``ssstack ss``) and ``design.json`` into
+    directory ``out`` (created if missing); each file whole, nothing else in ``out`` touched."""
     import json
-    from pathlib import Path
 
-    from .io_utils import atomic_directory
+    from .io_utils import ensure_directory, save_npz, write_text
 
-    with atomic_directory(Path(out)) as tmp:
-        res.controller.to_npz(tmp / "controller.npz")
-        res.closed_loop.to_npz(tmp / "closed_loop.npz")
-        (tmp / "design.json").write_text(json.dumps(res.to_json(), indent=1), encoding="utf-8")
+    text = json.dumps(res.to_json(), indent=1)
+    out = ensure_directory(out)
+    save_npz(res.controller, out / "controller.npz")
+    save_npz(res.closed_loop, out / "closed_loop.npz")
+    write_text(out / "design.json", text)

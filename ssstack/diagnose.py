@@ -832,33 +832,35 @@ def cand_str(c, x):
 
 
 def write_diagnosis(stack: Stack, data: MeasuredData, out, **kwargs):
-    """Diagnose and write into directory ``out`` (replaced whole): the extended stack file
+    """Diagnose and write into directory ``out`` (created if missing): the extended stack file
     ``<name>-extended.toml``, ``diagnosis.json`` and a comparison plot per TF (model, extended
-    model, data and residuals). Returns ``(Diagnosis, JSON dict)``."""
+    model, data and residuals). Each file is written whole; nothing else in ``out`` is touched.
+    Returns ``(Diagnosis, JSON dict)``."""
     import json
-    from pathlib import Path
 
     from .compare import compare
-    from .io_utils import atomic_directory
+    from .io_utils import check_directory, ensure_directory, save_figure, write_text
     from .measured import tf_unit
     from .stackfile import dumps
 
+    out = check_directory(out)
     res = diagnose(stack, data, **kwargs)
-    out = Path(out)
     ext_name = f"{stack.name}-extended.toml"
     info = res.to_json(str(out / ext_name))
     before, after = compare(stack, data), compare(res.extended, data)
     info["comparison_before"] = before.to_json()
     info["comparison_after"] = after.to_json()
-    with atomic_directory(out) as tmp:
-        (tmp / ext_name).write_text(dumps(res.extended), encoding="utf-8")
-        (tmp / "diagnosis.json").write_text(json.dumps(info, indent=1), encoding="utf-8")
-        import matplotlib.pyplot as plt
+    ensure_directory(out)
+    write_text(out / ext_name, dumps(res.extended))
+    write_text(out / "diagnosis.json", json.dumps(info, indent=1))
+    import matplotlib.pyplot as plt
 
-        from .plots import comparison_plot
-        for k, t in enumerate(data.tfs):
-            fig = comparison_plot(before.tf(t.name), after.tf(t.name), title=f"{stack.name}: {t.name}",
-                                  unit=tf_unit(stack, t.sensor, t.excitation))
-            fig.savefig(tmp / f"compare-{k + 1:02d}-{t.name.replace('/', '_')}.png", dpi=100)
+    from .plots import comparison_plot
+    for k, t in enumerate(data.tfs):
+        fig = comparison_plot(before.tf(t.name), after.tf(t.name), title=f"{stack.name}: {t.name}",
+                              unit=tf_unit(stack, t.sensor, t.excitation))
+        try:
+            save_figure(fig, out / f"compare-{k + 1:02d}-{t.name.replace('/', '_')}.png", dpi=100)
+        finally:
             plt.close(fig)
     return res, info

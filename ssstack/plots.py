@@ -289,13 +289,17 @@ def _mode_anim(stack, modes, k, *, amplitude=0.15, frames=24, figsize=(5, 4.6), 
 
 
 def mode_animation(stack, modes, k, path, *, amplitude=0.15, frames=24, fps=12):
-    """Write an animated GIF of mode ``k`` (0-based) to ``path`` (Pillow); returns the path."""
+    """Write an animated GIF of mode ``k`` (0-based) to ``path`` (Pillow, whole or not at all);
+    returns the path."""
     plt = _plt()
     from matplotlib.animation import PillowWriter
 
+    from .io_utils import atomic_path
+
     fig, anim = _mode_anim(stack, modes, k, amplitude=amplitude, frames=frames)
     try:
-        anim.save(str(path), writer=PillowWriter(fps=fps))
+        with atomic_path(path) as tmp:
+            anim.save(str(tmp), writer=PillowWriter(fps=fps))
     finally:
         plt.close(fig)
     return path

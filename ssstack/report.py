@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .io_utils import atomic_directory
+from .io_utils import check_directory, ensure_directory, write_bytes, write_text
 from .model import Stack
 from .modes import modes
 from .solve import frequency_response
@@ -36,7 +36,7 @@ def _png(fig) -> bytes:
 
 def _figure(tmp, out, figures, fname, fig, alt, caption):
     data = _png(fig)
-    (tmp / fname).write_bytes(data)
+    write_bytes(tmp / fname, data)
     figures.append(out / fname)
     return (f'<figure><img alt="{html.escape(alt)}" src="data:image/png;base64,'
             f'{base64.b64encode(data).decode()}"><figcaption>{html.escape(caption)}</figcaption></figure>')
@@ -154,41 +154,42 @@ def _fmt(v):
 
 def write_report(stack: Stack, out, *, fmin: float = 0.1, fmax: float = 1000.0, n: int = 600,
                  tol: float = 1e-4, data=None) -> Report:
-    """Write the report of ``stack`` into directory ``out`` (replaced whole, never partial).
+    """Write the report of ``stack`` into directory ``out`` (created if missing).
 
-    The page is self-contained (figures embedded); the PNGs are also written beside it.
+    The page is self-contained (figures embedded); the PNGs are also written beside it. Each
+    file is written whole (temporary file, then rename); nothing else in ``out`` is touched.
     """
+    out = check_directory(out)
     m = modes(stack)
     f = np.logspace(np.log10(fmin), np.log10(fmax), n)
     frf = frequency_response(stack, f)
     names = frf.names
-    out = Path(out)
     figures = []
-    with atomic_directory(out) as tmp:
-        blocks = []
-        for k, name in enumerate(names):
-            png = _png(frf.bode([name]))
-            fname = f"bode-{k + 1:02d}-{_safe(name)}.png"
-            (tmp / fname).write_bytes(png)
-            figures.append(out / fname)
-            blocks.append(f'<figure><img alt="Bode {html.escape(name)}" src="data:image/png;base64,'
-                          f'{base64.b64encode(png).decode()}"><figcaption>{html.escape(name)}'
-                          f' — {html.escape(_tf_text(stack, name))}</figcaption></figure>')
-        rows = "\n".join(
-            f"<tr><td>{i}</td><td>{r['frequency_hz']:.4g}</td><td>{r['damping_ratio']:.3g}</td>"
-            f"<td>{html.escape(r['label'])}</td></tr>" for i, r in enumerate(m.table(), 1))
-        notes = "".join(f"<li>{html.escape(s)}</li>" for s in stack.notes)
-        bodies = "".join(f"<tr><td>{html.escape(b.name)}</td><td>{b.mass:.4g}</td>"
-                         f"<td>{', '.join(f'{c * 1e3:.1f}' for c in b.cm)}</td></tr>" for b in stack.bodies)
-        shapes = _mode_shapes_section(stack, m, tmp, out, figures)
-        analysis = _analysis_sections(stack, frf, tmp, out, figures, tol)
-        if data is not None:
-            analysis += _diagnosis_section(stack, data, tmp, out, figures)
-        page = _PAGE.format(analysis=analysis, shapes=shapes,
-            name=html.escape(stack.name), description=html.escape(stack.description),
-            nb=len(stack.bodies), ns=len(stack.springs), rows=rows, figures="\n".join(blocks),
-            notes=notes or "<li>none</li>", bodies=bodies, fmin=fmin, fmax=fmax)
-        (tmp / "index.html").write_text(page, encoding="utf-8")
+    tmp = ensure_directory(out)
+    blocks = []
+    for k, name in enumerate(names):
+        png = _png(frf.bode([name]))
+        fname = f"bode-{k + 1:02d}-{_safe(name)}.png"
+        write_bytes(tmp / fname, png)
+        figures.append(out / fname)
+        blocks.append(f'<figure><img alt="Bode {html.escape(name)}" src="data:image/png;base64,'
+                      f'{base64.b64encode(png).decode()}"><figcaption>{html.escape(name)}'
+                      f' — {html.escape(_tf_text(stack, name))}</figcaption></figure>')
+    rows = "\n".join(
+        f"<tr><td>{i}</td><td>{r['frequency_hz']:.4g}</td><td>{r['damping_ratio']:.3g}</td>"
+        f"<td>{html.escape(r['label'])}</td></tr>" for i, r in enumerate(m.table(), 1))
+    notes = "".join(f"<li>{html.escape(s)}</li>" for s in stack.notes)
+    bodies = "".join(f"<tr><td>{html.escape(b.name)}</td><td>{b.mass:.4g}</td>"
+                     f"<td>{', '.join(f'{c * 1e3:.1f}' for c in b.cm)}</td></tr>" for b in stack.bodies)
+    shapes = _mode_shapes_section(stack, m, tmp, out, figures)
+    analysis = _analysis_sections(stack, frf, tmp, out, figures, tol)
+    if data is not None:
+        analysis += _diagnosis_section(stack, data, tmp, out, figures)
+    page = _PAGE.format(analysis=analysis, shapes=shapes,
+        name=html.escape(stack.name), description=html.escape(stack.description),
+        nb=len(stack.bodies), ns=len(stack.springs), rows=rows, figures="\n".join(blocks),
+        notes=notes or "<li>none</li>", bodies=bodies, fmin=fmin, fmax=fmax)
+    write_text(tmp / "index.html", page)
     return Report(out, out / "index.html", tuple(figures))
 
 
