@@ -94,6 +94,13 @@ def _errors(model, f, K):
     return float(e.max()), float(np.sqrt(np.mean(e ** 2))), float(er.max()), float(ei.max()), tuple(bands)
 
 
+def max_fit_order(n_freq: int) -> int:
+    """The most poles ``n_freq`` complex data can determine: ``2 n_freq`` real data for the
+    ``2 n + 2`` real unknowns of a rational model of ``n`` poles (poles, residues, constant and
+    ``s`` terms), so ``n <= n_freq - 1``."""
+    return max(n_freq - 1, 0)
+
+
 def fit_stiffness(f_hz, K, *, order: int | None = None, tol: float | None = None, method: str = "vf",
                   trust: str = "both", fmin: float | None = None, fmax: float | None = None,
                   max_order: int = 12) -> FitResult:
@@ -104,8 +111,9 @@ def fit_stiffness(f_hz, K, *, order: int | None = None, tol: float | None = None
     f_hz, K : arrays
         Frequencies (Hz, >= 0) and complex stiffness.
     order : int, optional
-        Number of poles. Default: the lowest order reaching ``tol`` (or 6 when
-        neither is given).
+        Number of poles, 1 to :func:`max_fit_order` of the points in the band (else
+        ``ValueError``). Default: the lowest order reaching ``tol`` (or 6, at most that
+        limit, when neither is given).
     tol : float, optional
         Target max relative error.
     method : {"vf", "maxwell"}
@@ -134,7 +142,12 @@ def fit_stiffness(f_hz, K, *, order: int | None = None, tol: float | None = None
     wre, wim = TRUST_WEIGHTS[trust]
     base = 1.0 / np.abs(K)
     weights = np.array([wre * base, wim * base])
-    orders = [order] if order else (range(1, max_order + 1) if tol else [6])
+    limit = max_fit_order(len(f))
+    if order is not None and not 1 <= order <= limit:
+        raise ValueError(f"order {order}: {len(f)} frequencies in the fit band support 1 to {limit} poles "
+                         f"(2 x {len(f)} real data for the 2 n + 2 real unknowns of n poles, n residues and "
+                         "the constant and s terms)")
+    orders = [order] if order else (range(1, min(max_order, limit) + 1) if tol else [min(6, limit)])
     best = None
     for n in orders:
         if method == "vf":

@@ -16,6 +16,17 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"ssstack: error: {message}\n")
 
 
+def _positive(text: str) -> float:
+    """An argparse type: a positive finite number."""
+    try:
+        x = float(text)
+    except ValueError:
+        x = float("nan")
+    if not (np.isfinite(x) and x > 0):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return x
+
+
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="ssstack", description="Seismic isolation stacks: modes, FRFs, reports.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -79,7 +90,7 @@ def _parser() -> argparse.ArgumentParser:
     nz.add_argument("--fmax", type=float, default=10.0)
     nz.add_argument("--n", type=int, default=300)
     nz.add_argument("--pendulum", metavar="SENSOR", help="add a test mass hung from this sensor's point")
-    nz.add_argument("--pendulum-length", type=float, default=1.0, help="m (default 1)")
+    nz.add_argument("--pendulum-length", type=_positive, default=1.0, help="m (default 1)")
     nz.add_argument("--out", metavar="FILE.csv")
     pd = sub.add_parser("pad", help="axial and shear stiffness of a bonded pad by finite elements")
     pd.add_argument("--shape", required=True, choices=("cylinder", "cone", "block", "pyramid"))
@@ -443,29 +454,28 @@ def run(argv=None) -> int:
 
 
 def _read_table(path: str, K0: float):
-    import csv
     import math
 
-    with open(path, newline="") as fh:
-        reader = csv.DictReader(fh)
-        cols = set(reader.fieldnames or ())
-        if {"freq_hz", "re", "im"} <= cols:
-            kind = "re"
-        elif {"freq_hz", "k1", "k2"} <= cols:
-            kind = "k"
-        else:
-            raise SsstackError(f"{path}: expected the columns freq_hz,re,im or freq_hz,k1,k2")
-        f, K = [], []
-        for line, row in enumerate(reader, start=2):
-            try:
-                a = float(row["freq_hz"])
-                b, c = (float(row["re"]), float(row["im"])) if kind == "re" else (float(row["k1"]), float(row["k2"]))
-            except (TypeError, ValueError):
-                raise SsstackError(f"{path}: line {line}: expected numbers") from None
-            if not all(math.isfinite(x) for x in (a, b, c)):
-                raise SsstackError(f"{path}: line {line}: NaN or infinite value")
-            f.append(a)
-            K.append(complex(b, c) * (K0 if kind == "k" else 1.0))
+    from .io_utils import read_csv_rows
+
+    cols, rows = read_csv_rows(path)
+    if {"freq_hz", "re", "im"} <= set(cols):
+        kind = "re"
+    elif {"freq_hz", "k1", "k2"} <= set(cols):
+        kind = "k"
+    else:
+        raise SsstackError(f"{path}: expected the columns freq_hz,re,im or freq_hz,k1,k2; got {','.join(cols)}")
+    f, K = [], []
+    for line, row in rows:
+        try:
+            a = float(row["freq_hz"])
+            b, c = (float(row["re"]), float(row["im"])) if kind == "re" else (float(row["k1"]), float(row["k2"]))
+        except (TypeError, ValueError):
+            raise SsstackError(f"{path}: line {line}: expected numbers") from None
+        if not all(math.isfinite(x) for x in (a, b, c)):
+            raise SsstackError(f"{path}: line {line}: NaN or infinite value")
+        f.append(a)
+        K.append(complex(b, c) * (K0 if kind == "k" else 1.0))
     f = np.array(f)
     if len(f) < 2 or np.any(np.diff(f) <= 0) or f[0] < 0:
         raise SsstackError(f"{path}: freq_hz must be >= 0 and strictly increasing, with at least two rows")

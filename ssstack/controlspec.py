@@ -51,7 +51,6 @@ from __future__ import annotations
 import math
 import tomllib
 from dataclasses import dataclass, field
-from pathlib import Path
 
 from . import units
 from .errors import SsstackError
@@ -350,15 +349,12 @@ def spec_from_dict(data: dict, source: str = "<spec>") -> ControlSpec:
 
 def read_spec(path) -> ControlSpec:
     """Read a design spec file (TOML)."""
-    path = Path(path)
+    from .io_utils import InputFileError, read_toml
+
     try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ControlSpecError(f"{path}: cannot read: {exc.strerror}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ControlSpecError(f"{path}: not valid TOML: {exc}") from None
+        data = read_toml(path, "design spec (TOML)")
+    except InputFileError as exc:
+        raise ControlSpecError(str(exc)) from None
     return spec_from_dict(data, str(path))
 
 

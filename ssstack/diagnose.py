@@ -60,6 +60,11 @@ class _Problem:
 
     @classmethod
     def build(cls, stack, data, holdout_every=4):
+        for t in data.tfs:      # one held-out point and training points to estimate the noise from
+            if len(t.freq_hz) < holdout_every:
+                raise SsstackError(f"{data.source}: TF '{t.name}' has {len(t.freq_hz)} frequency(ies); the "
+                                   f"diagnosis holds out every {holdout_every}th frequency and needs at least "
+                                   f"{holdout_every} per TF")
         f = data.all_frequencies()
         p = cls(stack, data, f, sorted({t.sensor for t in data.tfs}))
         for t in data.tfs:

@@ -94,19 +94,17 @@ class FRF:
     def from_csv(cls, path, title: str = "") -> "FRF":
         """Read long-format CSV ``tf,freq_hz,re,im`` (each TF on its own frequencies
         is not supported here: all TFs must share one frequency grid)."""
+        from .io_utils import read_csv_rows
+
         rows: dict = {}
-        with open(path, newline="") as fh:
-            reader = csv.DictReader(fh)
-            if reader.fieldnames is None or not {"tf", "freq_hz", "re", "im"} <= set(reader.fieldnames):
-                raise SsstackError(f"{path}: expected the header tf,freq_hz,re,im")
-            for k, r in enumerate(reader, start=2):
-                try:
-                    f, re_, im_ = float(r["freq_hz"]), float(r["re"]), float(r["im"])
-                except (TypeError, ValueError):
-                    raise SsstackError(f"{path}: line {k}: freq_hz, re and im must be numbers") from None
-                if not all(math.isfinite(x) for x in (f, re_, im_)):
-                    raise SsstackError(f"{path}: line {k}: NaN or infinite value")
-                rows.setdefault(r["tf"], []).append((f, complex(re_, im_)))
+        for k, r in read_csv_rows(path, ("tf", "freq_hz", "re", "im"))[1]:
+            try:
+                f, re_, im_ = float(r["freq_hz"]), float(r["re"]), float(r["im"])
+            except (TypeError, ValueError):
+                raise SsstackError(f"{path}: line {k}: freq_hz, re and im must be numbers") from None
+            if not all(math.isfinite(x) for x in (f, re_, im_)):
+                raise SsstackError(f"{path}: line {k}: NaN or infinite value")
+            rows.setdefault(r["tf"], []).append((f, complex(re_, im_)))
         if not rows:
             raise SsstackError(f"{path}: no data rows")
         names = list(rows)

@@ -143,3 +143,96 @@ def save_npz(obj, path) -> Path:
     with atomic_path(path) as tmp:
         obj.to_npz(tmp)
     return Path(path)
+
+
+# -- reading ---------------------------------------------------------------------------------
+
+class InputFileError(SsstackError, ValueError):
+    """An input file cannot be read or is not of the expected form."""
+
+
+def read_text(path, what: str = "file") -> str:
+    """The text of ``path`` (UTF-8; a byte-order mark is dropped); errors name the path."""
+    try:
+        return Path(path).read_text(encoding="utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise InputFileError(f"{path}: not UTF-8 text (byte {exc.start}); expected a {what}") from None
+    except OSError as exc:
+        raise InputFileError(f"{path}: cannot read: {_reason(exc)}") from None
+
+
+def parse_toml(text: str, source: str) -> dict:
+    """Parse TOML ``text`` (a leading byte-order mark is allowed). Errors, including nesting too
+    deep to parse, are :class:`InputFileError` naming ``source``; the message after
+    ``"{source}: "`` is in ``exc.detail``."""
+    import tomllib
+
+    try:
+        return tomllib.loads(text[1:] if text.startswith("\ufeff") else text)
+    except tomllib.TOMLDecodeError as exc:
+        detail = f"not valid TOML: {exc}"
+    except RecursionError:
+        detail = "not readable TOML: arrays or inline tables are nested too deeply"
+    err = InputFileError(f"{source}: {detail}")
+    err.detail = detail
+    raise err
+
+
+def read_toml(path, what: str = "TOML file") -> dict:
+    """Read and parse the TOML file ``path``; errors name the path."""
+    return parse_toml(read_text(path, what), str(path))
+
+
+def read_csv_rows(path, required=(), *, source: str | None = None, text: str | None = None):
+    """Read a CSV table with a header line; lines starting with ``#`` are comments, blank lines
+    are skipped and a byte-order mark is dropped.
+
+    Parameters
+    ----------
+    path : path-like
+        The file (read unless ``text`` is given).
+    required : iterable of str
+        Columns the header must have (else an error listing the header).
+    source : str, optional
+        Name used in errors (default: ``path``).
+
+    Returns
+    -------
+    columns : list of str
+        The header's column names (stripped).
+    rows : list of (int, dict)
+        Per data row, its line number in the file and ``{column: text}``. A row with more or
+        fewer fields than the header is an :class:`InputFileError` naming the file and line.
+    """
+    import csv
+
+    src = str(path) if source is None else source
+    if text is None:
+        text = read_text(path, "CSV file")
+    elif text.startswith("\ufeff"):
+        text = text[1:]
+    lines = ["" if ln.lstrip().startswith("#") else ln for ln in text.splitlines()]
+    reader = csv.reader(lines)
+    try:
+        header = next(r for r in reader if r)
+    except StopIteration:
+        raise InputFileError(f"{src}: empty (expected a header line"
+                             + (f" {','.join(required)})" if required else ")")) from None
+    except csv.Error as exc:
+        raise InputFileError(f"{src}: line {reader.line_num}: not valid CSV ({exc})") from None
+    cols = [c.strip() for c in header]
+    missing = [c for c in required if c not in cols]
+    if missing:
+        raise InputFileError(f"{src}: expected the columns {','.join(required)}; got {','.join(cols)}")
+    rows = []
+    try:
+        for r in reader:
+            if not r or (len(r) == 1 and not r[0].strip()):        # a blank line
+                continue
+            if len(r) != len(cols):
+                raise InputFileError(f"{src}: line {reader.line_num}: {len(r)} fields, but the header has "
+                                     f"{len(cols)} ({','.join(cols)})")
+            rows.append((reader.line_num, dict(zip(cols, r))))
+    except csv.Error as exc:
+        raise InputFileError(f"{src}: line {reader.line_num}: not valid CSV ({exc})") from None
+    return cols, rows

@@ -16,7 +16,6 @@ dimension are errors that name the file, the row or function, and what was expec
 
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -172,29 +171,18 @@ def _finish(stack, rows_by_tf, where_of, source):
 
 def read_csv(path, stack: Stack) -> MeasuredData:
     """Read a long CSV of measured TFs (see the module docstring)."""
-    path = Path(path)
+    from .io_utils import read_csv_rows
+
     src = str(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except OSError as exc:
-        raise SsstackError(f"{src}: cannot read ({exc.strerror or exc})") from None
-    # lines starting with '#' are comments (e.g. "# synthetic data, made by ...")
-    lines = text.splitlines()
-    body = [ln for ln in lines if not ln.lstrip().startswith("#")]
-    rowno = [i + 1 for i, ln in enumerate(lines) if not ln.lstrip().startswith("#")]
-    reader = csv.DictReader(body)
-    cols = reader.fieldnames or []
+    cols, rows = read_csv_rows(path, ("tf", "freq_hz", "re", "im"))
     need = {"tf", "freq_hz", "re", "im"}
-    if not need <= set(cols):
-        raise SsstackError(f"{src}: expected the columns tf,freq_hz,re,im[,coherence][,unit]; got {','.join(cols)}")
     extra = set(cols) - need - {"coherence", "unit"}
     if extra:
         raise SsstackError(f"{src}: unknown column(s) {', '.join(sorted(extra))} (expected tf,freq_hz,re,im,"
                            "coherence,unit)")
     rows_by_tf: dict = {}
     factor: dict = {}
-    for k, row in enumerate(reader, start=1):
-        i = rowno[k] if k < len(rowno) else k + 1
+    for i, row in rows:
         where = f"{src}, line {i}"
         name = (row.get("tf") or "").strip()
         if not name:

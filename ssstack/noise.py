@@ -18,7 +18,6 @@ of predicting test-mass motion.
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass
 from importlib import resources
@@ -79,16 +78,14 @@ def _loglog(f, asd, at):
 
 def read_asd_csv(path):
     """A ground ASD from CSV with columns ``freq_hz,asd`` (m/sqrt(Hz))."""
+    from .io_utils import read_csv_rows
+
+    _, rows = read_csv_rows(path, ("freq_hz", "asd"))
+    if not rows:
+        raise SsstackError(f"{path}: no data rows (expected freq_hz,asd)")
     try:
-        with open(path, newline="") as fh:
-            rows = list(csv.DictReader(fh))
-    except OSError as exc:
-        raise SsstackError(f"{path}: cannot read ({exc})") from None
-    if not rows or not {"freq_hz", "asd"} <= set(rows[0]):
-        raise SsstackError(f"{path}: expected the columns freq_hz,asd")
-    try:
-        f = np.array([float(r["freq_hz"]) for r in rows])
-        a = np.array([float(r["asd"]) for r in rows])
+        f = np.array([float(r["freq_hz"]) for _, r in rows])
+        a = np.array([float(r["asd"]) for _, r in rows])
     except ValueError:
         raise SsstackError(f"{path}: freq_hz and asd must be numbers") from None
     if not (np.all(np.isfinite(f)) and np.all(np.isfinite(a)) and np.all(f > 0) and np.all(a > 0)):
@@ -110,6 +107,8 @@ def ground_asd(spec: str, f_hz) -> np.ndarray:
 
 def pendulum(f_hz, length: float, q: float = 1e3) -> np.ndarray:
     """Suspension-point to test-mass transfer of a simple pendulum."""
+    if not (isinstance(length, (int, float)) and math.isfinite(length) and length > 0):
+        raise SsstackError(f"pendulum length must be a positive finite length in m, got {length!r}")
     w0 = math.sqrt(9.80665 / length)
     w = 2 * np.pi * np.asarray(f_hz, float)
     return w0 ** 2 / (w0 ** 2 - w ** 2 + 1j * w * w0 / q)

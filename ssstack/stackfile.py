@@ -10,7 +10,6 @@ unit parser.
 from __future__ import annotations
 
 import difflib
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -616,15 +615,17 @@ def stack_from_dict(data: dict, source: str = "<dict>") -> Stack:
 
 def read_stack(path) -> Stack:
     """Read a stack file (TOML)."""
+    from .io_utils import InputFileError, parse_toml
+
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError) as exc:
         raise StackFileError(str(path), "", f"cannot read the file ({exc.__class__.__name__}: {exc})") from None
     try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise StackFileError(str(path), "", f"not valid TOML: {exc}") from None
+        data = parse_toml(text, str(path))
+    except InputFileError as exc:
+        raise StackFileError(str(path), "", exc.detail) from None
     return stack_from_dict(data, str(path))
 
 

@@ -53,6 +53,7 @@ import numpy as np
 
 from . import units
 from .errors import SsstackError
+from .io_utils import parse_toml as _parse_toml, read_text as _read_text
 
 _NUM = re.compile(r"^\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)\s*(.*?)\s*$")
 _VEC = re.compile(r"^\s*\[([^\[\]]*)\]\s*(.*?)\s*$")
@@ -224,11 +225,8 @@ def read_spec(path_or_name) -> Spec:
             raise SsstackError(f"{path_or_name}: no such spec file (bundled specs: {', '.join(names)})")
         text, src = bundled.read_text(encoding="utf-8"), f"specs/{path_or_name}.toml"
     else:
-        text, src = p.read_text(encoding="utf-8"), str(p)
-    try:
-        d = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SsstackError(f"{src}: not valid TOML: {exc}") from None
+        text, src = _read_text(p), str(p)
+    d = _parse_toml(text, src)
     head = d.get("sweep", {})
     fr = head.get("freq_hz", {"fmin": 1.0, "fmax": 100.0, "n": 200})
     try:
@@ -371,6 +369,30 @@ def _m_noise(stack, m, f, cache):
     return nb.rms(m["sensor"])
 
 
+def check_metrics(base_data: dict, spec: Spec, stack_name: str) -> None:
+    """Refuse a spec whose metrics name excitations, sensors or TFs the stack does not have
+    (a spec written for another stack), naming the spec file, the metric and what exists."""
+    from .stackfile import stack_from_dict
+
+    stack = stack_from_dict(base_data, stack_name)
+    have = {"excitation": [e.name for e in stack.excitations], "sensor": [x.name for x in stack.sensors]}
+    for m in spec.metrics:
+        need = [("excitation", x) for x in m.get("inputs", ())] + [("sensor", x) for x in m.get("outputs", ())]
+        if "sensor" in m:
+            need.append(("sensor", m["sensor"]))
+        for what, name in need:
+            if name not in have[what]:
+                where = f" ({stack_name})" if stack_name != stack.name else ""
+                raise SsstackError(f"{spec.source}: metric '{m['name']}': no {what} '{name}' in stack "
+                                   f"'{stack.name}'{where} ({what}s: {', '.join(have[what])}); is the spec "
+                                   "written for another stack?")
+        if "tf" in m:
+            try:
+                stack.resolve_tf(m["tf"])
+            except SsstackError as exc:
+                raise SsstackError(f"{spec.source}: metric '{m['name']}': {exc}") from None
+
+
 METRICS = {"mode_frequency": _m_mode, "tf_magnitude": _m_tf, "worst_case": _m_worst, "hinf": _m_hinf,
            "noise_rms": _m_noise}
 
@@ -431,7 +453,7 @@ def _base_data(stack_name: str) -> dict:
     from .examples import example_names, example_path
     p = Path(stack_name)
     if p.exists():
-        return tomllib.loads(p.read_text(encoding="utf-8"))
+        return _parse_toml(_read_text(p), str(p))
     if stack_name in example_names():
         return tomllib.loads(example_path(stack_name).read_text(encoding="utf-8"))
     raise SsstackError(f"{stack_name}: no such stack file or bundled example")
@@ -451,6 +473,7 @@ def sweep(stack_name: str, spec: Spec, *, workers: int = 0, scheduler: str | Non
     import pandas as pd
 
     base = _base_data(stack_name)
+    check_metrics(base, spec, stack_name)
     vs = variants(spec)
     chunks = [vs[i:i + spec.chunk] for i in range(0, len(vs), spec.chunk)]
     args = (base, spec.parameters, spec.metrics, spec.freq_hz)
@@ -554,6 +577,7 @@ def optimize(stack_name: str, spec: Spec) -> Optimum:
         if n not in names:
             raise SsstackError(f"{spec.source}: objective names an unknown metric '{n}'")
     base = _base_data(stack_name)
+    check_metrics(base, spec, stack_name)
     fixed = {p.name: p.fixed for p in spec.parameters if p.distribution != "bounds"}
     count = [0]
     memo = {}
