@@ -5,10 +5,11 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from contextlib import contextmanager
 
 import numpy as np
 
-from .errors import SsstackError
+from .errors import SsstackError, StackError
 
 
 class _Parser(argparse.ArgumentParser):
@@ -27,13 +28,44 @@ def _positive(text: str) -> float:
     return x
 
 
+def _json_option(parser, what: str) -> None:
+    """``--json [FILE]``: no value or ``-`` prints to standard output, FILE is written whole."""
+    parser.add_argument("--json", nargs="?", const="-", metavar="FILE",
+                        help=f"{what} as JSON: to standard output (no value or '-') or to FILE")
+
+
+_INPUTS = ("stack", "data", "table", "spec", "ground")
+
+
+def _emit_json(args, obj, indent=1) -> None:
+    """The one place that emits a command's JSON: to standard output when ``--json`` has no value
+    or ``-``, else written whole to the file (never onto one of the command's input files)."""
+    text = json.dumps(obj, indent=indent)
+    if args.json == "-":
+        print(text)
+        return
+    import os
+
+    for name in _INPUTS:
+        src = getattr(args, name, None)
+        if isinstance(src, str) and os.path.isfile(src) and os.path.exists(args.json) \
+                and os.path.samefile(src, args.json):
+            raise SsstackError(f"--json {args.json}: that is the {name} file read by this command; "
+                               "give another file name (or '-' for standard output)")
+    from .io_utils import atomic_write
+
+    with atomic_write(args.json, encoding="utf-8") as fh:
+        fh.write(text + "\n")
+    print(f"wrote JSON to {args.json}", file=sys.stderr)
+
+
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="ssstack", description="Seismic isolation stacks: modes, FRFs, reports.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     sub.add_parser("examples", help="list the bundled example stacks")
     m = sub.add_parser("modes", help="natural modes (DC spring properties)")
     m.add_argument("stack", help="stack file or bundled example name")
-    m.add_argument("--json", action="store_true", help="print JSON")
+    _json_option(m, "the modes table")
     m.add_argument("--at", choices=("dc", "resonance"), default="dc",
                    help="spring stiffness at DC (default, as the seed) or at each mode's frequency")
     m.add_argument("--animate", nargs="+", metavar="N",
@@ -49,7 +81,7 @@ def _parser() -> argparse.ArgumentParser:
     ss = sub.add_parser("ss", help="descriptor state-space realization E x' = A x + B u, y = C x + D u")
     ss.add_argument("stack")
     ss.add_argument("--out", metavar="FILE.npz", help="write E, A, B, C, D, states, inputs, outputs")
-    ss.add_argument("--json", action="store_true", help="print order, internal and algebraic states, stability")
+    _json_option(ss, "order, internal and algebraic states, stability")
     ss.add_argument("--fit-order", type=int, help="order of the passive rational fits of table/loss-factor springs")
     ss.add_argument("--fit-tol", type=float, help="max relative error of those fits (default 0.05, best passive fit)")
     ss.add_argument("--fit-method", choices=("vf", "maxwell"), default="vf",
@@ -65,7 +97,7 @@ def _parser() -> argparse.ArgumentParser:
     fs.add_argument("--fmax", type=float, help="Hz")
     fs.add_argument("--trust", choices=("k1", "k2", "both"), default="both")
     fs.add_argument("--method", choices=("vf", "maxwell"), default="vf")
-    fs.add_argument("--json", action="store_true")
+    _json_option(fs, "the fit")
     rd = sub.add_parser("reduce", help="balanced truncation of the stack's realization")
     rd.add_argument("stack")
     g2 = rd.add_mutually_exclusive_group(required=True)
@@ -74,7 +106,7 @@ def _parser() -> argparse.ArgumentParser:
     rd.add_argument("--band", nargs=2, type=float, metavar=("FMIN", "FMAX"))
     rd.add_argument("--method", choices=("truncate", "matchdc"), default="truncate")
     rd.add_argument("--out", metavar="FILE.npz")
-    rd.add_argument("--json", action="store_true")
+    _json_option(rd, "order, bound and achieved error")
     sg = sub.add_parser("sigma", help="SVD worst and best case over frequency of a block of TFs")
     sg.add_argument("stack")
     sg.add_argument("--inputs", nargs="+", required=True)
@@ -103,11 +135,11 @@ def _parser() -> argparse.ArgumentParser:
     pd.add_argument("--mesh", type=int, default=None, help="elements through the height (default 16; 4 for 3D shapes)")
     pd.add_argument("--k-axial", metavar="STIFFNESS",
                     help="calibrate: find E so that the axial stiffness is this (e.g. '1709.1 lbf/in')")
-    pd.add_argument("--json", action="store_true")
+    _json_option(pd, "the stiffnesses")
     dg = sub.add_parser("diagnose", help="what the model gets wrong about measured data, and why")
     dg.add_argument("stack")
     dg.add_argument("data", help="measured TFs: CSV tf,freq_hz,re,im[,coherence][,unit], UFF 58, or a bundled data set")
-    dg.add_argument("--json", metavar="FILE", help="write the diagnosis as JSON here ('-' for standard output)")
+    _json_option(dg, "the diagnosis")
     dg.add_argument("--out", metavar="DIR", default="ssstack-diagnosis",
                     help="directory for the extended stack file and the comparison plots (default ssstack-diagnosis)")
     dg.add_argument("--max-findings", type=int, default=6)
@@ -122,13 +154,13 @@ def _parser() -> argparse.ArgumentParser:
     op = sub.add_parser("optimize", help="choose parameters within bounds to minimise a metric")
     op.add_argument("stack")
     op.add_argument("--spec", required=True, help="spec file, or a bundled spec (pad-layout)")
-    op.add_argument("--json", action="store_true")
+    _json_option(op, "the optimum")
     ct = sub.add_parser("control", help="design a fixed-structure active-isolation controller (CasADi/IPOPT)")
     ct.add_argument("stack", help="stack file with [[actuator]] and [[control_sensor]], or a bundled example")
     ct.add_argument("--spec", help="design spec TOML, or a bundled spec name (default: the bundled spec of "
                                    "the same name as the stack)")
     ct.add_argument("--out", metavar="DIR", help="write controller.npz, closed_loop.npz and design.json")
-    ct.add_argument("--json", action="store_true")
+    _json_option(ct, "the design's metrics")
     ct.add_argument("--order", type=int, help="reduced order to design on (0: the full model)")
     ct.add_argument("--verbose", action="store_true")
     r = sub.add_parser("report", help="modes table, Bode plots and an HTML summary")
@@ -148,8 +180,8 @@ def _sweep(args) -> int:
     if args.command == "optimize":
         res = optimize(args.stack, spec)
         if args.json:
-            print(json.dumps(res.to_json(), indent=1))
-        else:
+            _emit_json(args, res.to_json())
+        if args.json != "-":
             print(f"{args.stack}: {res.objective} {res.before[res.objective]:.4g} -> {res.after[res.objective]:.4g} "
                   f"({res.evaluations} evaluations)")
             for k, v in res.parameters.items():
@@ -184,15 +216,9 @@ def _diagnose(args) -> int:
         raise SsstackError(f"--max-findings must be between 0 and 20, got {args.max_findings}")
     res, info = write_diagnosis(stack, data, args.out, max_findings=args.max_findings)
     if args.json:
-        text = json.dumps(info, indent=1)
-        if args.json == "-":
-            print(text)
-        else:
-            from .io_utils import atomic_write
-            with atomic_write(args.json, encoding="utf-8") as fh:
-                fh.write(text + "\n")
+        _emit_json(args, info)
     print(f"{stack.name} against {data.source}: held-out error {res.error_before_db:.3f} dB -> "
-          f"{res.error_after_db:.3f} dB; {len(res.findings)} finding(s)" + ("" if args.json == "-" else ""),
+          f"{res.error_after_db:.3f} dB; {len(res.findings)} finding(s)",
           file=sys.stderr if args.json == "-" else sys.stdout)
     for f in res.findings:
         par = ", ".join(f"{k}={_fmt(v)}" for k, v in f.parameters.items() if k != "tfs")
@@ -248,8 +274,8 @@ def _pad(args) -> int:
     except PadError as exc:
         raise SsstackError(str(exc)) from None
     if args.json:
-        print(json.dumps(res.to_json()))
-    else:
+        _emit_json(args, res.to_json(), indent=None)
+    if args.json != "-":
         print(f"{args.shape} pad, shape factor {geom.shape_factor():.3g}: k_axial {res.k_axial:.6g} N/m, "
               f"k_shear {res.k_shear:.6g} N/m (ratio {res.k_shear / res.k_axial:.4f}) at E {res.E:.6g} Pa, "
               f"nu {res.nu:g}; {res.method}, {res.mesh} elements through the height")
@@ -264,8 +290,28 @@ def _frequencies(args) -> np.ndarray:
     return np.logspace(np.log10(args.fmin), np.log10(args.fmax), args.n)
 
 
+@contextmanager
+def _naming_stack_file(stack_arg):
+    """Model-level errors (an unrestrained DOF, a bad sensor, ...) raised while using a stack read
+    from a file name that file, as errors in reading it do."""
+    try:
+        yield
+    except StackError as exc:
+        from pathlib import Path
+
+        if stack_arg is None or not Path(stack_arg).is_file() or str(stack_arg) in str(exc):
+            raise
+        raise StackError(f"{stack_arg}: {exc}") from None
+
+
 def run(argv=None) -> int:
+    """Run the command line ``argv``; returns the exit status (errors raise ``SsstackError``)."""
     args = _parser().parse_args(argv)
+    with _naming_stack_file(getattr(args, "stack", None)):
+        return _run(args)
+
+
+def _run(args) -> int:
     from .examples import example, example_names, load
 
     if args.command == "examples":
@@ -315,8 +361,8 @@ def run(argv=None) -> int:
                     plt.close(fig)
             print(f"wrote {len(which)} mode animation(s) to {args.out}", file=sys.stderr)
         if args.json:
-            print(json.dumps({"stack": stack.name, "modes": m.table()}, indent=1))
-        else:
+            _emit_json(args, {"stack": stack.name, "modes": m.table()})
+        if args.json != "-":
             print(f"{stack.name}: {len(m)} modes (springs at {'DC' if args.at == 'dc' else 'each resonance'})")
             print(m)
         return 0
@@ -349,8 +395,8 @@ def run(argv=None) -> int:
                           "max_rel_error": ft.result.max_rel_error, "passive": ft.result.passive}
                          for ft in fits]}
         if args.json:
-            print(json.dumps(info, indent=1))
-        else:
+            _emit_json(args, info)
+        if args.json != "-":
             print(f"{stack.name}: order {info['order']} ({info['internal_states']} elastomer internal states, "
                   f"{info['algebraic_states']} algebraic), {'stable' if info['stable'] else 'NOT stable'}; "
                   f"{len(sys_.inputs)} inputs, {len(sys_.outputs)} outputs"
@@ -380,8 +426,8 @@ def run(argv=None) -> int:
                 from .io_utils import save_npz
                 save_npz(res.reduced, args.out)
             if args.json:
-                print(json.dumps(res.to_json()))
-            else:
+                _emit_json(args, res.to_json(), indent=None)
+            if args.json != "-":
                 wrote = f"; wrote {args.out}" if args.out else ""
                 if res.band:
                     print(f"{stack.name}: order {res.order} of {res.full_order} ({res.method}, frequency-limited to "
@@ -505,8 +551,8 @@ def _fit_stiffness(args) -> int:
     res = fit_stiffness(f, K, order=args.order, tol=args.tol, method=args.method, trust=args.trust,
                         fmin=args.fmin, fmax=args.fmax)
     if args.json:
-        print(json.dumps(res.to_json(), indent=1))
-    else:
+        _emit_json(args, res.to_json())
+    if args.json != "-":
         print(f"{res.method}, order {res.order}, trust {res.trust}: max rel error {res.max_rel_error:.4g} "
               f"(storage {res.max_rel_error_storage:.3g}, loss {res.max_rel_error_loss:.3g}), "
               f"rms {res.rms_rel_error:.4g}; stable {res.stable}, passive {res.passive}"
@@ -531,8 +577,8 @@ def _control(args) -> int:
     if args.out:
         write_design(res, args.out)
     if args.json:
-        print(json.dumps(res.to_json(), indent=1))
-    else:
+        _emit_json(args, res.to_json())
+    if args.json != "-":
         d = res.to_json()
         print(f"{stack.name}: gamma {d['gamma']:.4g}, peak reduction {d['peak_reduction_db']:.1f} dB, "
               f"worst amplification {d['worst_amplification_db']:.2f} dB at {d['worst_amplification_hz']:.3g} Hz, "
@@ -543,14 +589,35 @@ def _control(args) -> int:
 
 
 def main(argv=None) -> int:
+    """The ``ssstack`` entry point: bad input is one line ``ssstack: error: ...`` and exit 2."""
     try:
         return run(argv)
     except SsstackError as exc:
         print(f"ssstack: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:             # e.g. `ssstack frf X | head`: the reader left
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
     except (OSError, ValueError) as exc:
         print(f"ssstack: error: {exc}", file=sys.stderr)
         return 2
+    except RecursionError:
+        print("ssstack: error: the input is nested too deeply to process", file=sys.stderr)
+        return 2
+    except Exception as exc:            # a bug, not bad input: say so, in one line
+        import os
+
+        if os.environ.get("SSSTACK_TRACEBACK"):
+            raise
+        print(f"ssstack: internal error ({type(exc).__name__}: {_one_line(exc)}); please report it with the "
+              "command and its input files (SSSTACK_TRACEBACK=1 shows the traceback)", file=sys.stderr)
+        return 3
+
+
+def _one_line(exc) -> str:
+    return str(exc).replace("\n", " ")[:300]
 
 
 if __name__ == "__main__":
