@@ -62,9 +62,10 @@ class _Problem:
     def build(cls, stack, data, holdout_every=4):
         for t in data.tfs:      # one held-out point and training points to estimate the noise from
             if len(t.freq_hz) < holdout_every:
-                raise SsstackError(f"{data.source}: TF '{t.name}' has {len(t.freq_hz)} frequency(ies); the "
-                                   f"diagnosis holds out every {holdout_every}th frequency and needs at least "
-                                   f"{holdout_every} per TF")
+                n = len(t.freq_hz)
+                raise SsstackError(f"{data.source}: TF '{t.name}' has {n} frequenc{'y' if n == 1 else 'ies'}; "
+                                   f"the diagnosis needs at least {holdout_every} per TF (it holds out every "
+                                   f"{holdout_every}th to judge by)")
         f = data.all_frequencies()
         p = cls(stack, data, f, sorted({t.sensor for t in data.tfs}))
         for t in data.tfs:
