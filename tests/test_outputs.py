@@ -66,6 +66,7 @@ def test_report_keeps_the_users_files_and_rewrites_its_own(tmp_path, capsys):
     ["modes", "single-stage-viton", "--animate", "1", "--out"],
     ["diagnose", "single-stage-viton", "single-stage-viton-damping", "--out"],
     ["report", "single-stage-viton", "--out"],
+    ["control", "active-platform", "--out"],          # refused before the (slow) design
 ])
 def test_a_regular_file_as_out_is_refused_in_one_line(tmp_path, capsys, argv):
     f = tmp_path / "plain.txt"
