@@ -44,3 +44,11 @@ def _one_line(text: str) -> str:
 
 class UnrestrainedError(StackError):
     """The stack has a rigid-body motion that no spring resists."""
+
+
+class UnstableError(StackError):
+    """The stack has a negative stiffness or a negative damping: no steady response exists."""
+
+
+class NonFiniteError(StackError):
+    """A mass, stiffness or computed response is not finite (an overflow or a NaN)."""

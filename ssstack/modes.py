@@ -19,9 +19,11 @@ import scipy.linalg
 from scipy.optimize import linear_sum_assignment
 
 from .assembly import Assembly, assemble
-from .errors import UnrestrainedError
+from .errors import NonFiniteError
 from .geometry import DOF_NAMES
 from .model import Stack
+from .restraint import check_stack
+from .restraint import condense as _condense
 
 _ROT = {"rx", "ry", "rz"}
 
@@ -100,40 +102,9 @@ def label_mode(energy: np.ndarray, body_names) -> str:
     return label
 
 
-def _condense(K, nm):
-    """Static condensation of the massless DOFs (the last ones, from ``nm`` on):
-    ``K_mm - K_mn K_nn^-1 K_nm`` and the map from massive to massless DOFs."""
-    if nm == K.shape[0]:
-        return K, np.zeros((0, nm), dtype=K.dtype)
-    Knn = K[nm:, nm:]
-    T = -np.linalg.solve(Knn, K[nm:, :nm])
-    return K[:nm, :nm] + K[:nm, nm:] @ T, T
-
-
-def _check_nodes(asm: Assembly, stack: Stack, nm: int):
-    Knn = asm.dc_stiffness().real[nm:, nm:]
-    if Knn.size == 0:
-        return
-    lam, vec = np.linalg.eigh(Knn)
-    if lam.min() <= 1e-10 * max(abs(lam).max(), 1e-300):
-        k = int(np.argmax(np.abs(vec[:, int(np.argmin(lam))])))
-        node = stack.nodes[k // 3]
-        raise UnrestrainedError(f"stack '{stack.name}': massless node '{node.name}' is unrestrained in "
-                                f"'{DOF_NAMES[k % 3]}' (no spring resists that motion)")
-
-
-def _check_restrained(M, Kr, stack: Stack):
-    lam, vec = scipy.linalg.eigh(Kr, M)
-    scale = max(abs(lam).max(), 1e-300)
-    bad = np.nonzero(lam <= 1e-12 * scale)[0]
-    if len(bad):
-        v = vec[:, bad[0]]
-        e = np.abs(v * (M @ v)).reshape(len(stack.bodies), 6)
-        b, d = np.unravel_index(int(np.argmax(e)), e.shape)
-        raise UnrestrainedError(
-            f"stack '{stack.name}': body '{stack.bodies[b].name}' is unrestrained in "
-            f"'{DOF_NAMES[d]}' (no spring resists that motion; {len(bad)} free motion(s) in all)")
-    return lam, vec
+def _undamped(M, Kr):
+    """Eigenvalues and M-normalised shapes of ``Kr phi = lam M phi`` (restraint already checked)."""
+    return scipy.linalg.eigh(Kr, M)
 
 
 def _qep(M, C, K):
@@ -173,8 +144,12 @@ def modes(stack: Stack, *, stiffness_at: str = "dc", assembly: Assembly | None =
 
     Raises
     ------
-    UnrestrainedError
-        If some motion of a body meets no spring; names the body and DOF.
+    UnrestrainedError, UnstableError
+        If some motion of a body meets no spring, or has a negative stiffness
+        (:func:`ssstack.restraint.check_stack`); names the body and DOF.
+    NonFiniteError
+        If a frequency or damping ratio is not finite (masses or stiffnesses beyond
+        double precision).
     """
     if stiffness_at not in ("dc", "resonance"):
         raise ValueError("stiffness_at must be 'dc' or 'resonance'")
@@ -183,13 +158,18 @@ def modes(stack: Stack, *, stiffness_at: str = "dc", assembly: Assembly | None =
     nm = 6 * nb                       # massive DOFs first, massless node DOFs after
     M = asm.M
     K = asm.dc_stiffness()
-    _check_nodes(asm, stack, nm)
+    check_stack(stack, asm)
     Kc, T = _condense(K.real, nm)
-    lam, phi_m = _check_restrained(M[:nm, :nm], Kc, stack)
+    lam, phi_m = _undamped(M[:nm, :nm], Kc)
     phi = np.vstack([phi_m, T @ phi_m])
     phi = phi / np.sqrt(np.einsum("ij,ij->j", phi, M @ phi))
     if stiffness_at == "dc":
-        s = _match(phi, M, *_qep(M, asm.C, K))
+        s_all, V = _qep(M, asm.C, K)
+        if len(s_all) < 2 * nm:       # a massive DOF lost to overflow (1e308 kg ...)
+            raise NonFiniteError(f"stack '{stack.name}': the damped eigenproblem has {len(s_all)} finite "
+                                 f"eigenvalues, expected at least {2 * nm} (masses, inertias or stiffnesses "
+                                 "beyond double precision?)")
+        s = _match(phi, M, s_all, V)
         freq = np.abs(s) / (2 * np.pi)
         zeta = np.where(np.abs(s) > 0, -s.real / np.abs(s), 0.0)
     else:
@@ -213,6 +193,9 @@ def modes(stack: Stack, *, stiffness_at: str = "dc", assembly: Assembly | None =
             r = 1j * np.sqrt(lam_m)
             zeta[m] = -r.real / abs(r) if abs(r) > 0 else 0.0
     zeta = np.where(np.abs(zeta) < 1e-9, 0.0, zeta)   # round-off of the eigensolver
+    if not (np.all(np.isfinite(freq)) and np.all(np.isfinite(zeta)) and np.all(np.isfinite(phi))):
+        raise NonFiniteError(f"stack '{stack.name}': the modes are not finite (masses or stiffnesses beyond "
+                             "double precision?)")
     order = np.argsort(freq)
     freq, zeta, phi = freq[order], zeta[order], phi[:, order]
     energy = np.array([_energy_fractions(phi[:nm, k], M[:nm, :nm], nb) for k in range(phi.shape[1])])

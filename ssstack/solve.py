@@ -18,8 +18,10 @@ import numpy as np
 from reduction.linsolve import choose, solve_sum
 
 from .assembly import Assembly, assemble
+from .errors import NonFiniteError, UnstableError
 from .frf import FRF
 from .model import GroundMotion, Stack
+from .restraint import check_stack
 
 
 def _terms(asm: Assembly, f: np.ndarray):
@@ -82,18 +84,68 @@ def frequency_response(stack: Stack, f_hz, *, method: str = "auto", assembly: As
     FRF
         ``values[k, i, j]`` is sensor ``i`` per unit excitation ``j`` at ``f_hz[k]``;
         declared TFs are available by name (:meth:`FRF.tf`).
+
+    Raises
+    ------
+    UnrestrainedError, UnstableError
+        From :func:`check_solvable`: a body free in some DOF, a negative stiffness or
+        damping.
+    NonFiniteError
+        A matrix or a response that is not finite (never returned as NaN).
     """
     f = np.atleast_1d(np.asarray(f_hz, dtype=float))
     if f.ndim != 1 or not np.all(np.isfinite(f)) or np.any(f < 0):
         raise ValueError("frequencies must be finite and >= 0 Hz")
     asm = assembly if assembly is not None else assemble(stack)
+    check_solvable(stack, asm, f)
     X = solve_dofs(asm, f, method)
     Y = np.einsum("sn,fne->fse", asm.S, X)
     iw = 2j * np.pi * f
     Y *= iw[:, None, None] ** asm.sensor_power[None, :, None]
+    check_finite_response(stack, f, Y)
     out_units, in_units = _units(stack)
     aliases = tuple((t.name, t.sensor, t.excitation) for t in stack.tfs)
     return FRF(f, asm.sensor_names, asm.exc_names, Y, stack.name, aliases, out_units, in_units)
+
+
+def check_solvable(stack: Stack, asm: Assembly, f: np.ndarray) -> None:
+    """Refuse a stack the direct solve cannot answer for: the restraint and stability check
+    (:func:`ssstack.restraint.check_stack`), then, on the frequencies ``f``, a frequency-dependent
+    stiffness with negative loss or a dynamic stiffness that overflows."""
+    check_stack(stack, asm)
+    if len(f) == 0:
+        return
+    for model in asm.models:
+        k = np.asarray(model.at(f))
+        if not np.all(np.isfinite(k)):
+            raise NonFiniteError(f"stack '{stack.name}': the stiffness model of {_users(stack, model)} is not "
+                                 f"finite at {f[~np.isfinite(k)][0]:g} Hz")
+        bad = k.imag < -1e-9 * np.abs(k)
+        if np.any(bad):
+            raise UnstableError(f"stack '{stack.name}': unstable: the stiffness of {_users(stack, model)} has a "
+                                f"negative loss (Im K = {k[bad][0].imag:.4g}) at {f[bad][0]:g} Hz; expected "
+                                "Im K >= 0 (a passive spring)")
+    wmax = 2 * np.pi * float(np.max(f))
+    with np.errstate(over="ignore"):
+        big = wmax * wmax * np.abs(np.diag(asm.M))
+    if not np.all(np.isfinite(big)):
+        i = int(np.argmax(~np.isfinite(big)))
+        raise NonFiniteError(f"stack '{stack.name}': body '{stack.bodies[i // 6].name}': its mass or inertia "
+                             f"({asm.M[i, i]:.4g}) times (2 pi {np.max(f):g} Hz)^2 overflows double precision")
+
+
+def _users(stack: Stack, model) -> str:
+    names = [s.name for s in stack.springs if any(a.stiffness == model for a in s.axes)]
+    return "spring(s) " + ", ".join(f"'{n}'" for n in names[:5]) + (" ..." if len(names) > 5 else "")
+
+
+def check_finite_response(stack: Stack, f: np.ndarray, Y: np.ndarray) -> None:
+    """Raise :class:`NonFiniteError` if any response is NaN or infinite (an overflow in the solve)."""
+    ok = np.isfinite(Y)
+    if not np.all(ok):
+        k = int(np.nonzero(~ok.reshape(len(f), -1).all(axis=1))[0][0])
+        raise NonFiniteError(f"stack '{stack.name}': the direct solve gives non-finite responses at {f[k]:g} Hz "
+                             "(masses, inertias or stiffnesses beyond double precision?)")
 
 
 def residual(asm: Assembly, f_hz, X) -> np.ndarray:
