@@ -348,7 +348,9 @@ def run(argv=None) -> int:
     if args.command in ("reduce", "sigma"):
         from .fitted import fit_springs
         from .realization import realize
+        from .solve import check_solvable
 
+        check_solvable(stack, None, _frequencies(args) if args.command == "sigma" else np.zeros(0))
         sys_ = realize(fit_springs(stack)[0])
         if args.command == "reduce":
             from reduction.balanced import balanced_truncation

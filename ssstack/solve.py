@@ -108,10 +108,21 @@ def frequency_response(stack: Stack, f_hz, *, method: str = "auto", assembly: As
     return FRF(f, asm.sensor_names, asm.exc_names, Y, stack.name, aliases, out_units, in_units)
 
 
-def check_solvable(stack: Stack, asm: Assembly, f: np.ndarray) -> None:
+def check_solvable(stack: Stack, asm: Assembly | None, f) -> None:
     """Refuse a stack the direct solve cannot answer for: the restraint and stability check
     (:func:`ssstack.restraint.check_stack`), then, on the frequencies ``f``, a frequency-dependent
-    stiffness with negative loss or a dynamic stiffness that overflows."""
+    stiffness with negative loss or a dynamic stiffness that overflows.
+
+    Parameters
+    ----------
+    stack : Stack
+    asm : Assembly or None
+        Its matrices (assembled here if None).
+    f : array_like
+        The frequencies to be solved (Hz); may be empty.
+    """
+    asm = assemble(stack) if asm is None else asm
+    f = np.atleast_1d(np.asarray(f, dtype=float))
     check_stack(stack, asm)
     if len(f) == 0:
         return

@@ -404,10 +404,12 @@ def batched_frf(stacks, f_hz):
     (same number of DOFs) are stacked and solved in one batched LAPACK call."""
     from .assembly import assemble
     from .frf import FRF
-    from .solve import _units
+    from .solve import _units, check_finite_response, check_solvable
 
     f = np.asarray(f_hz, float)
     asms = [assemble(s) for s in stacks]
+    for s, a in zip(stacks, asms):       # the direct solve's restraint and stability check, per variant
+        check_solvable(s, a, f)
     n = {a.n for a in asms}
     if len(n) != 1 or {a.exc_names for a in asms}.__len__() != 1:
         from .solve import frequency_response
@@ -419,6 +421,7 @@ def batched_frf(stacks, f_hz):
     out = []
     for s, a, x in zip(stacks, asms, X):
         Y = np.einsum("sn,fne->fse", a.S, x) * iw[:, None, None] ** a.sensor_power[None, :, None]
+        check_finite_response(s, f, Y)
         ou, iu = _units(s)
         out.append(FRF(f, a.sensor_names, a.exc_names, Y, s.name, tuple((t.name, t.sensor, t.excitation)
                                                                          for t in s.tfs), ou, iu))
