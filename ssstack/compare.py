@@ -30,10 +30,26 @@ def phase_deg(model, data) -> np.ndarray:
         return np.degrees(np.angle(data / np.where(model == 0, 1e-300, model)))
 
 
-def _wrms(x, w) -> float:
-    if len(x) == 0 or not np.sum(w) > 0:
+def weighted_mean(x, w) -> float:
+    """``sum(w x) / sum(w)`` over the points given: the one weighted mean behind every error
+    measure of the comparison and the diagnosis (applied to squared residuals); NaN when the
+    points carry no weight.
+
+    Parameters
+    ----------
+    x, w : array_like
+        Values and their weights (>= 0), same shape.
+    """
+    x, w = np.asarray(x, float), np.asarray(w, float)
+    den = float(np.sum(w))
+    if x.size == 0 or not den > 0:
         return float("nan")
-    return float(np.sqrt(np.sum(w * x * x) / np.sum(w)))
+    return float(np.sum(w * x)) / den
+
+
+def _wrms(x, w) -> float:
+    x = np.asarray(x, float)
+    return float(np.sqrt(weighted_mean(x * x, w)))
 
 
 @dataclass(frozen=True, eq=False)

@@ -34,7 +34,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from . import effects as fx
-from .compare import residual_db
+from .compare import residual_db, weighted_mean
 from .errors import SsstackError
 from .measured import MeasuredData
 from .model import GroundMotion, Stack
@@ -84,17 +84,13 @@ class _Problem:
     def predict(self, stack, cols, fmask=None):
         f = self.f if fmask is None else self.f[fmask]
         out = fx.predict(stack, f, self.data.names, columns=cols)
-        floors = {}
-        for e in stack.measurement:
-            if isinstance(e, fx.NoiseFloor):
-                for n in self.data.names:
-                    if not e.tfs or n in e.tfs:
-                        floors[n] = np.hypot(floors.get(n, 0.0), e.level)
-        out["_floors"] = floors
+        out["_floors"] = floor_levels(stack.measurement, self.data.names)
         return out
 
     def residuals(self, pred, which="train", fmask=None, names=None):
-        """Per TF: (residual dB, weights) at the chosen points (train/held/all)."""
+        """Per TF: ``(residual dB, fit weights, phase in dB-equivalents, data weights)`` at the
+        chosen points (train/held/all). The data weights are the measurement's own (coherence);
+        the fit weights also down-weight points near the model's noise floor."""
         out = {}
         pos = None if fmask is None else np.cumsum(fmask) - 1
         for t in self.data.tfs:
@@ -109,7 +105,7 @@ class _Problem:
             else:
                 H = pred[t.name][ii[m]]
             fl = self.floor[t.name]
-            w = self.w[t.name][m]
+            w = wd = self.w[t.name][m]
             L = pred.get("_floors", {}).get(t.name, 0.0)
             if L > 0:   # incoherent pickup of level L: a random relative error L/|H| (rms L/(sqrt2 |H|))
                 s0 = self.noise_db ** 2
@@ -121,8 +117,27 @@ class _Problem:
             with np.errstate(invalid="ignore", divide="ignore"):
                 ph = np.angle(D / np.where(H == 0, 1e-300, H))
             ph = np.where((np.abs(H) > 10 * fl) & (np.abs(D) > 10 * fl), ph * 20 / np.log(10), 0.0)
-            out[t.name] = (rdb, w, ph)
+            out[t.name] = (rdb, w, ph, wd)
         return out
+
+
+def floor_levels(effects, names) -> dict:
+    """The noise-floor level of each TF in ``names`` under the measurement effects ``effects``:
+    the largest level of the :class:`~ssstack.effects.NoiseFloor` effects that cover it.
+
+    One function for the three uses (the points' weights when predicting, the candidate
+    evaluator's fixed weights, and the points left out of peak detection): they all mean the
+    floor that the predicted measurement shows. ``NoiseFloor.measure`` applied in turn gives
+    ``max(|H|, L1, L2, ...)``, so several floors on one TF combine as their maximum (an
+    incoherent sum of powers, ``hypot``, is not what the prediction uses).
+    """
+    floors = {}
+    for e in effects:
+        if isinstance(e, fx.NoiseFloor):
+            for n in names:
+                if not e.tfs or n in e.tfs:
+                    floors[n] = max(floors.get(n, 0.0), float(e.level))
+    return floors
 
 
 def _stack_for(base: Stack, effects) -> Stack:
@@ -132,19 +147,35 @@ def _stack_for(base: Stack, effects) -> Stack:
     return s
 
 
-def _mse(res, phase=True) -> float:
-    """Weighted mean square (dB^2; phase in dB-equivalents when ``phase``) with the data's
-    own weights (coherence), the same denominator whatever the model's noise-floor weights:
-    comparable between models."""
-    num = sum(float(np.sum(w * (r * r + (p * p if phase else 0.0)))) for r, w, p in res.values())
-    den = sum(float(len(r)) for r, w, p in res.values())
-    return num / den if den > 0 else float("nan")
+def _mse(res, phase=True, weights="fit") -> float:
+    """Weighted mean square (dB^2; phase in dB-equivalents when ``phase``) over the points of
+    ``res``, by :func:`ssstack.compare.weighted_mean`: normalised by the sum of the same weights
+    over the same points. ``weights="fit"`` (the choice between candidates, all judged on one
+    model's weights) or ``"data"`` (the reported errors: the data's own weights, the same
+    whatever the model, as in :func:`ssstack.compare.compare`)."""
+    if not res:
+        return float("nan")
+    k = 1 if weights == "fit" else 3
+    x = np.concatenate([v[0] * v[0] + (v[2] * v[2] if phase else 0.0) for v in res.values()])
+    return weighted_mean(x, np.concatenate([v[k] for v in res.values()]))
+
+
+def _weight_sum(res) -> float:
+    """Twice the sum of the fit weights of the points of ``res``: the weighted count of their
+    residuals (magnitude and phase), by which the weighted mean square is multiplied to give a
+    chi-square in noise units (with uniform weights, twice the number of points, as before)."""
+    return 2.0 * float(sum(np.sum(v[1]) for v in res.values()))
+
+
+def _error_db(res) -> float:
+    """The reported error: RMS dB of the magnitude residual with the data's weights."""
+    return float(np.sqrt(_mse(res, phase=False, weights="data")))
 
 
 def _vec(res) -> np.ndarray:
     if not res:
         return np.zeros(0)
-    return np.concatenate([np.concatenate([np.sqrt(w) * r, np.sqrt(w) * p]) for r, w, p in res.values()])
+    return np.concatenate([np.concatenate([np.sqrt(w) * r, np.sqrt(w) * p]) for r, w, p, _ in res.values()])
 
 
 # -- candidates ----------------------------------------------------------------------------
@@ -237,12 +268,7 @@ def _features(prob: _Problem, pred, noise_db, stack=None):
     cannot resolve features there."""
     feats = []
     thr = max(3.0, 6 * noise_db)
-    floors = {}
-    for e in (stack.measurement if stack is not None else ()):
-        if isinstance(e, fx.NoiseFloor):
-            for t in prob.data.tfs:
-                if not e.tfs or t.name in e.tfs:
-                    floors[t.name] = max(floors.get(t.name, 0.0), e.level)
+    floors = floor_levels(stack.measurement if stack is not None else (), prob.data.names)
     for t in prob.data.tfs:
         m = prob.train[t.name]
         f = t.freq_hz[m]
@@ -368,13 +394,7 @@ class _Evaluator:
     def __init__(self, prob, base_stack, applied, fmask=None, names=None):
         self.prob, self.base, self.applied, self.fmask, self.names = prob, base_stack, applied, fmask, names
         self.cols0 = None
-        floors = {}
-        for e in applied:
-            if isinstance(e, fx.NoiseFloor):
-                for n in prob.data.names:
-                    if not e.tfs or n in e.tfs:
-                        floors[n] = np.hypot(floors.get(n, 0.0), e.level)
-        self.base_floors = floors
+        self.base_floors = floor_levels(applied, prob.data.names)
 
     def stack_with(self, eff):
         return _stack_for(self.base, list(self.applied) + [eff])
@@ -491,14 +511,13 @@ class Diagnosis:
 
 
 def _per_tf(res):
-    """RMS of the log-magnitude residual (dB) per TF, with the data's weights."""
-    return {k: float(np.sqrt(np.sum(w * r * r) / len(r))) if len(r) else float("nan")
-            for k, (r, w, p) in res.items()}
+    """RMS of the log-magnitude residual (dB) per TF, with the data's weights (:func:`_error_db`)."""
+    return {k: _error_db({k: v}) for k, v in res.items()}
 
 
 def _noise_db(res):
     """Point-to-point scatter of the residual (robust), an estimate of the measurement noise."""
-    d = np.concatenate([np.diff(r) for r, w, p in res.values() if len(r) > 2])
+    d = np.concatenate([np.diff(v[0]) for v in res.values() if len(v[0]) > 2])
     return float(1.4826 * np.median(np.abs(d - np.median(d))) / np.sqrt(2)) if len(d) else 0.0
 
 
@@ -526,12 +545,12 @@ def diagnose(stack: Stack, data: MeasuredData, *, max_findings: int = 6, min_gai
     train0 = prob.residuals(pred, "train")
     noise = _noise_db(train0)
     prob.noise_db = max(noise, 0.01)
-    before = _mse(held0, False)
+    before = _error_db(held0)
     per_before = _per_tf(held0)
     findings = []
     cand_of = {}
     tried = set()
-    n_train = 2 * sum(len(r) for r, w, p in train0.values())
+    n_train = 2 * sum(len(v[0]) for v in train0.values())
     nf = len(prob.f)
     k = max(1, nf // screen_points)
     fmask = np.zeros(nf, bool)
@@ -633,8 +652,7 @@ def diagnose(stack: Stack, data: MeasuredData, *, max_findings: int = 6, min_gai
             bic_old = n_train * np.log(max(mse_train, 1e-300))
             bic_new = n_train * np.log(max(mt, 1e-300)) + len(sol.x) * np.log(n_train)
             gain = 1 - mh / mse_held if mse_held > 0 else 0.0
-            n_held = 2 * sum(len(r) for r, w, p in held.values())
-            chi2 = (mse_held - mh) * n_held / prob.noise_db ** 2       # held-out improvement in noise units
+            chi2 = (mse_held - mh) * _weight_sum(held) / prob.noise_db ** 2   # held-out improvement in noise units
             if verbose:
                 print(f"  {c.cause:22s} {c.label:24s} held {np.sqrt(mse_held):.3f} -> {np.sqrt(mh):.3f} dB, "
                       f"chi2 {chi2:.0f}, BIC {bic_new - bic_old:+.1f}, {cand_str(c, sol.x)}")
@@ -675,7 +693,7 @@ def diagnose(stack: Stack, data: MeasuredData, *, max_findings: int = 6, min_gai
         pred = prob.predict(cur, cols)
         new_held = prob.residuals(pred, "held")
         per_new = _per_tf(new_held)
-        e_prev, e_new = float(np.sqrt(_mse(prev_held, False))), float(np.sqrt(_mse(new_held, False)))
+        e_prev, e_new = _error_db(prev_held), _error_db(new_held)
         gains = {n: per_prev[n] - per_new[n] for n in per_new}
         tfs = tuple(n for n, g in sorted(gains.items(), key=lambda kv: -kv[1]) if g > max(0.1, 0.1 * per_prev[n]))
         params = dict(eff.parameters())
@@ -694,7 +712,7 @@ def diagnose(stack: Stack, data: MeasuredData, *, max_findings: int = 6, min_gai
         pred = prob.predict(cur, prob.columns(cur))
     held1 = prob.residuals(pred, "held")
     ext = cur
-    return Diagnosis(stack, ext, tuple(findings), float(np.sqrt(before)), float(np.sqrt(_mse(held1, False))),
+    return Diagnosis(stack, ext, tuple(findings), before, _error_db(held1),
                      per_before, _per_tf(held1), noise, time.perf_counter() - t0, prob.solves)
 
 
@@ -793,8 +811,8 @@ def _prune(prob, stack, applied, findings, verbose=False, include_last=False):
     while changed and len(applied) > 1:
         changed = False
         full = _stack_for(stack, applied)
-        base = _mse(prob.residuals(prob.predict(full, prob.columns(full)), "held"))
-        n_held = 2 * sum(len(t.freq_hz) for t in prob.data.tfs) // 4
+        held = prob.residuals(prob.predict(full, prob.columns(full)), "held")
+        base, n_held = _mse(held), _weight_sum(held)
         for i in range(len(applied) - (0 if include_last else 1)):
             rest = applied[:i] + applied[i + 1:]
             st = _stack_for(stack, rest)
