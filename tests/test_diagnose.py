@@ -200,3 +200,58 @@ def test_uncertainties_are_consistent_with_the_error():
     f = diagnose(st, data).findings[0]
     sd = f.uncertainties["factor"]
     assert 0 < sd < 0.01 and abs(f.parameters["factor"] - 1.3) < 5 * sd + 1e-3
+
+
+@pytest.mark.parametrize("pattern", ["uniform", "alternating", "random", "half at 1e-3"])
+def test_error_measures_are_one_weighted_mean_whatever_the_coherence(pattern):
+    """Data exactly 0.5 x the model: every error measure is 20 log10 2 = 6.0206 dB, whatever the
+    coherence pattern (the held-out mean square is normalised by its own points' weights)."""
+    from ssstack import frequency_response
+    from ssstack.compare import compare
+    from ssstack.measured import MeasuredData, MeasuredTF
+    st = example("single-stage-viton")
+    f = np.geomspace(0.5, 300, 301)
+    frf = frequency_response(st, f)
+    n = len(f)
+    rng = np.random.default_rng(5)
+    coh = {"uniform": np.full(n, 0.9), "alternating": np.where(np.arange(n) % 2, 1.0, 0.5),
+           "random": rng.uniform(0.05, 1.0, n), "half at 1e-3": np.where(np.arange(n) < n // 2, 1e-3, 0.99)}[pattern]
+    tfs = []
+    for name in ("x_corner/fx_corner", "z_corner/fz_corner", "x_cm/x_g", "z_cm/z_g"):
+        s, e = name.split("/")
+        H = frf.values[:, frf.outputs.index(s), frf.inputs.index(e)]
+        tfs.append(MeasuredTF(name, s, e, f.copy(), 0.5 * H, np.roll(coh, len(tfs))))
+    data = MeasuredData(tuple(tfs), "half")
+    exact = 20 * np.log10(2.0)      # to 1e-5: both sides carry the 1e-10 zero floor of the residual
+    d = diagnose(st, data, max_findings=0)
+    assert d.findings == ()
+    assert d.error_before_db == pytest.approx(exact, rel=1e-5)
+    assert d.error_after_db == pytest.approx(exact, rel=1e-5)
+    for v in (*d.per_tf_before_db.values(), *d.per_tf_after_db.values()):
+        assert v == pytest.approx(exact, rel=1e-5)
+    c = compare(st, data)
+    assert c.rms_db == pytest.approx(exact, rel=1e-5)
+    assert all(t.rms_db == pytest.approx(exact, rel=1e-5) for t in c.tfs)
+
+
+def test_weighted_mean_is_normalised_by_its_own_points():
+    from ssstack.compare import weighted_mean
+    x = np.array([1.0, 4.0, 9.0, 16.0])
+    w = np.array([0.5, 1.0, 0.5, 1.0])
+    assert weighted_mean(x, w) == pytest.approx((0.5 + 4 + 4.5 + 16) / 3.0)
+    assert weighted_mean(x[::2], w[::2]) == pytest.approx(5.0)     # a subset: its own weight sum
+    assert np.isnan(weighted_mean(x, np.zeros(4))) and np.isnan(weighted_mean([], []))
+
+
+def test_floor_levels_combine_as_the_prediction_does():
+    from ssstack import effects as fx
+    from ssstack.diagnose import floor_levels
+    effs = (fx.NoiseFloor(1e-4, ("a/b",)), fx.NoiseFloor(3e-4, ()), fx.NoiseFloor(5e-4, ("c/d",)))
+    lv = floor_levels(effs, ("a/b", "c/d", "e/f"))
+    assert lv == {"a/b": 3e-4, "c/d": 5e-4, "e/f": 3e-4}
+    # the prediction's floor: NoiseFloor.measure in turn gives max(|H|, levels)
+    H = np.array([1e-5 + 0j, 1e-3 + 0j])
+    out = H
+    for e in effs:
+        out = e.measure("a/b", None, out, None)
+    np.testing.assert_allclose(np.abs(out), np.maximum(np.abs(H), lv["a/b"]))
