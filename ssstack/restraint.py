@@ -14,14 +14,18 @@ stiffness :math:`K` (loss factors and viscous dampers play no part in restraint)
    ``NULL_RTOL`` (its largest eigenvalue is of order one) is a free combination of DOFs,
    named by the share of each DOF in it; a negative eigenvalue is a negative stiffness.
 
-The check also refuses non-finite matrices and negative damping (a viscous damping or
-DC loss matrix that is not positive semi-definite). It is :math:`O(n^3)` once per
-solve, on the DC matrices only.
+The check also refuses non-finite matrices and negative damping (a spring axis with a
+negative viscous damping or DC loss). It is one Cholesky factorisation (:math:`O(n^3/3)`)
+once per solve, on the DC matrices only; the eigenvalues are computed only to name what
+is wrong.
 """
 
 from __future__ import annotations
 
 import numpy as np
+import scipy.linalg
+
+from reduction.linsolve import band_ordering
 
 from .errors import NonFiniteError, UnrestrainedError, UnstableError
 from .geometry import DOF_NAMES
@@ -55,23 +59,13 @@ def check_stack(stack: Stack, assembly=None) -> None:
 
     asm = assembly if assembly is not None else assemble(stack)
     nm = 6 * len(stack.bodies)
-    K = asm.dc_stiffness()
+    K = asm.K0 + sum((complex(m.dc()) * Km for m, Km in zip(asm.models, asm.Km)), np.zeros_like(asm.K0))
     _check_finite(stack, asm, K)
     Kr = K.real
     _check_nodes(stack, Kr, nm)
     Kc = condense(Kr, nm)[0]
     _check_psd(stack, Kc, asm.M[:nm, :nm])
-    _check_damping(stack, asm.C, "viscous damping")
-    _check_damping(stack, K.imag, "loss (imaginary DC stiffness)")
-
-
-def _active_springs(stack: Stack) -> str:
-    """The springs with a negative damping or DC loss on some axis, for the message."""
-    bad = [s.name for s in stack.springs for a in s.axes
-           if a.damping < 0 or (a.stiffness.dc() * (1 + 1j * a.loss_factor)).imag < 0]
-    bad = list(dict.fromkeys(bad))
-    return (" (spring(s) " + ", ".join(f"'{n}'" for n in bad[:5]) + (" ..." if len(bad) > 5 else "") + ")"
-            if bad else "")
+    _check_damping(stack)
 
 
 def condense(K: np.ndarray, nm: int):
@@ -106,12 +100,35 @@ def _unit_diagonal(K: np.ndarray):
     return K[np.ix_(live, live)] * np.outer(s, s), live, s
 
 
+def _definite(Kt: np.ndarray) -> bool:
+    """True when ``Kt - NULL_RTOL I`` has a Cholesky factor: every eigenvalue above the null
+    tolerance (the common case, ~25 times cheaper than the eigenvalues that name a motion)."""
+    n = Kt.shape[0]
+    A = Kt - NULL_RTOL * np.eye(n)
+    order = band_ordering([A]) if n > 60 else None
+    try:
+        if order is not None and 3 * order.bandwidth <= n:     # a chain: banded, O(n b^2)
+            P, bw = order.perm, order.bandwidth
+            Ap = A[np.ix_(P, P)]
+            ab = np.zeros((bw + 1, n))
+            for d in range(bw + 1):                             # upper band storage
+                ab[bw - d, d:] = np.diagonal(Ap, offset=d)
+            scipy.linalg.cholesky_banded(ab, lower=False)
+        else:
+            np.linalg.cholesky(A)
+    except np.linalg.LinAlgError:
+        return False
+    return True
+
+
 def _check_nodes(stack: Stack, K: np.ndarray, nm: int) -> None:
     Knn = K[nm:, nm:]
     if Knn.size == 0:
         return
     Kt, live, _ = _unit_diagonal(Knn)
     dead = np.nonzero(~live)[0]
+    if len(dead) == 0 and _definite(Kt):
+        return
     if len(dead) == 0:
         lam, vec = np.linalg.eigh(Kt)
         if lam[0] > NULL_RTOL:
@@ -136,6 +153,8 @@ def _check_psd(stack: Stack, Kc: np.ndarray, M: np.ndarray) -> None:
     if len(neg):
         raise UnstableError(f"stack '{stack.name}': unstable: negative stiffness in {_dof(stack, int(neg[0]))} "
                             f"(DC stiffness {d[neg[0]]:.4g}); expected every spring stiffness >= 0")
+    if live.all() and _definite(Kt):
+        return
     lam, vec = np.linalg.eigh(Kt) if Kt.size else (np.zeros(0), np.zeros((0, 0)))
     if len(lam) and lam[0] < -NULL_RTOL * max(lam[-1], 1.0):
         u = np.zeros(n)
@@ -152,16 +171,21 @@ def _check_psd(stack: Stack, Kc: np.ndarray, M: np.ndarray) -> None:
         raise UnrestrainedError(_free_message(stack, free, M, np.nonzero(~live)[0]))
 
 
-def _check_damping(stack: Stack, C: np.ndarray, what: str) -> None:
-    if not np.any(C):
-        return
-    scale = np.abs(C).max()
-    lam, vec = np.linalg.eigh(0.5 * (C + C.T) / scale)
-    if lam[0] < -1e3 * np.finfo(float).eps * C.shape[0]:
-        k = int(np.argmax(np.abs(vec[:, 0])))
-        raise UnstableError(f"stack '{stack.name}': unstable: negative {what} in {_dof(stack, k)}"
-                            f"{_active_springs(stack)}; "
-                            "expected damping and loss >= 0 (a passive spring has Im K >= 0)")
+def _check_damping(stack: Stack) -> None:
+    """Refuse a spring axis with a negative viscous damping or a negative DC loss
+    (``Im K(0) (1 + i eta) < 0``): an active element. Per axis, so the spring is named (the
+    damping and DC loss matrices are sums of these axes' terms, so they are then positive
+    semi-definite)."""
+    dc = {}
+    for s in stack.springs:
+        for name, a in zip("xyz", s.axes):
+            if a.stiffness not in dc:
+                dc[a.stiffness] = complex(a.stiffness.dc())
+            k = dc[a.stiffness] * (1 + 1j * a.loss_factor)
+            if a.damping < 0 or k.imag < 0:
+                what = f"viscous damping {a.damping:.4g}" if a.damping < 0 else f"DC loss Im K = {k.imag:.4g}"
+                raise UnstableError(f"stack '{stack.name}': unstable: spring '{s.name}' axis {name} has a negative "
+                                    f"{what}; expected damping and loss >= 0 (a passive spring has Im K >= 0)")
 
 
 def _dof(stack: Stack, k: int) -> str:

@@ -50,7 +50,7 @@ BAD = {
     "negative": (_toml("negative", _pads(SQUARE, k="k = [1000, 1000, -5000]")), UnstableError,
                  r"unstable: negative stiffness in body 'table' 'z'"),
     "negdamp": (_toml("negdamp", _pads(SQUARE, k="kx = 1000\nky = 1000\nkz = { re = 5000, im = -500 }")),
-                UnstableError, r"negative loss .* body 'table' 'z' \(spring\(s\) 'p1', 'p2', 'p3', 'p4'\)"),
+                UnstableError, r"unstable: spring 'p1' axis z has a negative DC loss Im K = -500"),
     "heavy": (_toml("heavy", _pads(SQUARE), mass="1e308"), NonFiniteError,
               r"body 'table': its mass or inertia \(1e\+308\) .* overflows double precision"),
 }
