@@ -14,6 +14,12 @@ stiffness :math:`K` (loss factors and viscous dampers play no part in restraint)
    ``NULL_RTOL`` (its largest eigenvalue is of order one) is a free combination of DOFs,
    named by the share of each DOF in it; a negative eigenvalue is a negative stiffness.
 
+A stack with no spring to ground (free-floating on purpose, e.g. a payload in free fall or
+a model of a suspended platform without its suspension) is refused too, with a message
+saying so: its DC stiffness is singular, so the direct solve's answer at low frequencies is
+dominated by round-off and the modes include six rigid-body zeros. Add the suspension (soft
+springs to ground) to model such a stack.
+
 The check also refuses non-finite matrices and negative damping (a spring axis with a
 negative viscous damping or DC loss). It is one Cholesky factorisation (:math:`O(n^3/3)`)
 once per solve, on the DC matrices only; the eigenvalues are computed only to name what
