@@ -423,7 +423,9 @@ def _run(args) -> int:
         return 0
     if args.command in ("reduce", "sigma"):
         from .realization import realize
+        from .solve import check_solvable
 
+        check_solvable(stack, None, _frequencies(args) if args.command == "sigma" else np.zeros(0))
         sys_ = realize(stack, strict=getattr(args, "strict", False))
         if args.command == "reduce":
             from reduction.balanced import balanced_truncation
