@@ -12,7 +12,7 @@ import numpy as np
 
 from elastomers.models import FourPole
 from ssstack import Axis, Body, GroundMotion, Sensor, Spring, Stack
-from ssstack.shapes import Horseshoe
+from ssstack.model.shapes import Horseshoe
 
 SHEAR = FourPole(2.05e4 / 4, 5.79e4 / 4, 18.8 / 4)
 COMP = FourPole(2.17e5 / 4, 2.52e5 / 4, 75.0 / 4)

@@ -17,10 +17,10 @@ sys.path = [p for p in sys.path if os.path.abspath(p or ".") != os.path.dirname(
 
 import numpy as np  # noqa: E402
 
-from ssstack.baselines import hinfsyn_baseline, lqg_baseline  # noqa: E402
-from ssstack.control import design, design_plants  # noqa: E402
-from ssstack.controlspec import bundled_spec  # noqa: E402
-from ssstack.examples import load  # noqa: E402
+from ssstack.control.baselines import hinfsyn_baseline, lqg_baseline  # noqa: E402
+from ssstack.control.design import design, design_plants  # noqa: E402
+from ssstack.control.spec import bundled_spec  # noqa: E402
+from ssstack.io.examples import load  # noqa: E402
 
 
 def main():

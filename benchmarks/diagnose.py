@@ -2,7 +2,7 @@
 over a seeded batch of hidden-effect cases, in one run.
 
 Each case hides one effect of the catalogue (drawn as in tests/test_diagnose.py, by
-:mod:`ssstack.synthetic`, independent of the diagnosis's own extension code), noise 1-3%.
+:mod:`ssstack.diagnosis.synthetic`, independent of the diagnosis's own extension code), noise 1-3%.
 A case is *detected* when the only finding is the hidden cause with its key parameter
 within tolerance (frequencies 2%, factors and levels 10%, offsets 15%).
 
@@ -22,8 +22,8 @@ sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != HERE]
 import numpy as np
 
 from ssstack import example
-from ssstack import synthetic as syn
-from ssstack.diagnose import diagnose
+from ssstack.diagnosis import synthetic as syn
+from ssstack.diagnosis.diagnose import diagnose
 
 TFS = ["x_cm/x_g", "x_cm/z_g", "z_cm/z_g", "z_cm/x_g", "y_cm/x_g", "y_cm/z_g", "x_edge/z_g", "z_edge/z_g",
        "x_edge/x_g"]

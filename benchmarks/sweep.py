@@ -27,10 +27,10 @@ import tomllib
 
 import numpy as np
 
-from ssstack.examples import example_path
-from ssstack.solve import frequency_response
-from ssstack.stackfile import stack_from_dict
-from ssstack.sweep import Parameter, Spec, apply_change, sweep, variants
+from ssstack.io.examples import example_path
+from ssstack.frequency.solve import frequency_response
+from ssstack.io.stackfile import stack_from_dict
+from ssstack.studies.sweep import Parameter, Spec, apply_change, sweep, variants
 
 F = np.geomspace(1, 100, 200)
 

@@ -1,7 +1,7 @@
 """Make the bundled measured-style data sets (SYNTHETIC: not measurements).
 
 Each is a truth stack, a bundled example extended by effects the seeds report, "measured"
-by :func:`ssstack.synthetic.measure` (complex noise, coherence) and written as a long CSV
+by :func:`ssstack.diagnosis.synthetic.measure` (complex noise, coherence) and written as a long CSV
 with its provenance in ``#`` comment lines:
 
 * ``40m-cubes-air.csv``: the 40 m stack with silicone cubes in air: two horseshoe internal
@@ -25,13 +25,12 @@ from pathlib import Path
 import numpy as np
 
 from ssstack import example
-from ssstack import synthetic as syn
-
+from ssstack.diagnosis import synthetic as syn
 OUT = Path(__file__).resolve().parent.parent / "ssstack" / "data" / "measured"
 TFS_40M = ["x_cm/x_g", "x_cm/z_g", "z_cm/z_g", "z_cm/x_g", "y_cm/x_g", "y_cm/z_g", "x_edge/z_g", "z_edge/z_g",
            "x_edge/x_g"]
 TFS_SS = ["x_corner/fx_corner", "y_corner/fy_corner", "z_corner/fz_corner", "x_cm/x_g", "z_cm/z_g"]
-HEAD = "SYNTHETIC data, not a measurement: made by scripts/make_example_data.py (ssstack.synthetic) from"
+HEAD = "SYNTHETIC data, not a measurement: made by scripts/make_example_data.py (ssstack.diagnosis.synthetic) from"
 
 
 def main():

@@ -61,7 +61,7 @@ The seed prints no mode frequencies. The one that follows from its numbers alone
 bounce, $f_z = \\frac{1}{2\\pi}\\sqrt{4 K_{ax}/m}$ = **9.06 Hz**: the springs are symmetric about the
 centre of gravity, so vertical motion does not couple to rocking."""),
     code(SETUP + """\
-from ssstack.plots import mode_animation_html
+from ssstack.app.plots import mode_animation_html
 
 stack = ssstack.load("single-stage-viton")
 print(stack.description)
@@ -249,8 +249,8 @@ ground DOFs to a sensor; the dashed lines the *"quadrature sum (square root of s
 measured transfer functions"*."""),
     code(SETUP + """\
 from reduction.norms import quadrature_sum, sigma
-from ssstack.examples import measured_path
-from ssstack.measured import read_measured
+from ssstack.io.examples import measured_path
+from ssstack.io.measured import read_measured
 
 stacks = {name: ssstack.load(name) for name in ("40m-cubes", "40m-cars")}
 for st in stacks.values():
@@ -554,7 +554,7 @@ isolation-regime TFs need a tight tolerance."""),
     code(SETUP + """\
 from reduction.balanced import balanced_truncation
 from reduction.norms import hinf_norm
-from ssstack.plots import hsv_plot, reduced_bode
+from ssstack.app.plots import hsv_plot, reduced_bode
 
 stack = ssstack.load("40m-cubes")
 sys_ = ssstack.realize(stack)
@@ -662,18 +662,18 @@ frequency and parts from it above, and the authors name causes by hand
   resonances were not modeled)"*; in the vertical worst case *"the internal horseshoe resonance at
   around 65 hertz causes an obvious deviation"*.
 
-`ssstack.diagnose` does this systematically: it compares, finds features in the residual, proposes causes
+`ssstack.diagnosis.diagnose` does this systematically: it compares, finds features in the residual, proposes causes
 from a catalogue of physical and measurement effects, fits them, and keeps those the held-out data (every
 fourth frequency) supports. The bundled data set `40m-cubes-air` is **synthetic**, made from `40m-cubes`
 with that story hidden in it: internal resonances at 65 Hz (horseshoe1, z) and 105 Hz (horseshoe2, z),
 acoustic pickup at −75 dB, 2% noise (its header, printed below). `docs/diagnosis.md` reports the floor at
 1.776e-4 (−75.01 dB), 65.00 Hz and 105.03 Hz, held-out error 53.4 dB → 0.105 dB."""),
     code(SETUP + """\
-from ssstack.compare import compare
-from ssstack.diagnose import diagnose
-from ssstack.examples import measured_path
-from ssstack.measured import read_measured, tf_unit
-from ssstack.plots import comparison_plot
+from ssstack.diagnosis.compare import compare
+from ssstack.diagnosis.diagnose import diagnose
+from ssstack.io.examples import measured_path
+from ssstack.io.measured import read_measured, tf_unit
+from ssstack.app.plots import comparison_plot
 
 stack = ssstack.load("40m-cubes")
 path = measured_path("40m-cubes-air")

@@ -5,16 +5,16 @@ transfer functions by the direct frequency solve and its modes, and read
 and write it as a TOML stack file.
 """
 
-from .assembly import Assembly, assemble
-from .errors import SsstackError, StackError, StackFileError, UnrestrainedError
-from .examples import example, example_names, load
-from .frf import FRF
-from .model import (Axis, Body, GroundMotion, Node, PointLoad, Sensor, Spring, Stack,
+from .frequency.assembly import Assembly, assemble
+from .model.errors import SsstackError, StackError, StackFileError, UnrestrainedError
+from .io.examples import example, example_names, load
+from .frequency.frf import FRF
+from .model.stack import (Axis, Body, GroundMotion, Node, PointLoad, Sensor, Spring, Stack,
                     TransferFunction)
-from .realization import NotRealizableError, realize, state_space_frf
-from .modes import Modes, modes
-from .solve import frequency_response
-from .stackfile import read_stack, stack_from_dict, stack_to_dict, write_stack
+from .statespace.realization import NotRealizableError, realize, state_space_frf
+from .frequency.modes import Modes, modes
+from .frequency.solve import frequency_response
+from .io.stackfile import read_stack, stack_from_dict, stack_to_dict, write_stack
 
 __version__ = "0.1.0"
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from ssstack import example, frequency_response
-from ssstack.cli import main
+from ssstack.app.cli import main
 
 
 def test_examples_lists_the_seed_stacks(capsys):
@@ -66,7 +66,7 @@ def test_report_writes_html_and_pngs(tmp_path, capsys):
     (["frf", "40m-cubes", "--n", "x"], "invalid int value"),
 ])
 def test_bad_arguments_exit_nonzero_with_one_line(args, msg):
-    r = subprocess.run([sys.executable, "-m", "ssstack.cli", *args], capture_output=True, text=True)
+    r = subprocess.run([sys.executable, "-m", "ssstack.app.cli", *args], capture_output=True, text=True)
     assert r.returncode != 0
     assert r.stderr.count("\n") == 1 and msg in r.stderr
     assert "Traceback" not in r.stderr
@@ -75,7 +75,7 @@ def test_bad_arguments_exit_nonzero_with_one_line(args, msg):
 def test_bad_stack_file_exits_with_file_and_key(tmp_path):
     p = tmp_path / "bad.toml"
     p.write_text('[stack]\nname = "b"\n[[body]]\nname = "t"\nmass = "-1 kg"\ncm = [0,0,0]\ninertia = [1,1,1]\n')
-    r = subprocess.run([sys.executable, "-m", "ssstack.cli", "modes", str(p)], capture_output=True, text=True)
+    r = subprocess.run([sys.executable, "-m", "ssstack.app.cli", "modes", str(p)], capture_output=True, text=True)
     assert r.returncode == 2
     assert "bad.toml: body[0] 't'.mass: must be positive" in r.stderr and r.stderr.count("\n") == 1
 
@@ -96,7 +96,7 @@ def test_mode_animation_of_the_single_stage_bounce(tmp_path):
     import matplotlib
     matplotlib.use("Agg")
     from ssstack import example, modes
-    from ssstack.plots import mode_shape_plot
+    from ssstack.app.plots import mode_shape_plot
     st = example("single-stage-viton")
     fig = mode_shape_plot(st, modes(st), 3)
     title = fig.axes[0].get_title()

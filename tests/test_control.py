@@ -6,15 +6,15 @@ import math
 import numpy as np
 import pytest
 
-from ssstack.cli import main
-from ssstack.control import Controller, closed_loop, loop_responses
-from ssstack.controlspec import ControlSpecError, spec_from_dict
-from ssstack.errors import SsstackError
-from ssstack.examples import example
-from ssstack.model import (Actuator, Axis, Body, ControlSensor, GroundMotion, NoiseASD, PointLoad, Sensor,
+from ssstack.app.cli import main
+from ssstack.control.design import Controller, closed_loop, loop_responses
+from ssstack.control.spec import ControlSpecError, spec_from_dict
+from ssstack.model.errors import SsstackError
+from ssstack.io.examples import example
+from ssstack.model.stack import (Actuator, Axis, Body, ControlSensor, GroundMotion, NoiseASD, PointLoad, Sensor,
                            Spring, Stack)
-from ssstack.plant import control_plant
-from ssstack.stackfile import stack_from_dict, stack_to_dict
+from ssstack.statespace.plant import control_plant
+from ssstack.io.stackfile import stack_from_dict, stack_to_dict
 from reduction.descriptor import DescriptorSystem
 
 
@@ -50,7 +50,7 @@ def test_plant_realization_matches_direct_solve_and_physics():
     pl = (PointLoad("on2", "b2", (0.05, 0, 0.2), (0, 0, 1)), PointLoad("on1", "b1", (0.05, 0, 0.2), (0, 0, -1)))
     from dataclasses import replace
 
-    from ssstack.solve import frequency_response
+    from ssstack.frequency.solve import frequency_response
     ref = frequency_response(replace(stack, excitations=stack.excitations + pl, tfs=()), f)
     i, j = ref.outputs.index("z_top"), [ref.inputs.index("on2"), ref.inputs.index("on1")]
     k = plant.inputs.index("a_mid")
@@ -152,7 +152,7 @@ def test_bundled_designs_meet_targets_from_npz_alone(tmp_path, capsys, name, pas
     assert K["A"].shape[0] == d["controller_order"]
     poles = cl.poles()
     assert np.all(poles[np.isfinite(poles)].real < 0)
-    from ssstack.solve import frequency_response
+    from ssstack.frequency.solve import frequency_response
     f = np.geomspace(0.1, 1000, 1500)
     ol = frequency_response(example(passive), f)
     Hol = np.stack([np.stack([ol.tf(f"{zi}/{wj}") for wj in w], axis=-1) for zi in z], axis=1)
@@ -175,10 +175,10 @@ def test_bundled_designs_meet_targets_from_npz_alone(tmp_path, capsys, name, pas
         # (the platform's full-order hinfsyn takes 1.5 minutes: benchmarks/control.py, 1.087)
         import warnings
 
-        from ssstack.baselines import hinfsyn_baseline
-        from ssstack.control import design_plants
-        from ssstack.controlspec import bundled_spec
-        from ssstack.examples import load
+        from ssstack.control.baselines import hinfsyn_baseline
+        from ssstack.control.design import design_plants
+        from ssstack.control.spec import bundled_spec
+        from ssstack.io.examples import load
 
         spec = bundled_spec(name)
         plant, full, _, _ = design_plants(load(name), spec, 0)
@@ -197,8 +197,8 @@ def test_baselines_on_a_small_plant():
 
     import control
 
-    from ssstack.baselines import generalized_plant, hinfsyn_baseline, lqg_baseline
-    from ssstack.control import Controller, design_plants, weighted_system
+    from ssstack.control.baselines import generalized_plant, hinfsyn_baseline, lqg_baseline
+    from ssstack.control.design import Controller, design_plants, weighted_system
 
     stack = _two_bodies()
     spec = spec_from_dict({"plant": {"disturbances": ["z_g"], "performance": ["z_top"], "sensors": ["geo"],
@@ -239,10 +239,10 @@ def test_control_errors_are_clear(capsys):
 
 
 @pytest.mark.parametrize("make", [
-    lambda: __import__("ssstack.controllers", fromlist=["x"]).FilterController(
+    lambda: __import__("ssstack.control.structures", fromlist=["x"]).FilterController(
         ((0, 1), (1, 0), (1, 1)), 2, 2, zeros=1, poles=2, notches=(37.0,), shared=False, g0=(3.0, 5.0, 0.5),
         f_ref=10.0),
-    lambda: __import__("ssstack.controllers", fromlist=["x"]).StateSpaceController(2, 3, order=5, complex_pairs=2,
+    lambda: __import__("ssstack.control.structures", fromlist=["x"]).StateSpaceController(2, 3, order=5, complex_pairs=2,
                                                                                   g0=7.0),
 ])
 def test_controller_structures_response_equals_realization(make):
@@ -272,7 +272,7 @@ def test_controller_structures_response_equals_realization(make):
 def test_state_space_warm_start_is_the_filter_controller(notches, shared, pairs, extra):
     """A filter design put in the modal state-space form has the same response, also with
     repeated poles (a shared filter) and with states added beyond the filters' order."""
-    from ssstack.controllers import FilterController, StateSpaceController, state_space_parameters
+    from ssstack.control.structures import FilterController, StateSpaceController, state_space_parameters
 
     fc = FilterController(((0, 0), (1, 1), (2, 1)), 3, 2, zeros=1, poles=2, notches=notches, shared=shared,
                           g0=(3.0, 0.5, 2.0), f_ref=10.0)
@@ -298,9 +298,9 @@ def test_state_space_design_starts_from_filters_and_stays_stable():
     model, and the result is at least as good as the start."""
     import dataclasses
 
-    from ssstack.control import design
-    from ssstack.controlspec import bundled_spec
-    from ssstack.examples import load
+    from ssstack.control.design import design
+    from ssstack.control.spec import bundled_spec
+    from ssstack.io.examples import load
 
     spec = dataclasses.replace(bundled_spec("active-40m"), structure="state-space", initial="filters",
                                controller_order=4, starts=1, rounds=2)
@@ -325,7 +325,7 @@ def test_gauss_newton_hessian_is_the_residuals_jacobian_product():
     import casadi as ca
     import dataclasses
 
-    from ssstack.control import (_constraint_function, _derivative_functions, _frequency_data, _smax,
+    from ssstack.control.design import (_constraint_function, _derivative_functions, _frequency_data, _smax,
                                  _state_space_for, design_plants)
 
     stack = _two_bodies()

@@ -1,6 +1,6 @@
 """Diagnosis: hide an effect in synthetic data, require the diagnosis to name it and recover it.
 
-The truth is built by :mod:`ssstack.synthetic`, which applies each effect to the physics in
+The truth is built by :mod:`ssstack.diagnosis.synthetic`, which applies each effect to the physics in
 its own way (a rattling body on three springs, a heavy support body, random-phase pickup,
 tabulated elastomers, a solved-and-superposed tilted drive) and never calls the
 diagnosis's extension code. Parameters are drawn from wide physical ranges with seeded
@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from ssstack import example
-from ssstack import synthetic as syn
-from ssstack.diagnose import diagnose
+from ssstack.diagnosis import synthetic as syn
+from ssstack.diagnosis.diagnose import diagnose
 
 TFS_40M = ["x_cm/x_g", "x_cm/z_g", "z_cm/z_g", "z_cm/x_g", "y_cm/x_g", "y_cm/z_g", "x_edge/z_g", "z_edge/z_g",
            "x_edge/x_g"]

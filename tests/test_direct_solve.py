@@ -6,8 +6,8 @@ import pytest
 from elastomers.models import Constant, FourPole
 from ssstack import (Axis, GroundMotion, PointLoad, Sensor, Spring, Stack, assemble, example,
                      example_names, frequency_response)
-from ssstack.geometry import point_kinematics, skew
-from ssstack.solve import residual, solve_dofs
+from ssstack.model.geometry import point_kinematics, skew
+from ssstack.frequency.solve import residual, solve_dofs
 
 from conftest import box_body, four_springs, sdof_stack
 
@@ -152,7 +152,7 @@ def test_banded_solve_equals_the_dense_solve():
         Xb = solve_dofs(asm, f, method)
         np.testing.assert_allclose(Xb, Xd, rtol=1e-9, atol=1e-12 * np.abs(Xd).max())
         assert residual(asm, f, Xb).max() < 1e-12
-    from ssstack.solve import choose_method
+    from ssstack.frequency.solve import choose_method
     assert choose_method(asm) == "banded"
 
 

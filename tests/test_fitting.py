@@ -16,7 +16,7 @@ from elastomers.rational import RationalStiffness
 from elastomers.vectfit import vector_fit
 from elastomers.viton import viton_table1
 from ssstack import example, frequency_response, realize
-from ssstack.fitted import fit_springs
+from ssstack.statespace.fitted import fit_springs
 
 F = np.logspace(-1, 3, 200)
 
@@ -151,7 +151,7 @@ def test_realized_mit_stack_matches_within_the_fit_error_per_stage():
 
 
 def test_fit_stiffness_cli_json(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "ssstack.cli", "fit-stiffness", "--viton", "--order", "6", "--json"],
+    r = subprocess.run([sys.executable, "-m", "ssstack.app.cli", "fit-stiffness", "--viton", "--order", "6", "--json"],
                        capture_output=True, text=True)
     out = json.loads(r.stdout)
     assert set(out) >= {"model", "max_rel_error", "rms_rel_error", "stable", "passive"}
@@ -166,12 +166,12 @@ def test_fit_stiffness_cli_json(tmp_path):
     assert out["stable"] and out["passive"]
     csv_ = tmp_path / "t.csv"
     csv_.write_text("freq_hz,k1,k2\n0,1,0\n10,1.2,0.3\n5,1.1,0.2\n")
-    r = subprocess.run([sys.executable, "-m", "ssstack.cli", "fit-stiffness", str(csv_)], capture_output=True, text=True)
+    r = subprocess.run([sys.executable, "-m", "ssstack.app.cli", "fit-stiffness", str(csv_)], capture_output=True, text=True)
     assert r.returncode == 2 and "strictly increasing" in r.stderr
 
 
 def test_ss_cli_fits_mit_stack(capsys):
-    from ssstack.cli import main
+    from ssstack.app.cli import main
     assert main(["ss", "mit-stack-a", "--json", "--fit-order", "4"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["stable"] and len(out["fits"]) == 2 and all(f["passive"] for f in out["fits"])
@@ -259,7 +259,7 @@ def test_four_pole_warns_when_the_corner_is_outside_the_band():
 
 
 def test_fractional_and_rational_models_in_stack_files():
-    from ssstack.stackfile import stack_from_dict, stack_to_dict
+    from ssstack.io.stackfile import stack_from_dict, stack_to_dict
     d = {"stack": {"name": "t"},
          "body": [{"name": "b", "mass": 2, "cm": [0, 0, 0], "inertia": [1, 1, 1]}],
          "spring": [{"name": "s", "between": ["ground", "b"], "at": [0, 0, 0],

@@ -9,12 +9,13 @@ import numpy as np
 import pytest
 
 from ssstack import example, frequency_response
-from ssstack import effects as fx
-from ssstack import synthetic as syn
-from ssstack.compare import compare
-from ssstack.errors import SsstackError
-from ssstack.measured import read_csv, read_measured, read_uff
-from ssstack.stackfile import dumps, stack_from_dict
+from ssstack.model import extensions as fx
+from ssstack.diagnosis.predict import predict
+from ssstack.diagnosis import synthetic as syn
+from ssstack.diagnosis.compare import compare
+from ssstack.model.errors import SsstackError
+from ssstack.io.measured import read_csv, read_measured, read_uff
+from ssstack.io.stackfile import dumps, stack_from_dict
 
 
 def _csv(tmp_path, text, name="d.csv"):
@@ -111,8 +112,8 @@ def test_catalogue_effects_in_stack_files_round_trip():
     back = stack_from_dict(tomllib.loads(dumps(ext)))
     assert back == ext and len(back.measurement) == 4
     f = np.geomspace(1, 500, 50)
-    a = fx.predict(ext, f, ["x_cm/z_g"])["x_cm/z_g"]
-    b = fx.predict(back, f, ["x_cm/z_g"])["x_cm/z_g"]
+    a = predict(ext, f, ["x_cm/z_g"])["x_cm/z_g"]
+    b = predict(back, f, ["x_cm/z_g"])["x_cm/z_g"]
     np.testing.assert_array_equal(a, b)
 
 
@@ -126,12 +127,12 @@ def test_internal_resonance_leaves_low_frequencies_alone_and_conserves_mass():
 
 
 def test_extension_tables_in_a_stack_file(tmp_path):
-    text = (example_text := open(str(__import__("ssstack.examples", fromlist=["x"]).example_path("40m-cubes"))).read())
+    text = (example_text := open(str(__import__("ssstack.io.examples", fromlist=["x"]).example_path("40m-cubes"))).read())
     text += '\n[[extension]]\ncause = "internal_resonance"\nbody = "horseshoe1"\nfrequency_hz = 270.0\n' \
             'modal_mass_kg = 0.4\n\n[[measurement]]\ncause = "noise_floor"\nlevel = 1e-4\n'
     p = tmp_path / "x.toml"
     p.write_text(text)
-    from ssstack.stackfile import StackFileError, read_stack
+    from ssstack.io.stackfile import StackFileError, read_stack
     st = read_stack(p)
     assert any("~mode270" in b.name for b in st.bodies) and st.measurement[0].level == 1e-4
     p.write_text(example_text + '\n[[extension]]\ncause = "noise_floor"\nlevel = 1e-4\n')
@@ -146,7 +147,7 @@ def test_diagnose_cli_done_when_on_the_bundled_air_data(tmp_path):
     """Issue #6: `ssstack diagnose 40m-cubes <bundled air data>` names the internal resonances
     and the acoustic floor with their frequencies and level, and a positive held-out gain."""
     js = tmp_path / "d.json"
-    r = subprocess.run([sys.executable, "-m", "ssstack.cli", "diagnose", "40m-cubes", "40m-cubes-air", "--json",
+    r = subprocess.run([sys.executable, "-m", "ssstack.app.cli", "diagnose", "40m-cubes", "40m-cubes-air", "--json",
                         str(js), "--out", str(tmp_path / "out")], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     d = json.loads(js.read_text())
@@ -163,7 +164,7 @@ def test_diagnose_cli_done_when_on_the_bundled_air_data(tmp_path):
     ext = tmp_path / "out" / "40m-cubes-extended.toml"
     assert str(ext) == d["extended_stack"] and ext.exists()
     assert len(list((tmp_path / "out").glob("compare-*.png"))) == 9
-    from ssstack.stackfile import read_stack
+    from ssstack.io.stackfile import read_stack
     st = read_stack(ext)
     assert st.measurement and len(st.bodies) == 5
 
@@ -172,16 +173,16 @@ def test_diagnose_cli_exits_0_without_findings_and_errors_cleanly(tmp_path):
     st = example("40m-cubes")
     p = tmp_path / "clean.csv"
     syn.measure(st, ["x_cm/x_g", "z_cm/z_g"], np.geomspace(1, 300, 200), noise=0.02, rng=1).to_csv(p)
-    r = subprocess.run([sys.executable, "-m", "ssstack.cli", "diagnose", "40m-cubes", str(p), "--json", "-",
+    r = subprocess.run([sys.executable, "-m", "ssstack.app.cli", "diagnose", "40m-cubes", str(p), "--json", "-",
                         "--out", str(tmp_path / "o")], capture_output=True, text=True)
     assert r.returncode == 0 and json.loads(r.stdout)["findings"] == []
-    r = subprocess.run([sys.executable, "-m", "ssstack.cli", "diagnose", "40m-cubes", "nope.csv"],
+    r = subprocess.run([sys.executable, "-m", "ssstack.app.cli", "diagnose", "40m-cubes", "nope.csv"],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "nope.csv: no such file" in r.stderr and "Traceback" not in r.stderr
 
 
 def test_bundled_data_sets_are_labelled_synthetic():
-    from ssstack.examples import measured_names, measured_path
+    from ssstack.io.examples import measured_names, measured_path
     assert set(measured_names()) >= {"40m-cubes-air", "40m-cubes-vacuum", "single-stage-viton-damping"}
     for n in measured_names():
         assert measured_path(n).read_text().startswith("# SYNTHETIC")

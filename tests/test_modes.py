@@ -7,7 +7,7 @@ import pytest
 
 from elastomers.models import Constant, FourPole
 from ssstack import Axis, Spring, Stack, UnrestrainedError, assemble, example, modes
-from ssstack.cli import main
+from ssstack.app.cli import main
 
 from conftest import box_body, sdof_stack
 

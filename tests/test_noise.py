@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from ssstack import example, frequency_response
-from ssstack.cli import main
-from ssstack.noise import (ligo_ham4, noise_budget, pendulum, peterson_acceleration_db,
+from ssstack.app.cli import main
+from ssstack.frequency.noise import (ligo_ham4, noise_budget, pendulum, peterson_acceleration_db,
                            peterson_displacement_asd, read_asd_csv)
 
 

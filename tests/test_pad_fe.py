@@ -121,19 +121,19 @@ def test_bad_geometry_is_a_clear_error(kwargs, msg):
 
 
 def test_pad_cli_json_contract():
-    r = subprocess.run([sys.executable, "-m", "ssstack.cli", "pad", "--shape", "cylinder", "--diameter", "1.4 in",
+    r = subprocess.run([sys.executable, "-m", "ssstack.app.cli", "pad", "--shape", "cylinder", "--diameter", "1.4 in",
                         "--height", "2 in", "--E", "13.59 MPa", "--nu", "0.499", "--json"],
                        capture_output=True, text=True, check=True)
     d = json.loads(r.stdout)
     assert set(d) >= {"k_axial", "k_shear"}
     assert d["k_axial"] == pytest.approx(1709.1 * LBF_IN, rel=0.01)
-    r = subprocess.run([sys.executable, "-m", "ssstack.cli", "pad", "--shape", "cone", "--d-bottom", "0.04",
+    r = subprocess.run([sys.executable, "-m", "ssstack.app.cli", "pad", "--shape", "cone", "--d-bottom", "0.04",
                         "--height", "0.05", "--E", "1e6", "--nu", "0.49"], capture_output=True, text=True)
     assert r.returncode == 2 and "needs --d-top" in r.stderr and "Traceback" not in r.stderr
 
 
 def test_stack_file_pad_from_geometry(tmp_path):
-    from ssstack.stackfile import StackFileError, read_stack
+    from ssstack.io.stackfile import StackFileError, read_stack
     text = """
 [stack]
 name = "pad-test"

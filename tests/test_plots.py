@@ -18,7 +18,7 @@ def test_mode_animation_html_embeds_one_period_of_frames(viton):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from ssstack.plots import mode_animation_html
+    from ssstack.app.plots import mode_animation_html
 
     st, m = viton
     before = plt.get_fignums()
@@ -35,7 +35,7 @@ def test_mode_animation_html_embeds_one_period_of_frames(viton):
 
 def test_drawn_shape_is_scaled_by_its_largest_corner_displacement():
     """A yaw mode has almost no CM translation; normalising by it would blow the rotation up."""
-    from ssstack.plots import _body_boxes, _mode_geometry
+    from ssstack.app.plots import _body_boxes, _mode_geometry
 
     st = example("40m-cubes")
     m = modes(st)

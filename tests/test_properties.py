@@ -4,8 +4,8 @@ import numpy as np
 from hypothesis import given, settings
 
 from ssstack import assemble, frequency_response, modes
-from ssstack.geometry import point_kinematics
-from ssstack.solve import residual, solve_dofs
+from ssstack.model.geometry import point_kinematics
+from ssstack.frequency.solve import residual, solve_dofs
 
 from strategies import stacks
 

@@ -13,7 +13,7 @@ from elastomers.models import Constant, FourPole
 from reduction.descriptor import AlgebraicStatesEliminated, DescriptorSystem
 from ssstack import (Axis, GroundMotion, Node, NotRealizableError, PointLoad, Sensor, Spring, Stack, example,
                      frequency_response, modes, realize)
-from ssstack.cli import main
+from ssstack.app.cli import main
 
 from conftest import box_body, sdof_stack
 from strategies import stacks
@@ -197,7 +197,7 @@ def test_ss_npz_evaluated_by_a_third_party_matches_ssstack_frf(tmp_path):
       the same excitation at that frequency).
     """
     npz, csv_ = tmp_path / "s.npz", tmp_path / "f.csv"
-    run = lambda *a: subprocess.run([sys.executable, "-m", "ssstack.cli", *a], capture_output=True, text=True)  # noqa: E731
+    run = lambda *a: subprocess.run([sys.executable, "-m", "ssstack.app.cli", *a], capture_output=True, text=True)  # noqa: E731
     assert run("ss", "40m-cubes", "--out", str(npz)).returncode == 0
     assert run("frf", "40m-cubes", "--out", str(csv_)).returncode == 0
     rows = _frf_rows(csv_)
@@ -268,5 +268,5 @@ body = "m"
 dof = "z"
 quantity = "acceleration"
 """)
-    r = subprocess.run([sys.executable, "-m", "ssstack.cli", "ss", str(p)], capture_output=True, text=True)
+    r = subprocess.run([sys.executable, "-m", "ssstack.app.cli", "ss", str(p)], capture_output=True, text=True)
     assert r.returncode == 2 and "sensor 'acc'" in r.stderr and r.stderr.count("\n") == 1

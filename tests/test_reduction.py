@@ -79,7 +79,7 @@ def test_sigma_and_quadrature_sum(cubes):
 
 def test_reduce_cli_json_and_npz(tmp_path):
     out = tmp_path / "r.npz"
-    r = subprocess.run([sys.executable, "-m", "ssstack.cli", "reduce", "40m-cubes", "--tol", "0.01", "--out",
+    r = subprocess.run([sys.executable, "-m", "ssstack.app.cli", "reduce", "40m-cubes", "--tol", "0.01", "--out",
                         str(out), "--json"], capture_output=True, text=True)
     data = json.loads(r.stdout)
     assert set(data) >= {"order", "full_order", "hsv", "bound", "achieved_error"}
@@ -92,8 +92,8 @@ def test_reduce_cli_json_and_npz(tmp_path):
 def test_plots_of_reduction_sigma_and_noise(cubes, tmp_path):
     import matplotlib
     matplotlib.use("Agg")
-    from ssstack.noise import noise_budget
-    from ssstack.plots import hsv_plot, noise_plot, sigma_plot
+    from ssstack.frequency.noise import noise_budget
+    from ssstack.app.plots import hsv_plot, noise_plot, sigma_plot
     res = balanced_truncation(cubes, order=10)
     fig = hsv_plot(res)
     assert "Hankel" in fig.axes[0].get_ylabel()
@@ -122,7 +122,7 @@ def _modal_system(seed=1, n_modes=12, zeta=0.02):
 
 @pytest.mark.parametrize("name", ["single-stage-viton", "40m-cubes", "40m-cars", "mit-stack-a"])
 def test_error_within_bound_on_every_bundled_example(name):
-    from ssstack.fitted import fit_springs
+    from ssstack.statespace.fitted import fit_springs
     sys_ = realize(fit_springs(example(name))[0])
     res = balanced_truncation(sys_, tol=0.01)
     assert res.achieved_error <= res.bound * (1 + 1e-8)
@@ -231,10 +231,10 @@ def test_an_unstable_band_truncation_falls_back_to_the_stable_variant(cubes):
 def test_done_when_mit_stack_a_reduced_model_is_within_the_printed_bound(tmp_path):
     """Issue #5: `ssstack reduce mit-stack-a --tol 0.01 --out r.npz --json`, checked by anyone
     from the npz and `ssstack ss` (here: a dense grid of plain numpy evaluations)."""
-    r = subprocess.run([sys.executable, "-m", "ssstack.cli", "reduce", "mit-stack-a", "--tol", "0.01", "--out",
+    r = subprocess.run([sys.executable, "-m", "ssstack.app.cli", "reduce", "mit-stack-a", "--tol", "0.01", "--out",
                         str(tmp_path / "r.npz"), "--json"], capture_output=True, text=True, check=True)
     data = json.loads(r.stdout)
-    subprocess.run([sys.executable, "-m", "ssstack.cli", "ss", "mit-stack-a", "--out", str(tmp_path / "full.npz")],
+    subprocess.run([sys.executable, "-m", "ssstack.app.cli", "ss", "mit-stack-a", "--out", str(tmp_path / "full.npz")],
                    capture_output=True, text=True, check=True)
     full, red = DescriptorSystem.from_npz(tmp_path / "full.npz"), DescriptorSystem.from_npz(tmp_path / "r.npz")
     f = np.concatenate([[0.0], np.logspace(-2, 4, 600)])

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from ssstack import Body, StackError
-from ssstack.shapes import Box, Composite, Horseshoe, mass_properties
+from ssstack.model.shapes import Box, Composite, Horseshoe, mass_properties
 
 
 def test_box_inertia():

@@ -8,9 +8,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st_
 
 from ssstack import StackFileError, example, example_names, read_stack, write_stack
-from ssstack.examples import example_path
-from ssstack.stackfile import dumps, stack_from_dict, stack_to_dict
-from ssstack.units import QuantityError, quantity, vector
+from ssstack.io.examples import example_path
+from ssstack.io.stackfile import dumps, stack_from_dict, stack_to_dict
+from ssstack.model.units import QuantityError, quantity, vector
 
 
 def test_units_are_parsed_into_si():

@@ -10,10 +10,10 @@ import pandas as pd
 import pytest
 
 from ssstack import example, frequency_response, modes
-from ssstack.errors import SsstackError
-from ssstack.examples import example_path
-from ssstack.stackfile import stack_from_dict
-from ssstack.sweep import apply_change, evaluate_chunk, optimize, read_spec, sweep, write_table
+from ssstack.model.errors import SsstackError
+from ssstack.io.examples import example_path
+from ssstack.io.stackfile import stack_from_dict
+from ssstack.studies.sweep import apply_change, evaluate_chunk, optimize, read_spec, sweep, write_table
 
 
 def _data(name="40m-cubes"):
@@ -74,7 +74,7 @@ def test_the_sweep_cli_with_a_local_dask_scheduler(tmp_path):
     on a local Dask scheduler (`--scheduler tcp://127.0.0.1:PORT`)."""
     distributed = pytest.importorskip("distributed")
     p1, p2 = tmp_path / "a.csv", tmp_path / "b.parquet"
-    base = [sys.executable, "-m", "ssstack.cli", "sweep", "40m-cubes", "--spec", "pad-tolerance", "--samples", "6"]
+    base = [sys.executable, "-m", "ssstack.app.cli", "sweep", "40m-cubes", "--spec", "pad-tolerance", "--samples", "6"]
     subprocess.run(base + ["--out", str(p1)], check=True, capture_output=True)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
                                   host="127.0.0.1") as cl:
@@ -117,7 +117,7 @@ def test_table_writes_csv_and_parquet(tmp_path, small_spec):
 def test_trend_plot(tmp_path, small_spec):
     import matplotlib
     matplotlib.use("Agg")
-    from ssstack.sweep import trend_plot
+    from ssstack.studies.sweep import trend_plot
     t = sweep("40m-cubes", dataclasses.replace(small_spec, samples=4))
     fig = trend_plot(t, "pad11.kz", "f_z1_hz")
     fig.savefig(tmp_path / "t.png")

@@ -10,10 +10,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .io_utils import atomic_directory
-from .model import Stack
-from .modes import modes
-from .solve import frequency_response
+from ..io.atomic import atomic_directory
+from ..model.stack import Stack
+from ..frequency.modes import modes
+from ..frequency.solve import frequency_response
 
 
 @dataclass(frozen=True)
@@ -47,10 +47,10 @@ def _analysis_sections(stack, frf, tmp, out, figures, tol):
     from reduction.balanced import balanced_truncation
     from reduction.norms import sigma
 
-    from .fitted import fit_springs
-    from .noise import noise_budget
+    from ..statespace.fitted import fit_springs
+    from ..frequency.noise import noise_budget
     from .plots import hsv_plot, noise_plot, reduced_bode, sigma_plot
-    from .realization import realize
+    from ..statespace.realization import realize
 
     parts = []
     f = frf.freq_hz
@@ -94,9 +94,9 @@ def _analysis_sections(stack, frf, tmp, out, figures, tol):
 
 def _diagnosis_section(stack, data, tmp, out, figures):
     """What the model gets wrong about the measured data, the named causes and the gain."""
-    from .compare import compare
-    from .diagnose import diagnose
-    from .measured import tf_unit
+    from ..diagnosis.compare import compare
+    from ..diagnosis.diagnose import diagnose
+    from ..io.measured import tf_unit
     from .plots import comparison_plot
 
     d = diagnose(stack, data)
@@ -148,7 +148,7 @@ def _mode_shapes_section(stack, m, tmp, out, figures, count=4):
 
 
 def _fmt(v):
-    from .units import format_value
+    from ..model.units import format_value
     return format_value(v, 4)
 
 

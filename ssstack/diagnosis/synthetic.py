@@ -1,6 +1,6 @@
 """Synthetic "measured" data from a truth stack, for tests and the bundled example data.
 
-Deliberately independent of :mod:`ssstack.effects` (what the diagnosis fits): every effect
+Deliberately independent of :mod:`ssstack.model.extensions` (what the diagnosis fits): every effect
 is built here from the model objects in its own way, applied to the physics where it is
 physical, so a test that hides an effect and asks the diagnosis to find it does not grade
 the diagnosis against its own assumptions:
@@ -28,9 +28,9 @@ import numpy as np
 
 from elastomers.models import Constant, FrequencyTable
 
-from .measured import MeasuredData, MeasuredTF
-from .model import Axis, Body, GroundMotion, Spring, Stack
-from .solve import frequency_response
+from ..io.measured import MeasuredData, MeasuredTF
+from ..model.stack import Axis, Body, GroundMotion, Spring, Stack
+from ..frequency.solve import frequency_response
 
 _DIRS = {"x": np.array([1.0, 0, 0]), "y": np.array([0, 1.0, 0]), "z": np.array([0, 0, 1.0])}
 

@@ -51,8 +51,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import units
-from .errors import SsstackError
+from ..model import units
+from ..model.errors import SsstackError
 
 _NUM = re.compile(r"^\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)\s*(.*?)\s*$")
 _VEC = re.compile(r"^\s*\[([^\[\]]*)\]\s*(.*?)\s*$")
@@ -302,7 +302,7 @@ def variants(spec: Spec) -> list:
 # -- metrics -------------------------------------------------------------------------------
 
 def _m_mode(stack, m, f, cache):
-    from .modes import modes
+    from ..frequency.modes import modes
     if "modes" not in cache:
         cache["modes"] = modes(stack).table()
     t = cache["modes"]
@@ -320,14 +320,14 @@ def _m_mode(stack, m, f, cache):
 
 
 def _frf(stack, f, cache):
-    from .solve import frequency_response
+    from ..frequency.solve import frequency_response
     if "frf" not in cache:
         cache["frf"] = frequency_response(stack, f)
     return cache["frf"]
 
 
 def _m_tf(stack, m, f, cache):
-    from .solve import frequency_response
+    from ..frequency.solve import frequency_response
     return float(np.abs(frequency_response(stack, [float(m["at_hz"])]).tf(m["tf"])[0]))
 
 
@@ -348,7 +348,7 @@ def _m_worst(stack, m, f, cache):
 def _m_hinf(stack, m, f, cache):
     from scipy.optimize import minimize_scalar
 
-    from .solve import frequency_response
+    from ..frequency.solve import frequency_response
     s = np.linalg.svd(_block(stack, m, f, cache), compute_uv=False)[:, 0]
     k = int(np.argmax(s))
     lo, hi = f[max(k - 1, 0)], f[min(k + 1, len(f) - 1)]
@@ -365,7 +365,7 @@ def _m_hinf(stack, m, f, cache):
 
 
 def _m_noise(stack, m, f, cache):
-    from .noise import noise_budget
+    from ..frequency.noise import noise_budget
     fn = f[(f >= float(m.get("fmin", f[0]))) & (f <= min(f[-1], 10.0 if m.get("ground", "nlnm") in ("nlnm", "nhnm") else f[-1]))]
     nb = noise_budget(stack, fn, m.get("ground", "nlnm"))
     return nb.rms(m["sensor"])
@@ -378,7 +378,7 @@ METRICS = {"mode_frequency": _m_mode, "tf_magnitude": _m_tf, "worst_case": _m_wo
 def evaluate_chunk(base_data: dict, params: tuple, metrics: tuple, f: np.ndarray, chunk: list) -> list:
     """Metrics of each variant in ``chunk`` (a list of parameter dicts): a plain function of
     its arguments, so it runs the same in process, in a pool or on a Dask worker."""
-    from .stackfile import stack_from_dict
+    from ..io.stackfile import stack_from_dict
 
     stacks = []
     for v in chunk:
@@ -402,15 +402,15 @@ def evaluate_chunk(base_data: dict, params: tuple, metrics: tuple, f: np.ndarray
 def batched_frf(stacks, f_hz):
     """Direct-solve FRFs of many variants at once: the variants' dynamic stiffness matrices
     (same number of DOFs) are stacked and solved in one batched LAPACK call."""
-    from .assembly import assemble
-    from .frf import FRF
-    from .solve import _units
+    from ..frequency.assembly import assemble
+    from ..frequency.frf import FRF
+    from ..frequency.solve import _units
 
     f = np.asarray(f_hz, float)
     asms = [assemble(s) for s in stacks]
     n = {a.n for a in asms}
     if len(n) != 1 or {a.exc_names for a in asms}.__len__() != 1:
-        from .solve import frequency_response
+        from ..frequency.solve import frequency_response
         return [frequency_response(s, f, assembly=a) for s, a in zip(stacks, asms)]
     Z = np.concatenate([a.dynamic_stiffness(f) for a in asms])
     R = np.concatenate([a.excitation_force(f) for a in asms])
@@ -428,7 +428,7 @@ def batched_frf(stacks, f_hz):
 # -- running ---------------------------------------------------------------------------------
 
 def _base_data(stack_name: str) -> dict:
-    from .examples import example_names, example_path
+    from ..io.examples import example_names, example_path
     p = Path(stack_name)
     if p.exists():
         return tomllib.loads(p.read_text(encoding="utf-8"))
@@ -494,7 +494,7 @@ def write_table(table, path) -> None:
     """CSV, or Parquet for ``.parquet``; never a partial file."""
     import io as _io
 
-    from .io_utils import atomic_write
+    from ..io.atomic import atomic_write
     path = Path(path)
     if path.suffix == ".parquet":
         buf = _io.BytesIO()
@@ -508,7 +508,7 @@ def write_table(table, path) -> None:
 
 def trend_plot(table, parameter: str, metric: str):
     """A metric against a parameter, one dot per variant."""
-    from .plots import _plt
+    from ..app.plots import _plt
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6, 4))
     ax.plot(table[parameter], table[metric], ".", ms=3)

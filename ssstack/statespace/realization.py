@@ -37,10 +37,10 @@ from elastomers.models import Constant, FourPole
 from elastomers.rational import RationalStiffness
 from reduction.descriptor import DescriptorSystem
 
-from .assembly import assemble, dof_offsets, spring_rows
-from .errors import StackError
-from .geometry import DOF_NAMES
-from .model import GroundMotion, PointLoad, Stack
+from ..frequency.assembly import assemble, dof_offsets, spring_rows
+from ..model.errors import StackError
+from ..model.geometry import DOF_NAMES
+from ..model.stack import GroundMotion, PointLoad, Stack
 
 
 class NotRealizableError(StackError):
@@ -76,7 +76,7 @@ def realize(stack: Stack, *, fit: bool = True) -> DescriptorSystem:
     rational springs.
 
     With ``fit=True`` (default) table, complex-constant, loss-factor and fractional springs
-    are first replaced by passive rational fits (:func:`ssstack.fitted.fit_springs`, with
+    are first replaced by passive rational fits (:func:`ssstack.statespace.fitted.fit_springs`, with
     its defaults; call it yourself to choose the order or see the fits' errors); with
     ``fit=False`` they raise :class:`NotRealizableError`.
 
@@ -243,8 +243,8 @@ def realize(stack: Stack, *, fit: bool = True) -> DescriptorSystem:
 
 
 def state_space_frf(sys_: DescriptorSystem, f_hz, title: str = "", method: str = "auto"):
-    """The frequency response of a realization as an :class:`~ssstack.frf.FRF`."""
-    from .frf import FRF
+    """The frequency response of a realization as an :class:`~ssstack.frequency.frf.FRF`."""
+    from ..frequency.frf import FRF
 
     f = np.atleast_1d(np.asarray(f_hz, dtype=float))
     return FRF(f, sys_.outputs, sys_.inputs, sys_.freqresp(f, method), title)

@@ -25,8 +25,8 @@ from importlib import resources
 
 import numpy as np
 
-from .errors import SsstackError
-from .model import GroundMotion, Stack
+from ..model.errors import SsstackError
+from ..model.stack import GroundMotion, Stack
 from .solve import frequency_response
 
 # (period s, A, B) — Peterson (1993), Tables 3 and 4; each row holds up to the next period

@@ -19,7 +19,7 @@ from reduction.linsolve import choose, solve_sum
 
 from .assembly import Assembly, assemble
 from .frf import FRF
-from .model import GroundMotion, Stack
+from ..model.stack import GroundMotion, Stack
 
 
 def _terms(asm: Assembly, f: np.ndarray):

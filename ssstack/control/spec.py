@@ -39,7 +39,7 @@ A spec is a TOML file (``ssstack control STACK --spec SPEC.toml``)::
     modulus_margin = 0.5              # 1 / max sigma_max(S)
     rolloff = 0.5                     # sigma_max(P_yu K) at the top grid frequency (default: 0.5
                                       # for state-space controllers, none for filters)
-    ground = "nlnm"                   # ground spectrum for control effort (ssstack.noise)
+    ground = "nlnm"                   # ground spectrum for control effort (ssstack.frequency.noise)
     force_rms = true                  # keep each actuator's rms force under its force_limit
     noise_rms = "1e-9 m"              # rms of performance outputs from sensor noise (optional)
 
@@ -53,8 +53,8 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from . import units
-from .errors import SsstackError
+from ..model import units
+from ..model.errors import SsstackError
 
 
 class ControlSpecError(SsstackError, ValueError):

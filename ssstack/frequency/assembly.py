@@ -19,8 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .geometry import DOF_NAMES, point_kinematics
-from .model import GROUND, GroundMotion, PointLoad, Stack
+from ..model.geometry import DOF_NAMES, point_kinematics
+from ..model.stack import GROUND, GroundMotion, PointLoad, Stack
 
 
 @dataclass(frozen=True)

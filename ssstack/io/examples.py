@@ -6,8 +6,8 @@ import tomllib
 from importlib import resources
 from pathlib import Path
 
-from .errors import SsstackError
-from .model import Stack
+from ..model.errors import SsstackError
+from ..model.stack import Stack
 from .stackfile import read_stack, stack_from_dict
 
 

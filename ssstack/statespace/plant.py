@@ -17,8 +17,8 @@ import numpy as np
 
 from reduction.descriptor import DescriptorSystem
 
-from .errors import StackError
-from .model import GROUND, GroundMotion, PointLoad, Sensor, Stack
+from ..model.errors import StackError
+from ..model.stack import GROUND, GroundMotion, PointLoad, Sensor, Stack
 
 
 @dataclass(frozen=True)
@@ -80,7 +80,7 @@ class ControlPlant:
 
     def frequency_response(self, f_hz) -> np.ndarray:
         """The plant by the direct frequency solve, shape (nf, nz + ny, nw + nu)."""
-        from .solve import frequency_response
+        from ..frequency.solve import frequency_response
 
         H = frequency_response(self.stack, f_hz).values
         return np.einsum("os,fse,ei->foi", self.t_out, H, self.t_in) + self.d_ground[None]

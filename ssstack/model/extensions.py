@@ -1,7 +1,7 @@
 """The catalogue of causes: model extensions with physical parameters.
 
 Each cause of a model-vs-measurement difference that the seeds name is a real extension,
-either of the stack's physics (a changed copy of the :class:`~ssstack.model.Stack`) or of the
+either of the stack's physics (a changed copy of the :class:`~ssstack.model.stack.Stack`) or of the
 measurement (how a measured TF differs from the stack's TF):
 
 ========================  ===========  ==========================================================
@@ -24,7 +24,7 @@ cause                     kind         what it is
 
 Physics extensions become bodies, springs and parameters of the stack (written as such in a
 stack file); measurement extensions are kept in ``Stack.measurement`` and written as
-``[[measurement]]`` tables. :func:`predict` gives what a measurement of a stack shows.
+``[[measurement]]`` tables. :func:`ssstack.diagnosis.predict.predict` gives what a measurement of a stack shows.
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ import numpy as np
 from elastomers.models import DampingScaled
 
 from .errors import SsstackError
-from .model import Axis, Body, GroundMotion, Spring, Stack
+from .stack import Axis, Body, GroundMotion, Spring, Stack
 
 AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
 GROUND_ROT = {"x_g": "ry_g", "y_g": "rx_g", "z_g": "ry_g"}
@@ -410,55 +410,4 @@ def effect_to_dict(e) -> dict:
         if v is None or v == "":
             continue
         out[k] = v
-    return out
-
-
-# -- what a measurement shows ------------------------------------------------------------------
-
-def responses(stack: Stack, f_hz, sensors, extra_ground=()):
-    """Direct-solve responses of ``sensors`` to every excitation of the stack and to the ground
-    DOFs ``extra_ground`` (added as ground excitations if the stack lacks them).
-
-    Returns
-    -------
-    dict
-        ``(sensor, excitation) -> (nf,) complex``, and ``"_ground"``: the names of the ground
-        excitations.
-    """
-    from .solve import frequency_response
-
-    have = {e.dof + "_g": e.name for e in stack.excitations if isinstance(e, GroundMotion)}
-    names = {e.name for e in stack.excitations}
-    extra = [GroundMotion(d, d[:-2]) for d in extra_ground if d not in have and d not in names]
-    st = replace(stack, excitations=tuple(stack.excitations) + tuple(extra), tfs=()) if extra else replace(stack, tfs=())
-    frf = frequency_response(st, f_hz)
-    out = {"_ground": tuple(e.name for e in st.excitations if isinstance(e, GroundMotion))}
-    for s in sensors:
-        i = frf.outputs.index(s)
-        for j, e in enumerate(frf.inputs):
-            out[(s, e)] = frf.values[:, i, j]
-    for d, name in have.items():            # ground DOFs by their DOF name too
-        for s in sensors:
-            out.setdefault((s, d), out[(s, name)])
-    return out
-
-
-def predict(stack: Stack, f_hz, tfs, *, columns=None):
-    """What a measurement of ``stack`` shows for the TFs ``tfs`` (``sensor/excitation``):
-    the direct solve with ``stack.measurement`` applied in order. Returns ``name -> (nf,)``."""
-    need = set()
-    for e in stack.measurement:
-        if isinstance(e, BaseRocking):
-            need.add(e.rot_axis())
-        if isinstance(e, DriveCrossCoupling):
-            need.add(e.into)
-    if columns is None:
-        columns = responses(stack, f_hz, sorted({t.split("/")[0] for t in tfs}), sorted(need))
-    out = {}
-    for name in tfs:
-        s, e = name.split("/")
-        H = columns[(s, e)]
-        for eff in stack.measurement:
-            H = eff.measure(name, f_hz, H, columns)
-        out[name] = H
     return out

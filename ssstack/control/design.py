@@ -1,7 +1,7 @@
 r"""Active isolation: fixed-structure controller design in CasADi (IPOPT) on a reduced plant,
 verified on the full model.
 
-The plant ``[z; y] = P [w; u]`` (:mod:`ssstack.plant`) is reduced by balanced truncation;
+The plant ``[z; y] = P [w; u]`` (:mod:`ssstack.statespace.plant`) is reduced by balanced truncation;
 on a log frequency grid the closed loop ``u = K (y + n)`` gives
 
 .. math::
@@ -44,10 +44,10 @@ import numpy as np
 
 from reduction.descriptor import DescriptorSystem
 
-from .controllers import FilterController, StateSpaceController, state_space_parameters
-from .controlspec import ControlSpec
-from .errors import SsstackError
-from .plant import ControlPlant, control_plant
+from .structures import FilterController, StateSpaceController, state_space_parameters
+from .spec import ControlSpec
+from ..model.errors import SsstackError
+from ..statespace.plant import ControlPlant, control_plant
 
 
 class ControlDesignError(SsstackError, RuntimeError):
@@ -209,7 +209,7 @@ def _df(f):
 
 
 def _ground_asd(spec: ControlSpec, plant: ControlPlant, f):
-    from .noise import ground_asd
+    from ..frequency.noise import ground_asd
 
     asd = np.nan_to_num(ground_asd(spec.ground, f), nan=0.0)     # outside the spectrum's band: not counted
     rot = np.array([d.split("_")[0].startswith("r") for d in
@@ -1017,7 +1017,7 @@ def write_design(res: DesignResult, out) -> None:
     import json
     from pathlib import Path
 
-    from .io_utils import atomic_directory
+    from ..io.atomic import atomic_directory
 
     with atomic_directory(Path(out)) as tmp:
         res.controller.to_npz(tmp / "controller.npz")

@@ -15,8 +15,8 @@ import numpy as np
 
 from reduction.descriptor import DescriptorSystem
 
-from .control import Controller, _stable, _weighted_hinf, closed_loop
-from .controlspec import ControlSpec
+from .design import Controller, _stable, _weighted_hinf, closed_loop
+from .spec import ControlSpec
 
 
 @dataclass(frozen=True)

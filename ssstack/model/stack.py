@@ -65,7 +65,7 @@ class Body:
     inertia : 3x3 tuple
         Inertia tensor at the CM in global axes (kg m^2), symmetric positive definite.
     outline : shape, optional
-        The solid's shape (:mod:`ssstack.shapes`), for drawing.
+        The solid's shape (:mod:`ssstack.model.shapes`), for drawing.
     """
 
     name: str

@@ -9,7 +9,7 @@ The loop, as an instrument builder would do it by hand but systematically:
    peaks and dips (unmodelled resonances), shifted model resonances and peaks of the wrong
    height (damping). Asymmetries and drive errors (cross-axis response) are always tried:
    they seldom show as a feature of their own.
-3. **Candidates** from the catalogue (:mod:`ssstack.effects`) that could make each feature,
+3. **Candidates** from the catalogue (:mod:`ssstack.model.extensions`) that could make each feature,
    started from it (a peak's frequency, a plateau's level, a shift's ratio; the
    asymmetries from zero); cheap screening on the feature's band, then a least-squares fit
    of the best few (``scipy.optimize.least_squares`` on the training residual in dB; log
@@ -33,11 +33,12 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from scipy.optimize import least_squares
 
-from . import effects as fx
+from ..model import extensions as fx
 from .compare import residual_db
-from .errors import SsstackError
-from .measured import MeasuredData
-from .model import GroundMotion, Stack
+from .predict import predict, responses
+from ..model.errors import SsstackError
+from ..io.measured import MeasuredData
+from ..model.stack import GroundMotion, Stack
 
 GROUND6 = ("x_g", "y_g", "z_g", "rx_g", "ry_g", "rz_g")
 
@@ -79,11 +80,11 @@ class _Problem:
         """Responses of the sensors to every excitation and ground DOF (one solve)."""
         f = self.f if fmask is None else self.f[fmask]
         self.solves += 1
-        return fx.responses(stack, f, self.sensors, GROUND6)
+        return responses(stack, f, self.sensors, GROUND6)
 
     def predict(self, stack, cols, fmask=None):
         f = self.f if fmask is None else self.f[fmask]
-        out = fx.predict(stack, f, self.data.names, columns=cols)
+        out = predict(stack, f, self.data.names, columns=cols)
         floors = {}
         for e in stack.measurement:
             if isinstance(e, fx.NoiseFloor):
@@ -839,9 +840,9 @@ def write_diagnosis(stack: Stack, data: MeasuredData, out, **kwargs):
     from pathlib import Path
 
     from .compare import compare
-    from .io_utils import atomic_directory
-    from .measured import tf_unit
-    from .stackfile import dumps
+    from ..io.atomic import atomic_directory
+    from ..io.measured import tf_unit
+    from ..io.stackfile import dumps
 
     res = diagnose(stack, data, **kwargs)
     out = Path(out)
@@ -855,7 +856,7 @@ def write_diagnosis(stack: Stack, data: MeasuredData, out, **kwargs):
         (tmp / "diagnosis.json").write_text(json.dumps(info, indent=1), encoding="utf-8")
         import matplotlib.pyplot as plt
 
-        from .plots import comparison_plot
+        from ..app.plots import comparison_plot
         for k, t in enumerate(data.tfs):
             fig = comparison_plot(before.tf(t.name), after.tf(t.name), title=f"{stack.name}: {t.name}",
                                   unit=tf_unit(stack, t.sensor, t.excitation))

@@ -19,7 +19,7 @@ def _plt():
 
 
 def bode(frf, tfs=None, axes=None, label_prefix: str = ""):
-    """Bode diagram of one or several TFs of an :class:`~ssstack.frf.FRF`.
+    """Bode diagram of one or several TFs of an :class:`~ssstack.frequency.frf.FRF`.
 
     Magnitude on log-log axes, phase in degrees on a log frequency axis; the
     legend names the stack and the TF.
@@ -145,7 +145,7 @@ def reduced_bode(f_hz, full, reduced, names, *, title: str = "", unit: str = "",
 
 
 def comparison_plot(before, after=None, *, title: str = "", unit: str = ""):
-    """Model, data and residual of one TF (:class:`ssstack.compare.TFComparison`), and the
+    """Model, data and residual of one TF (:class:`ssstack.diagnosis.compare.TFComparison`), and the
     extended model's when ``after`` is given.
 
     Top: magnitudes (data as dots, the model as a line, the extended model dashed). Bottom:
@@ -195,7 +195,7 @@ def _mode_geometry(stack, modes, k, amplitude):
     The shape is scaled so that the largest displacement of any drawn corner is ``amplitude``
     times the largest body size (normalising by the CM translations alone would blow up
     rotation-dominated modes, e.g. yaw, far beyond the small-motion picture)."""
-    from .geometry import point_kinematics
+    from ..model.geometry import point_kinematics
     q = np.real(modes.shapes[:, k])
     scale_len = max(max(float(np.max(s)) for _, s in _body_boxes(b)) for b in stack.bodies)
     largest = 0.0
@@ -314,8 +314,8 @@ def mode_animation_html(stack_or_modes, mode_index, *, modes=None, amplitude=0.1
     ----------
     stack_or_modes : Stack or (Stack, Modes)
         The stack, whose modes are then computed with its springs at DC
-        (:func:`ssstack.modes`), or a ``(stack, modes)`` pair to show modes already
-        computed (e.g. with ``stiffness_at="resonance"``). A :class:`~ssstack.modes.Modes`
+        (:func:`ssstack.frequency.modes`), or a ``(stack, modes)`` pair to show modes already
+        computed (e.g. with ``stiffness_at="resonance"``). A :class:`~ssstack.frequency.modes.Modes`
         alone cannot be drawn: the bodies' shapes and the spring points are the stack's.
     mode_index : int
         0-based index of the mode (``mode_index=3`` is the 4th mode in
@@ -349,13 +349,13 @@ def mode_animation_html(stack_or_modes, mode_index, *, modes=None, amplitude=0.1
     Examples
     --------
     >>> import ssstack
-    >>> from ssstack.plots import mode_animation_html
+    >>> from ssstack.app.plots import mode_animation_html
     >>> html = mode_animation_html(ssstack.load("single-stage-viton"), 3)   # the 9.06 Hz z bounce
     >>> from IPython.display import HTML, display
     >>> display(HTML(html))                                     # doctest: +SKIP
     """
-    from .model import Stack
-    from .modes import Modes, modes as compute_modes
+    from ..model.stack import Stack
+    from ..frequency.modes import Modes, modes as compute_modes
 
     if isinstance(stack_or_modes, Stack):
         stack = stack_or_modes

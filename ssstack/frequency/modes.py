@@ -19,9 +19,9 @@ import scipy.linalg
 from scipy.optimize import linear_sum_assignment
 
 from .assembly import Assembly, assemble
-from .errors import UnrestrainedError
-from .geometry import DOF_NAMES
-from .model import Stack
+from ..model.errors import UnrestrainedError
+from ..model.geometry import DOF_NAMES
+from ..model.stack import Stack
 
 _ROT = {"rx", "ry", "rz"}
 

@@ -17,7 +17,7 @@ from elastomers.fitting import FitResult, fit_stiffness
 from elastomers.models import Constant, FourPole, FrequencyTable
 from elastomers.rational import RationalStiffness
 
-from .model import Axis, Stack
+from ..model.stack import Axis, Stack
 
 
 @dataclass(frozen=True)

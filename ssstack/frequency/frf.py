@@ -8,8 +8,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import SsstackError
-from .io_utils import atomic_write
+from ..model.errors import SsstackError
+from ..io.atomic import atomic_write
 
 
 @dataclass(frozen=True, eq=False)
@@ -125,6 +125,6 @@ class FRF:
 
         Returns the matplotlib figure.
         """
-        from .plots import bode
+        from ..app.plots import bode
 
         return bode(self, tfs=tfs, axes=axes, label_prefix=label_prefix)

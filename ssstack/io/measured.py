@@ -22,9 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import units
-from .errors import SsstackError
-from .model import GroundMotion, Stack
+from ..model import units
+from ..model.errors import SsstackError
+from ..model.stack import GroundMotion, Stack
 
 
 @dataclass(frozen=True, eq=False)
@@ -83,7 +83,7 @@ class MeasuredData:
     def to_csv(self, path, comments=()) -> None:
         """Write the long CSV (SI, with coherence when every TF has it), with ``comments`` as
         leading ``#`` lines; never a partial file."""
-        from .io_utils import atomic_write
+        from .atomic import atomic_write
 
         coh = all(t.coherence is not None for t in self.tfs)
         lines = [f"# {c}" for c in comments] + ["tf,freq_hz,re,im" + (",coherence" if coh else "")]

@@ -8,7 +8,7 @@ import sys
 
 import numpy as np
 
-from .errors import SsstackError
+from ..model.errors import SsstackError
 
 
 class _Parser(argparse.ArgumentParser):
@@ -131,7 +131,7 @@ def _parser() -> argparse.ArgumentParser:
 def _sweep(args) -> int:
     import dataclasses
 
-    from .sweep import optimize, read_spec, sweep, write_table
+    from ..studies.sweep import optimize, read_spec, sweep, write_table
 
     spec = read_spec(args.spec)
     if args.command == "optimize":
@@ -163,9 +163,9 @@ def _sweep(args) -> int:
 
 
 def _diagnose(args) -> int:
-    from .diagnose import write_diagnosis
-    from .examples import load
-    from .measured import read_measured
+    from ..diagnosis.diagnose import write_diagnosis
+    from ..io.examples import load
+    from ..io.measured import read_measured
 
     stack = load(args.stack)
     data = read_measured(args.data, stack)
@@ -177,7 +177,7 @@ def _diagnose(args) -> int:
         if args.json == "-":
             print(text)
         else:
-            from .io_utils import atomic_write
+            from ..io.atomic import atomic_write
             with atomic_write(args.json, encoding="utf-8") as fh:
                 fh.write(text + "\n")
     print(f"{stack.name} against {data.source}: held-out error {res.error_before_db:.3f} dB -> "
@@ -192,14 +192,14 @@ def _diagnose(args) -> int:
 
 
 def _fmt(v):
-    from .units import format_value
+    from ..model.units import format_value
     return format_value(v, 5)
 
 
 def _pad(args) -> int:
     from elastomers.pad_fe import PadError, PadGeometry, calibrate_modulus, default_mesh, pad_stiffness
 
-    from . import units
+    from ..model import units
 
     def q(flag, value, kind):
         try:
@@ -255,7 +255,7 @@ def _frequencies(args) -> np.ndarray:
 
 def run(argv=None) -> int:
     args = _parser().parse_args(argv)
-    from .examples import example, example_names, load
+    from ..io.examples import example, example_names, load
 
     if args.command == "examples":
         for name in example_names():
@@ -277,11 +277,11 @@ def run(argv=None) -> int:
             args.data = "40m-cubes-air"
     stack = load(args.stack)
     if args.command == "modes":
-        from .modes import modes
+        from ..frequency.modes import modes
 
         m = modes(stack, stiffness_at=args.at)
         if args.animate:
-            from .io_utils import atomic_directory
+            from ..io.atomic import atomic_directory
             from .plots import mode_animation, mode_shape_plot
             if args.animate == ["all"]:
                 which = list(range(1, len(m) + 1))
@@ -308,7 +308,7 @@ def run(argv=None) -> int:
             print(m)
         return 0
     if args.command == "frf":
-        from .solve import frequency_response
+        from ..frequency.solve import frequency_response
 
         frf = frequency_response(stack, _frequencies(args))
         names = tuple(args.tf) if args.tf else frf.names
@@ -321,8 +321,8 @@ def run(argv=None) -> int:
             frf.write_csv(sys.stdout, names)
         return 0
     if args.command == "ss":
-        from .fitted import fit_springs
-        from .realization import internal_states, realize
+        from ..statespace.fitted import fit_springs
+        from ..statespace.realization import internal_states, realize
 
         fitted, fits = fit_springs(stack, order=args.fit_order, tol=args.fit_tol, method=args.fit_method)
         sys_ = realize(fitted)
@@ -346,8 +346,8 @@ def run(argv=None) -> int:
                       f"max rel error {ft.result.max_rel_error:.3g}, passive {ft.result.passive}")
         return 0
     if args.command in ("reduce", "sigma"):
-        from .fitted import fit_springs
-        from .realization import realize
+        from ..statespace.fitted import fit_springs
+        from ..statespace.realization import realize
 
         sys_ = realize(fit_springs(stack)[0])
         if args.command == "reduce":
@@ -396,7 +396,7 @@ def run(argv=None) -> int:
         for row in zip(f, smax, smin):
             w.writerow([repr(float(x)) for x in row])
         if args.out:
-            from .io_utils import atomic_write
+            from ..io.atomic import atomic_write
 
             with atomic_write(args.out) as fh:
                 fh.write(buf.getvalue())
@@ -407,7 +407,7 @@ def run(argv=None) -> int:
         import csv
         import io
 
-        from .noise import noise_budget
+        from ..frequency.noise import noise_budget
 
         nb = noise_budget(stack, _frequencies(args), args.ground, pendulum_on=args.pendulum,
                           pendulum_length=args.pendulum_length)
@@ -418,7 +418,7 @@ def run(argv=None) -> int:
             w.writerow([repr(float(nb.freq_hz[k])), repr(float(nb.ground[k])),
                         *(repr(float(x)) for x in nb.asd[k]), repr(float(nb.worst_case[k]))])
         if args.out:
-            from .io_utils import atomic_write
+            from ..io.atomic import atomic_write
 
             with atomic_write(args.out) as fh:
                 fh.write(buf.getvalue())
@@ -428,7 +428,7 @@ def run(argv=None) -> int:
             sys.stdout.write(buf.getvalue())
         return 0
     if args.command == "report":
-        from .measured import read_measured
+        from ..io.measured import read_measured
         from .report import write_report
 
         data = read_measured(args.data, stack) if args.data else None
@@ -471,7 +471,7 @@ def _read_table(path: str, K0: float):
 def _fit_stiffness(args) -> int:
     from elastomers.fitting import fit_stiffness
 
-    from .units import QuantityError, quantity
+    from ..model.units import QuantityError, quantity
 
     try:
         K0 = quantity(args.K0, "stiffness") if any(c.isalpha() for c in args.K0) else float(args.K0)
@@ -501,9 +501,9 @@ def _fit_stiffness(args) -> int:
 
 
 def _control(args) -> int:
-    from .control import design, write_design
-    from .controlspec import bundled_spec, read_spec
-    from .examples import load
+    from ..control.design import design, write_design
+    from ..control.spec import bundled_spec, read_spec
+    from ..io.examples import load
 
     stack = load(args.stack)
     if args.spec is None or not args.spec.endswith(".toml"):

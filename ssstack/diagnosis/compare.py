@@ -11,9 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .effects import predict
-from .measured import MeasuredData
-from .model import Stack
+from .predict import predict
+from ..io.measured import MeasuredData
+from ..model.stack import Stack
 
 #: Default bands (Hz) of the per-band table: decades.
 DEFAULT_BANDS = ((0.1, 1.0), (1.0, 10.0), (10.0, 100.0), (100.0, 1000.0), (1000.0, 10000.0))

@@ -20,13 +20,13 @@ from elastomers.models import Constant, DampingScaled, FourPole, FrequencyTable,
 from elastomers.rational import RationalStiffness
 from elastomers.viton import viton_table
 
-from . import units
-from .errors import SsstackError, StackError, StackFileError
-from .geometry import AXIS_VECTORS, DOF_NAMES
-from .io_utils import atomic_write
-from .model import (GROUND, Actuator, Axis, Body, ControlSensor, GroundMotion, Node, NoiseASD, PointLoad,
+from ..model import units
+from ..model.errors import SsstackError, StackError, StackFileError
+from ..model.geometry import AXIS_VECTORS, DOF_NAMES
+from .atomic import atomic_write
+from ..model.stack import (GROUND, Actuator, Axis, Body, ControlSensor, GroundMotion, Node, NoiseASD, PointLoad,
                     Sensor, Spring, Stack, TransferFunction)
-from .shapes import Box, Composite, Horseshoe
+from ..model.shapes import Box, Composite, Horseshoe
 
 _TOP_KEYS = {"stack", "stiffness", "spring_type", "body", "node", "spring", "excitation", "sensor", "measurement",
              "extension", "actuator", "control_sensor"}
@@ -565,7 +565,7 @@ class _Reader:
         stack = self.build("", Stack, name, tuple(bodies), tuple(springs), tuple(excitations),
                            tuple(sensors), tfs, ref, description, tuple(notes), tuple(nodes), tuple(meas),
                            tuple(actuators), tuple(csensors))
-        from .effects import extend
+        from ..model.extensions import extend
         for i, x in enumerate(self.array(data, "extension")):
             key = f"extension[{i}]"
             eff = self.effect(self.table(x, key), key, measurement=False)
@@ -573,9 +573,9 @@ class _Reader:
         return stack
 
     def effect(self, d: dict, key: str, measurement: bool):
-        """A catalogue effect (:mod:`ssstack.effects`): measurement ones under [[measurement]],
+        """A catalogue effect (:mod:`ssstack.model.extensions`): measurement ones under [[measurement]],
         physics ones under [[extension]] (applied to the stack as it is read). SI numbers."""
-        from .effects import CAUSES, effect_from_dict, is_measurement
+        from ..model.extensions import CAUSES, effect_from_dict, is_measurement
 
         cause = d.get("cause")
         if cause not in CAUSES:
@@ -715,7 +715,7 @@ def stack_to_dict(stack: Stack) -> dict:
                 d["noise"] = {"level": c.noise.level, "corner": c.noise.corner, "slope": c.noise.slope}
             out["control_sensor"].append(d)
     if stack.measurement:
-        from .effects import effect_to_dict
+        from ..model.extensions import effect_to_dict
         out["measurement"] = [effect_to_dict(e) for e in stack.measurement]
     return out
 

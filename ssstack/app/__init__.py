@@ -1,0 +1,1 @@
+"""The application: the command line, the HTML report, plots. Nothing below imports it."""

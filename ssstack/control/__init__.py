@@ -1,0 +1,1 @@
+"""Active isolation: design specs, controller structures, the fixed-structure design (CasADi/IPOPT), baselines."""

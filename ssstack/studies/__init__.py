@@ -1,0 +1,1 @@
+"""Design studies: parameter sweeps, Monte Carlo, optimization, their backends."""
