@@ -34,7 +34,7 @@ class StiffnessModel:
         raise NotImplementedError
 
     def to_dict(self) -> dict:
-        """A dictionary of SI numbers that :func:`model_from_dict` reads back exactly."""
+        """A dictionary of SI numbers that :func:`elastomers.serialize.model_from_dict` reads back exactly."""
         raise NotImplementedError
 
 
@@ -226,25 +226,3 @@ class DampingScaled(StiffnessModel):
     def to_dict(self):
         return {"model": "damping-scaled", "factor": self.factor, "base": self.base.to_dict()}
 
-
-def model_from_dict(d: dict) -> StiffnessModel:
-    """Rebuild a model from :meth:`StiffnessModel.to_dict` output (SI numbers)."""
-    kind = d.get("model")
-    if kind == "constant":
-        return Constant(complex(d["re"], d.get("im", 0.0)))
-    if kind == "table":
-        return FrequencyTable(tuple(d["freq_hz"]), tuple(d["re"]), tuple(d["im"]))
-    if kind == "four-pole":
-        return FourPole(d["k1"], d["k2"], d["c"])
-    if kind == "fractional-zener":
-        from .fractional import FractionalZener
-
-        return FractionalZener(d["k0"], d["kinf"], d["tau"], d["a"])
-    if kind == "rational":
-        from .rational import RationalStiffness
-
-        return RationalStiffness(d["d"], d["e"], tuple(complex(a, b) for a, b in d["poles"]),
-                                 tuple(complex(a, b) for a, b in d["residues"]))
-    if kind == "damping-scaled":
-        return DampingScaled(model_from_dict(d["base"]), d["factor"])
-    raise ValueError(f"unknown stiffness model '{kind}'")

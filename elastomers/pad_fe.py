@@ -38,6 +38,38 @@ class PadError(ValueError):
     """A pad geometry or material that cannot be modelled (names what and why)."""
 
 
+#: The pad shapes.
+SHAPES = ("cylinder", "cone", "block", "pyramid")
+#: The sizes each shape is given by, besides ``height`` (all) and an optional ``hole``.
+SHAPE_DIMENSIONS = {"cylinder": ("diameter",), "cone": ("d_bottom", "d_top"), "pyramid": ("d_bottom", "d_top"),
+                    "block": ("width", "depth")}
+
+
+class PadDimensionError(PadError):
+    """A dimension a pad shape needs and was not given, or one it does not take.
+
+    Attributes
+    ----------
+    shape : str
+    dimension : str
+        The dimension at fault, e.g. ``"d_top"``.
+    problem : {"required", "missing", "extra"}
+        ``height`` not given, a size of the shape not given, a size the shape does not take.
+    """
+
+    def __init__(self, shape: str, dimension: str, problem: str):
+        self.shape, self.dimension, self.problem = shape, dimension, problem
+        super().__init__(self.describe())
+
+    def describe(self, name=str) -> str:
+        """The message, each input named by ``name(input)``: a command-line flag
+        (``lambda d: "--" + d.replace("_", "-")``) or a file's key (the default)."""
+        if self.problem == "required":
+            return f"{name(self.dimension)} is required"
+        verb = "needs" if self.problem == "missing" else "does not take"
+        return f"{name('shape')} {self.shape} {verb} {name(self.dimension)}"
+
+
 @dataclass(frozen=True)
 class PadGeometry:
     """A pad bonded between two rigid plates.
@@ -67,14 +99,49 @@ class PadGeometry:
     depth: float = 0.0
     hole: float = 0.0
 
+    @classmethod
+    def from_dimensions(cls, shape: str, **dims: float) -> "PadGeometry":
+        """The geometry from a shape and the dimensions a person gives: the one check of
+        which dimensions each shape needs (:data:`SHAPE_DIMENSIONS`) and takes.
+
+        Parameters
+        ----------
+        shape : str
+            One of :data:`SHAPES`.
+        **dims : float
+            ``height`` and the shape's sizes (m): ``diameter`` (cylinder), ``d_bottom`` and
+            ``d_top`` (cone, pyramid), ``width`` and ``depth`` (block); optional ``hole``.
+
+        Raises
+        ------
+        PadDimensionError
+            ``height`` or a size of the shape not given, or a size the shape does not take
+            (the first such, in the order above; the extra ones alphabetically).
+        PadError
+            An unknown shape, or sizes that do not make a pad.
+        """
+        if shape not in SHAPES:
+            raise PadError(f"pad shape '{shape}': expected one of {', '.join(SHAPES)}")
+        if "height" not in dims:
+            raise PadDimensionError(shape, "height", "required")
+        need = SHAPE_DIMENSIONS[shape]
+        for name in need:
+            if name not in dims:
+                raise PadDimensionError(shape, name, "missing")
+        extra = sorted(set(dims) - set(need) - {"height", "hole"})
+        if extra:
+            raise PadDimensionError(shape, extra[0], "extra")
+        if "diameter" in dims:
+            dims = dict(dims)
+            dims["d_bottom"] = dims["d_top"] = dims.pop("diameter")
+        return cls(shape, **dims)
+
     def __post_init__(self):
-        shapes = ("cylinder", "cone", "block", "pyramid")
-        if self.shape not in shapes:
-            raise PadError(f"pad shape '{self.shape}': expected one of {', '.join(shapes)}")
+        if self.shape not in SHAPES:
+            raise PadError(f"pad shape '{self.shape}': expected one of {', '.join(SHAPES)}")
         if self.shape == "cylinder" and not self.d_top:
             object.__setattr__(self, "d_top", self.d_bottom)
-        need = {"cylinder": ("d_bottom",), "cone": ("d_bottom", "d_top"), "pyramid": ("d_bottom", "d_top"),
-                "block": ("width", "depth")}[self.shape] + ("height",)
+        need = {**SHAPE_DIMENSIONS, "cylinder": ("d_bottom",)}[self.shape] + ("height",)
         for name in need:
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
@@ -160,8 +227,25 @@ def _meridian_mesh(geom: PadGeometry, n_r: int, n_z: int):
     return MeshTri(np.array([r, z]), m.t)
 
 
-def _axisym(geom: PadGeometry, nu: float, harmonic: int, n: int) -> float:
-    """Stiffness per unit Young's modulus by the Fourier harmonic 0 (axial) or 1 (shear)."""
+def axisymmetric_per_modulus(geom: PadGeometry, nu: float, harmonic: int, n: int) -> float:
+    """Stiffness per unit Young's modulus of an axisymmetric pad on the meridian plane.
+
+    Parameters
+    ----------
+    geom : PadGeometry
+        A cylinder or cone (``geom.axisymmetric``).
+    nu : float
+        Poisson ratio, up to 0.5.
+    harmonic : {0, 1}
+        The Fourier harmonic: 0 gives the axial stiffness, 1 the shear stiffness.
+    n : int
+        Elements through the height.
+
+    Returns
+    -------
+    float
+        Stiffness per unit Young's modulus (m); :func:`pad_stiffness` is the cached front door.
+    """
     from skfem import Basis, BilinearForm, ElementTriP1, ElementTriP2, ElementVector, asm
 
     G, inv_lam = _lame(1.0, nu)
@@ -205,9 +289,14 @@ def _axisym(geom: PadGeometry, nu: float, harmonic: int, n: int) -> float:
         return fac * inv_lam * p * q * w.x[0]
 
     A, B, C = asm(a, ub), asm(b, ub, pb), asm(c, pb)
-    h = geom.height
+    return _solve_saddle(A, B, C, *_meridian_dirichlet(ub, geom, harmonic))
+
+
+def _meridian_dirichlet(ub, geom: PadGeometry, harmonic: int):
+    """The fixed dofs and their values: base fixed, top plate moved by a unit displacement
+    (axial for harmonic 0, lateral for 1), and the axis conditions of a solid pad."""
     bottom = ub.get_dofs(lambda x: np.isclose(x[1], 0.0))
-    top = ub.get_dofs(lambda x: np.isclose(x[1], h))
+    top = ub.get_dofs(lambda x: np.isclose(x[1], geom.height))
     axis = ub.get_dofs(lambda x: np.isclose(x[0], 0.0)) if not geom.hole else None
     D, vals = [bottom.all()], [np.zeros(len(bottom.all()))]
     names = ["u^1", "u^2"] if harmonic == 0 else ["u^1", "u^2", "u^3"]
@@ -224,7 +313,7 @@ def _axisym(geom: PadGeometry, nu: float, harmonic: int, n: int) -> float:
     D = np.concatenate(D)
     vals = np.concatenate(vals)
     D, idx = np.unique(D, return_index=True)     # corners appear twice (same value: top wins over axis)
-    return _solve_saddle(A, B, C, D, vals[idx])
+    return D, vals[idx]
 
 
 # -- 3D, a quarter by symmetry -------------------------------------------------------
@@ -256,8 +345,24 @@ def _quarter_mesh(geom: PadGeometry, n: int):
     return MeshTet(p, m.t)
 
 
-def _solid3d(geom: PadGeometry, nu: float, direction: str, n: int) -> float:
-    """Stiffness per unit Young's modulus of the whole pad from a quarter model."""
+def solid3d_per_modulus(geom: PadGeometry, nu: float, direction: str, n: int) -> float:
+    """Stiffness per unit Young's modulus of the whole pad from a 3D quarter model.
+
+    Parameters
+    ----------
+    geom : PadGeometry
+        Any shape (cylinders and cones too, to cross-check :func:`axisymmetric_per_modulus`).
+    nu : float
+        Poisson ratio, up to 0.5.
+    direction : {"axial", "shear"}
+    n : int
+        Elements through the height.
+
+    Returns
+    -------
+    float
+        Stiffness per unit Young's modulus (m); :func:`pad_stiffness` is the cached front door.
+    """
     from skfem import Basis, BilinearForm, ElementTetP1, ElementTetP2, ElementVector, asm
 
     G, inv_lam = _lame(1.0, nu)
@@ -381,8 +486,10 @@ class PadStiffness:
 @lru_cache(maxsize=64)
 def _unit_stiffness(geom: PadGeometry, nu: float, n: int):
     if geom.axisymmetric:
-        return _axisym(geom, nu, 0, n), _axisym(geom, nu, 1, n), "axisymmetric mixed u-p (harmonics 0 and 1)"
-    return _solid3d(geom, nu, "axial", n), _solid3d(geom, nu, "shear", n), "3D mixed u-p, quarter model"
+        return (axisymmetric_per_modulus(geom, nu, 0, n), axisymmetric_per_modulus(geom, nu, 1, n),
+                "axisymmetric mixed u-p (harmonics 0 and 1)")
+    return (solid3d_per_modulus(geom, nu, "axial", n), solid3d_per_modulus(geom, nu, "shear", n),
+            "3D mixed u-p, quarter model")
 
 
 def default_mesh(geom: PadGeometry) -> int:

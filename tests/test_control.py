@@ -172,7 +172,7 @@ def test_bundled_designs_meet_targets_from_npz_alone(tmp_path, capsys, name, pas
     assert d["peak_reduction_db"] >= 20 and d["worst_amplification_db"] <= 3 and d["modulus_margin"] >= 0.5
     if name == "active-40m":
         # the last target: gamma within 20 % of full-order hinfsyn on the same weighted problem
-        # (the platform's full-order hinfsyn takes 1.5 minutes: benchmarks/control.py, 1.087)
+        # (the platform's full-order hinfsyn takes 1.5 minutes: benchmarks/bench_control.py, 1.087)
         import warnings
 
         from ssstack.control.baselines import hinfsyn_baseline

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from elastomers import Constant, FourPole, FrequencyTable, VITON_AXIAL_K0, VITON_SHEAR_K0, viton_table
-from elastomers.models import model_from_dict
+from elastomers.serialize import model_from_dict
 
 
 def test_four_pole_limits_and_passivity():
@@ -53,3 +53,29 @@ def test_viton_table1_as_printed():
 def test_models_round_trip_through_dicts(model):
     assert model_from_dict(model.to_dict()) == model
     assert model.scaled(2.0).at(0.7) == pytest.approx(2 * model.at(0.7))
+
+
+def test_every_model_kind_round_trips_and_bad_descriptions_name_the_key():
+    """elastomers.serialize is the one parser (stack files use it with their own units)."""
+    from elastomers.fractional import FractionalZener
+    from elastomers.models import DampingScaled
+    from elastomers.rational import RationalStiffness
+    from elastomers.serialize import MODEL_KINDS, ModelSpecError, model_to_dict
+
+    for model in (FractionalZener(1.0, 6.0, 1e-3, 0.45), DampingScaled(FourPole(1, 2, 3), 2.0),
+                  RationalStiffness(1.0, 0.1, (-1 + 2j, -1 - 2j, -3), (1 + 1j, 1 - 1j, 2))):
+        assert model_from_dict(model.to_dict()) == model
+    assert model_from_dict({"model": "viton-table1", "K0": 2.0}) == viton_table(2.0)
+    assert model_to_dict(Constant(3.0), bare_constants=True) == 3.0
+    assert model_to_dict(Constant(3.0)) == {"model": "constant", "re": 3.0}
+    assert list(MODEL_KINDS)[0] == "constant"
+    for d, key, msg in [({"model": "four-pole", "k1": 1, "k2": 2}, "c", "missing"),
+                        ({"model": "four-pole", "k1": 1, "k2": 2, "cc": 3}, "cc", "did you mean 'c'"),
+                        ({"model": "spring"}, "model", "unknown model 'spring'"),
+                        ({"model": "constant", "re": "3 N/m"}, "re", "expected a number"),
+                        ({"model": "four-pole", "k1": 1, "k2": -2, "c": 3}, "", "k2 > 0"),
+                        ({"model": "damping-scaled", "factor": 2.0, "base": {"model": "constant"}}, "base.re",
+                         "missing")]:
+        with pytest.raises(ModelSpecError, match=msg) as info:
+            model_from_dict(d)
+        assert info.value.key == key

@@ -7,8 +7,8 @@ import sys
 import numpy as np
 import pytest
 
-from elastomers.pad_fe import (PadError, PadGeometry, _axisym, _solid3d, calibrate_modulus, coarse_brick_axial,
-                               pad_stiffness, shape_factor_compression_modulus)
+from elastomers.pad_fe import (PadError, PadGeometry, axisymmetric_per_modulus, calibrate_modulus, coarse_brick_axial,
+                               pad_stiffness, shape_factor_compression_modulus, solid3d_per_modulus)
 
 IN = 0.0254
 LBF_IN = 4.4482216152605 / 0.0254
@@ -18,15 +18,15 @@ CONE = PadGeometry("cone", height=2 * IN, d_bottom=1.68 * IN, d_top=1.176 * IN) 
 def test_mesh_convergence_of_the_mixed_model_even_at_nu_0_4999():
     """No locking: the stiffness converges at the same rate at nu = 0.4999 as at 0.3."""
     for nu in (0.3, 0.4999):
-        a = [_axisym(CONE, nu, 0, n) for n in (8, 16, 32)]
-        s = [_axisym(CONE, nu, 1, n) for n in (8, 16, 32)]
+        a = [axisymmetric_per_modulus(CONE, nu, 0, n) for n in (8, 16, 32)]
+        s = [axisymmetric_per_modulus(CONE, nu, 1, n) for n in (8, 16, 32)]
         assert abs(a[1] / a[2] - 1) < 1e-3 and abs(s[1] / s[2] - 1) < 2e-3
         assert abs(a[0] - a[1]) > 2 * abs(a[1] - a[2])       # converging
 
 
 def test_incompressible_limit_is_allowed_and_continuous():
-    k5 = _axisym(CONE, 0.5, 0, 16)
-    k4999 = _axisym(CONE, 0.4999, 0, 16)
+    k5 = axisymmetric_per_modulus(CONE, 0.5, 0, 16)
+    k4999 = axisymmetric_per_modulus(CONE, 0.4999, 0, 16)
     assert np.isfinite(k5) and abs(k4999 / k5 - 1) < 1e-3
 
 
@@ -34,8 +34,8 @@ def test_axisymmetric_harmonics_agree_with_the_3d_model():
     """Harmonic 0 (axial) and 1 (shear) on the meridian plane against the 3D quarter model."""
     g = PadGeometry("cylinder", height=0.05, d_bottom=0.1)
     for nu in (0.3, 0.4999):
-        assert _solid3d(g, nu, "axial", 4) == pytest.approx(_axisym(g, nu, 0, 32), rel=1e-2)
-        assert _solid3d(g, nu, "shear", 4) == pytest.approx(_axisym(g, nu, 1, 32), rel=1e-2)
+        assert solid3d_per_modulus(g, nu, "axial", 4) == pytest.approx(axisymmetric_per_modulus(g, nu, 0, 32), rel=1e-2)
+        assert solid3d_per_modulus(g, nu, "shear", 4) == pytest.approx(axisymmetric_per_modulus(g, nu, 1, 32), rel=1e-2)
 
 
 def test_slender_column_limits():
@@ -43,10 +43,10 @@ def test_slender_column_limits():
     d, h, E, nu = 0.02, 0.12, 1.0, 0.3
     g = PadGeometry("cylinder", height=h, d_bottom=d)
     A, I, G = np.pi * d * d / 4, np.pi * d ** 4 / 64, E / (2 * (1 + nu))
-    assert _axisym(g, nu, 0, 48) == pytest.approx(E * A / h, rel=0.02)
+    assert axisymmetric_per_modulus(g, nu, 0, 48) == pytest.approx(E * A / h, rel=0.02)
     kappa = 6 * (1 + nu) / (7 + 6 * nu)
     beam = 1 / (h / (kappa * G * A) + h ** 3 / (12 * E * I))
-    assert _axisym(g, nu, 1, 48) == pytest.approx(beam, rel=0.03)
+    assert axisymmetric_per_modulus(g, nu, 1, 48) == pytest.approx(beam, rel=0.03)
 
 
 @pytest.mark.parametrize("S", [0.5, 1.0, 2.0])
@@ -55,7 +55,7 @@ def test_thin_bonded_disc_against_the_shape_factor_formula(S):
     d = 0.1
     g = PadGeometry("cylinder", height=d / (4 * S), d_bottom=d)
     assert g.shape_factor() == pytest.approx(S)
-    Ec = _axisym(g, 0.5, 0, 32) * g.height / g.loaded_area()
+    Ec = axisymmetric_per_modulus(g, 0.5, 0, 32) * g.height / g.loaded_area()
     assert Ec == pytest.approx(shape_factor_compression_modulus(1.0, 0.5, S), rel=0.05)
 
 
@@ -63,8 +63,8 @@ def test_compressibility_matters_for_very_thin_discs():
     """S = 5: with nu = 0.499 the bulk modulus caps E_c (1/E_c' = 1/E_c + 1/K)."""
     d, S = 0.1, 5.0
     g = PadGeometry("cylinder", height=d / (4 * S), d_bottom=d)
-    Ec = _axisym(g, 0.499, 0, 32) * g.height / g.loaded_area()
-    Ec_inc = _axisym(g, 0.5, 0, 32) * g.height / g.loaded_area()
+    Ec = axisymmetric_per_modulus(g, 0.499, 0, 32) * g.height / g.loaded_area()
+    Ec_inc = axisymmetric_per_modulus(g, 0.5, 0, 32) * g.height / g.loaded_area()
     corrected = shape_factor_compression_modulus(1.0, 0.499, S)
     assert Ec < 0.85 * Ec_inc
     assert Ec == pytest.approx(corrected, rel=0.1)
@@ -76,11 +76,11 @@ def test_coarse_bricks_lock_and_the_fine_model_does_not():
     f = []
     for nu in (0.3, 0.49, 0.499):
         f.append(coarse_brick_axial(CONE.d_bottom * side, CONE.d_top * side, CONE.height, 1.0, nu)
-                 / _axisym(CONE, nu, 0, 24))
+                 / axisymmetric_per_modulus(CONE, nu, 0, 24))
     assert f[0] < 1.05 and f[1] > 1.2 and f[2] > f[1]
     # more pure-displacement elements lock less
     k8 = coarse_brick_axial(CONE.d_bottom * side, CONE.d_top * side, CONE.height, 1.0, 0.499, elements=8)
-    assert k8 / _axisym(CONE, 0.499, 0, 24) < 1.1
+    assert k8 / axisymmetric_per_modulus(CONE, 0.499, 0, 24) < 1.1
 
 
 def test_seed_calibration_reproduces_e_and_the_shear_stiffness():
@@ -100,12 +100,12 @@ def test_stiffness_is_linear_in_the_modulus():
 
 
 def test_hole_lowers_the_stiffness_and_block_matches_its_symmetry():
-    solid = _axisym(PadGeometry("cylinder", height=0.02, d_bottom=0.05), 0.49, 0, 16)
-    holed = _axisym(PadGeometry("cylinder", height=0.02, d_bottom=0.05, hole=0.02), 0.49, 0, 16)
+    solid = axisymmetric_per_modulus(PadGeometry("cylinder", height=0.02, d_bottom=0.05), 0.49, 0, 16)
+    holed = axisymmetric_per_modulus(PadGeometry("cylinder", height=0.02, d_bottom=0.05, hole=0.02), 0.49, 0, 16)
     assert holed < solid
     # a square block and the same block rotated (width <-> depth) give the same stiffness
-    b1 = _solid3d(PadGeometry("block", height=0.02, width=0.04, depth=0.03), 0.45, "axial", 3)
-    b2 = _solid3d(PadGeometry("block", height=0.02, width=0.03, depth=0.04), 0.45, "axial", 3)
+    b1 = solid3d_per_modulus(PadGeometry("block", height=0.02, width=0.04, depth=0.03), 0.45, "axial", 3)
+    b2 = solid3d_per_modulus(PadGeometry("block", height=0.02, width=0.03, depth=0.04), 0.45, "axial", 3)
     assert b1 == pytest.approx(b2, rel=2e-2)
 
 
@@ -181,3 +181,35 @@ def test_frequency_dependent_pad_from_a_complex_modulus():
     unit = pad_stiffness(CONE, 1.0, 0.499, mesh=16)
     np.testing.assert_allclose(ka.at(f), viton_table(13.59e6 * unit.per_modulus_axial).at(f), rtol=1e-12)
     np.testing.assert_allclose(ks.at(f) / ka.at(f), unit.k_shear / unit.k_axial, rtol=1e-12)
+
+
+@pytest.mark.parametrize("shape,dims,problem,flag_message", [
+    ("cone", dict(height=1.0, d_bottom=1.0), "missing", "--shape cone needs --d-top"),
+    ("block", dict(width=1.0, depth=1.0), "required", "--height is required"),
+    ("cylinder", dict(height=1.0, diameter=1.0, d_bottom=1.0), "extra", "--shape cylinder does not take --d-bottom"),
+    ("pyramid", dict(height=1.0, d_bottom=1.0, d_top=0.5, diameter=1.0), "extra",
+     "--shape pyramid does not take --diameter"),
+])
+def test_one_rule_for_the_dimensions_of_each_pad_shape(shape, dims, problem, flag_message):
+    """PadGeometry.from_dimensions is the check the CLI and the stack files share; each names
+    the input its own way (a flag, a key)."""
+    from elastomers.pad_fe import PadDimensionError
+    with pytest.raises(PadDimensionError) as info:
+        PadGeometry.from_dimensions(shape, **dims)
+    assert info.value.problem == problem
+    assert info.value.describe(lambda d: "--" + d.replace("_", "-")) == flag_message
+    assert PadGeometry.from_dimensions("cylinder", height=0.02, diameter=0.05) == PadGeometry(
+        "cylinder", height=0.02, d_bottom=0.05)
+
+
+def test_stack_file_pad_dimensions_are_checked_before_any_solve(tmp_path):
+    from ssstack.io.stackfile import StackFileError, stack_from_dict
+    data = {"stack": {"name": "p"},
+            "body": [{"name": "t", "mass": 1.0, "cm": [0, 0, 0], "inertia": [1, 1, 1]}],
+            "spring": [{"name": "p1", "between": ["ground", "t"], "at": [0, 0, 0],
+                        "pad": {"shape": "cone", "d_bottom": "1 in", "height": "2 in", "E": "1 MPa", "nu": 0.49}}]}
+    with pytest.raises(StackFileError, match=r"spring\[0\] 'p1'\.pad\.d_top: shape cone needs d_top"):
+        stack_from_dict(data, "f.toml")
+    data["spring"][0]["pad"].update(d_top="1 in", width="1 in")
+    with pytest.raises(StackFileError, match=r"spring\[0\] 'p1'\.pad\.width: shape cone does not take width"):
+        stack_from_dict(data, "f.toml")

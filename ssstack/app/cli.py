@@ -196,8 +196,14 @@ def _fmt(v):
     return format_value(v, 5)
 
 
+def _flag(name: str) -> str:
+    """The command-line flag of a pad dimension: ``d_bottom`` -> ``--d-bottom``."""
+    return "--" + name.replace("_", "-")
+
+
 def _pad(args) -> int:
-    from elastomers.pad_fe import PadError, PadGeometry, calibrate_modulus, default_mesh, pad_stiffness
+    from elastomers.pad_fe import (PadDimensionError, PadError, PadGeometry, calibrate_modulus, default_mesh,
+                                   pad_stiffness)
 
     from ..model import units
 
@@ -212,21 +218,14 @@ def _pad(args) -> int:
         v = getattr(args, name)
         if v is not None:
             L[name] = q(name.replace("_", "-"), v, "length")
-    if "height" not in L:
-        raise SsstackError("--height is required")
-    need = {"cylinder": ("diameter",), "cone": ("d_bottom", "d_top"), "pyramid": ("d_bottom", "d_top"),
-            "block": ("width", "depth")}[args.shape]
-    for name in need:
-        if name not in L:
-            raise SsstackError(f"--shape {args.shape} needs --{name.replace('_', '-')}")
-    extra = set(L) - set(need) - {"height", "hole"}
-    if extra:
-        raise SsstackError(f"--shape {args.shape} does not take --{sorted(extra)[0].replace('_', '-')}")
-    if "diameter" in L:
-        L["d_bottom"] = L["d_top"] = L.pop("diameter")
+    try:
+        geom = PadGeometry.from_dimensions(args.shape, **L)
+    except PadDimensionError as exc:
+        raise SsstackError(exc.describe(_flag)) from None
+    except PadError as exc:
+        raise SsstackError(str(exc)) from None
     E = q("E", args.E, "pressure")
     try:
-        geom = PadGeometry(args.shape, **L)
         mesh = args.mesh or default_mesh(geom)
         if not 2 <= mesh <= 200:
             raise SsstackError(f"--mesh must be between 2 and 200, got {mesh}")

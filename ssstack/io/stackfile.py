@@ -5,19 +5,29 @@ See ``docs/stack-files.md`` for the format. :func:`read_stack` and
 precision). Every error names the file, the key path and what was expected.
 No eval, no pickle: TOML is parsed by :mod:`tomllib` and quantities by pint's
 unit parser.
+
+Stiffness models are parsed by the one model parser, :func:`elastomers.serialize.parse_model`
+(the reader converts the file's quantities to SI and names the file and key in errors) and
+written by :func:`elastomers.serialize.model_to_dict`.
+
+A spring given by a pad's geometry (``[spring.pad]``) costs a finite-element solve when the
+file is read (``_Reader.pad_models`` calls :func:`elastomers.pad_fe.pad_stiffness`): the stack
+holds stiffness models, not geometry, so the file's pads become numbers here, once. The
+solve takes well under a second on the default axisymmetric mesh and seconds on a 3D one;
+results are cached by geometry, Poisson ratio and mesh (an ``lru_cache`` in
+:mod:`elastomers.pad_fe`), so reading the same file again, or many springs with the same pad,
+solves once. A file without ``pad`` tables never solves.
 """
 
 from __future__ import annotations
 
-import difflib
 import tomllib
 from pathlib import Path
 
 import numpy as np
 
-from elastomers.fractional import FractionalZener
-from elastomers.models import Constant, DampingScaled, FourPole, FrequencyTable, StiffnessModel
-from elastomers.rational import RationalStiffness
+from elastomers.models import Constant, StiffnessModel
+from elastomers.serialize import ModelSpecError, check_keys, model_to_dict, parse_model
 from elastomers.viton import viton_table
 
 from ..model import units
@@ -61,12 +71,10 @@ class _Reader:
         return value
 
     def keys(self, d: dict, allowed: set, key: str):
-        for k in d:
-            if k not in allowed:
-                close = difflib.get_close_matches(str(k), sorted(allowed), n=1)
-                hint = f" (did you mean '{close[0]}'?)" if close else ""
-                raise self.error(f"{key}.{k}" if key else str(k),
-                                 f"unknown key{hint}; expected one of {', '.join(sorted(allowed))}")
+        try:
+            check_keys(d, allowed, key)
+        except ModelSpecError as exc:
+            raise self.error(exc.key, exc.message) from None
 
     def string(self, d: dict, k: str, key: str, default=None) -> str:
         if k not in d:
@@ -128,75 +136,12 @@ class _Reader:
         return model.scaled(scale) if scale != 1.0 else model
 
     def model(self, d: dict, key: str) -> StiffnessModel:
-        kind = d.get("model", "constant")
-        if kind == "constant":
-            self.keys(d, {"model", "re", "im"}, key)
-            if "re" not in d:
-                raise self.error(f"{key}.re", "missing (the real part of the stiffness)")
-            re_ = self.q(d["re"], "stiffness", f"{key}.re")
-            im_ = self.q(d.get("im", 0.0), "stiffness", f"{key}.im")
-            return Constant(complex(re_, im_))
-        if kind == "four-pole":
-            self.keys(d, {"model", "k1", "k2", "c"}, key)
-            for k in ("k1", "k2", "c"):
-                if k not in d:
-                    raise self.error(f"{key}.{k}", "missing (four-pole needs k1, k2 and c)")
-            return self.build(key, FourPole, self.q(d["k1"], "stiffness", f"{key}.k1"),
-                              self.q(d["k2"], "stiffness", f"{key}.k2"),
-                              self.q(d["c"], "damping", f"{key}.c"))
-        if kind == "viton-table1":
-            self.keys(d, {"model", "K0"}, key)
-            if "K0" not in d:
-                raise self.error(f"{key}.K0", "missing (the DC stiffness, e.g. '1709.1 lbf/in')")
-            K0 = self.q(d["K0"], "stiffness", f"{key}.K0")
-            if not K0 > 0:
-                raise self.error(f"{key}.K0", f"must be positive, got {K0}")
-            return viton_table(K0)
-        if kind == "table":
-            self.keys(d, {"model", "freq_hz", "re", "im"}, key)
-            for k in ("freq_hz", "re", "im"):
-                if k not in d:
-                    raise self.error(f"{key}.{k}", "missing (a table needs freq_hz, re and im)")
-            f = d["freq_hz"]
-            if not isinstance(f, list) or not f:
-                raise self.error(f"{key}.freq_hz", "expected a non-empty list of frequencies (Hz)")
-            freq = self.vec(f, "frequency", f"{key}.freq_hz", len(f))
-            re_ = self.vec(d["re"], "stiffness", f"{key}.re", len(f))
-            im_ = self.vec(d["im"], "stiffness", f"{key}.im", len(f))
-            return self.build(key, FrequencyTable, freq, re_, im_)
-        if kind == "fractional-zener":
-            self.keys(d, {"model", "k0", "kinf", "tau", "a"}, key)
-            for k in ("k0", "kinf", "tau", "a"):
-                if k not in d:
-                    raise self.error(f"{key}.{k}", "missing (fractional Zener needs k0, kinf, tau and a)")
-            try:
-                tau = units.quantity(d["tau"], "time")
-            except units.QuantityError as exc:
-                raise self.error(f"{key}.tau", str(exc)) from None
-            return self.build(key, FractionalZener, self.q(d["k0"], "stiffness", f"{key}.k0"),
-                              self.q(d["kinf"], "stiffness", f"{key}.kinf"), tau,
-                              self.q(d["a"], "dimensionless", f"{key}.a"))
-        if kind == "rational":
-            self.keys(d, {"model", "d", "e", "poles", "residues"}, key)
-            pr = []
-            for k in ("poles", "residues"):
-                v = d.get(k, [])
-                if not isinstance(v, list) or not all(isinstance(x, list) and len(x) == 2 and
-                                                      all(isinstance(c, (int, float)) and not isinstance(c, bool)
-                                                          for c in x) for x in v):
-                    raise self.error(f"{key}.{k}", "expected a list of [re, im] pairs (rad/s)")
-                pr.append(tuple(complex(a, b) for a, b in v))
-            return self.build(key, RationalStiffness, self.q(d.get("d", 0.0), "stiffness", f"{key}.d"),
-                              self.q(d.get("e", 0.0), "damping", f"{key}.e"), pr[0], pr[1])
-        if kind == "damping-scaled":
-            self.keys(d, {"model", "factor", "base"}, key)
-            for k in ("factor", "base"):
-                if k not in d:
-                    raise self.error(f"{key}.{k}", "missing (damping-scaled needs factor and base)")
-            base = self.stiffness(d["base"], f"{key}.base")
-            return self.build(key, DampingScaled, base, self.q(d["factor"], "dimensionless", f"{key}.factor"))
-        raise self.error(f"{key}.model", f"unknown model {kind!r}; expected constant, table, "
-                                         "four-pole, viton-table1, fractional-zener, rational or damping-scaled")
+        """A model description (``{model = KIND, ...}``, default constant) by the one parser,
+        :func:`elastomers.serialize.parse_model`; this file's quantities converted to SI."""
+        try:
+            return parse_model(d, _FileQuantities(self), key, default_kind="constant")
+        except ModelSpecError as exc:
+            raise self.error(exc.key, exc.message) from None
 
     # -- sections -------------------------------------------------------------
     def body(self, d: dict, key: str) -> Body:
@@ -329,8 +274,12 @@ class _Reader:
 
     def pad(self, value, key: str, spring: dict):
         """Stiffness models (x, y, z) of a pad from its geometry and material: shear on the
-        spring's local x and y, axial on z (``elastomers.pad_fe``)."""
-        from elastomers.pad_fe import PadError, PadGeometry, pad_stiffness
+        spring's local x and y, axial on z (``elastomers.pad_fe``).
+
+        The geometry is checked by :meth:`elastomers.pad_fe.PadGeometry.from_dimensions` (the
+        rule the ``ssstack pad`` command uses too). Reading a stack file runs a finite-element
+        solve here (see the module's docstring): :meth:`pad_models`."""
+        from elastomers.pad_fe import PadDimensionError, PadError, PadGeometry
 
         if not isinstance(value, dict):
             raise self.error(key, "expected a table: {shape, height, diameter | d_bottom, d_top | width, depth, E, nu}")
@@ -341,36 +290,44 @@ class _Reader:
         for k in ("shape", "height", "E", "nu"):
             if k not in value:
                 raise self.error(f"{key}.{k}", "missing (a pad needs shape, height, E and nu, and its sizes)")
-        shape = value["shape"]
         L = {k: self.q(value[k], "length", f"{key}.{k}") for k in ("height", "diameter", "d_bottom", "d_top", "width",
                                                                   "depth", "hole") if k in value}
-        if "diameter" in L:
-            if "d_bottom" in L or "d_top" in L:
-                raise self.error(f"{key}.diameter", "give diameter (cylinder) or d_bottom and d_top (cone)")
-            L["d_bottom"] = L["d_top"] = L.pop("diameter")
         E = self.q(value["E"], "pressure", f"{key}.E")
         nu = self.q(value["nu"], "dimensionless", f"{key}.nu")
         mesh = value.get("mesh", None)
         if mesh is not None and (not isinstance(mesh, int) or isinstance(mesh, bool) or not 2 <= mesh <= 200):
             raise self.error(f"{key}.mesh", f"expected an integer from 2 to 200 (elements through the height), got {mesh!r}")
         try:
-            geom = PadGeometry(str(shape), **L)
-            ps = pad_stiffness(geom, E, nu, mesh=mesh)
+            geom = PadGeometry.from_dimensions(str(value["shape"]), **L)
+            return self.pad_models(geom, E, nu, mesh, value.get("frequency_dependence", "none"), key)
+        except PadDimensionError as exc:
+            raise self.error(f"{key}.{exc.dimension}", exc.describe()) from None
         except PadError as exc:
             raise self.error(key, str(exc)) from None
-        dep = value.get("frequency_dependence", "none")
+
+    def pad_models(self, geom, E: float, nu: float, mesh: int | None, dep, key: str):
+        """The pad's (x, y, z) stiffness models: its frequency dependence checked first, then
+        the finite-element solve (cached by geometry in :mod:`elastomers.pad_fe`)."""
+        from elastomers.pad_fe import pad_stiffness
+
+        law = self.pad_dependence(dep, f"{key}.frequency_dependence")
+        ps = pad_stiffness(geom, E, nu, mesh=mesh)
+        return law(ps.k_shear), law(ps.k_shear), law(ps.k_axial)
+
+    def pad_dependence(self, dep, key: str):
+        """How a pad's DC stiffness ``k`` becomes its model: ``k -> StiffnessModel``."""
         if dep == "none":
-            return (Constant(ps.k_shear), Constant(ps.k_shear), Constant(ps.k_axial))
+            return Constant
         if dep == "viton-table1":
-            return (viton_table(ps.k_shear), viton_table(ps.k_shear), viton_table(ps.k_axial))
+            return viton_table
         if isinstance(dep, dict) and set(dep) == {"ref"}:
-            base = self.stiffness(dep, f"{key}.frequency_dependence")
+            base = self.stiffness(dep, key)
             k0 = abs(base.dc())
             if not k0 > 0:
-                raise self.error(f"{key}.frequency_dependence", "the referenced model has zero DC stiffness")
-            return tuple(base.scaled(k / k0) for k in (ps.k_shear, ps.k_shear, ps.k_axial))
-        raise self.error(f"{key}.frequency_dependence",
-                         f"expected 'none', 'viton-table1' or {{ref = NAME}} (a [stiffness] model, normalised at DC), got {dep!r}")
+                raise self.error(key, "the referenced model has zero DC stiffness")
+            return lambda k: base.scaled(k / k0)
+        raise self.error(key, f"expected 'none', 'viton-table1' or {{ref = NAME}} (a [stiffness] model, "
+                              f"normalised at DC), got {dep!r}")
 
     def axis_value(self, d, all_key, one_key, i, key):
         """The value for axis ``i`` from ``kx``-style or ``k = [x, y, z]``-style keys."""
@@ -603,6 +560,23 @@ class _Reader:
         return v
 
 
+
+class _FileQuantities:
+    """:class:`elastomers.serialize.Quantities` of a stack file: quantities with units
+    (:mod:`ssstack.model.units`), nested models as any stiffness value (``ref``, ``scale``)."""
+
+    def __init__(self, reader: _Reader):
+        self.reader = reader
+
+    def scalar(self, value, kind: str, key: str) -> float:
+        return self.reader.q(value, kind, key)
+
+    def vector(self, value, kind: str, key: str, length: int) -> tuple[float, ...]:
+        return self.reader.vec(value, kind, key, length)
+
+    def model(self, value, key: str) -> StiffnessModel:
+        return self.reader.stiffness(value, key)
+
 def stack_from_dict(data: dict, source: str = "<dict>") -> Stack:
     """Build a :class:`Stack` from parsed stack-file data.
 
@@ -629,12 +603,6 @@ def read_stack(path) -> Stack:
 
 
 # -- writing ------------------------------------------------------------------------
-def _axis_stiffness(model: StiffnessModel):
-    if isinstance(model, Constant) and model.value.imag == 0.0:
-        return model.value.real
-    return model.to_dict()
-
-
 def stack_to_dict(stack: Stack) -> dict:
     """The stack as stack-file data (SI numbers), read back exactly by :func:`stack_from_dict`."""
     head = {"name": stack.name}
@@ -663,7 +631,7 @@ def stack_to_dict(stack: Stack) -> dict:
         else:
             d["at_a"], d["at_b"] = list(s.point_a), list(s.point_b)
         for ax, a in zip("xyz", s.axes):
-            d[f"k{ax}"] = _axis_stiffness(a.stiffness)
+            d[f"k{ax}"] = model_to_dict(a.stiffness, bare_constants=True)
             if a.damping:
                 d[f"c{ax}"] = a.damping
             if a.loss_factor:
