@@ -1,7 +1,7 @@
 """Shared by the benchmark scripts: timing, and the chain stacks they measure.
 
-Scripts load it by file path: ``benchmarks/reduction.py`` is named like the
-``reduction`` package, so this folder is never put on ``sys.path``.
+The scripts are named ``bench_*.py``, so none shadows a package when ``python
+benchmarks/bench_x.py`` puts this folder on ``sys.path``; they import this module by name.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 
-from elastomers.models import FourPole
+from elastomers.models import Constant, FourPole
 from ssstack import Axis, Body, GroundMotion, Sensor, Spring, Stack
 from ssstack.model.shapes import Horseshoe
 
@@ -46,3 +46,21 @@ def chain(n: int) -> Stack:
                  (Sensor.dof("x_top", top, "x"), Sensor.dof("z_top", top, "z")))
 
 
+
+
+def box_chain(n: int) -> Stack:
+    """N 5 kg boxes (0.4 x 0.3 x 0.1 m) 0.2 m apart, each on four elastic + viscous springs:
+    constant matrices, so the first-order form of the stack is exact; 6 N DOFs."""
+    m, (a, b, c) = 5.0, (0.4, 0.3, 0.1)
+    J = m / 12 * np.diag([b * b + c * c, a * a + c * c, a * a + b * b])
+    axes = (Axis(Constant(2e3), 3.0), Axis(Constant(2e3), 3.0), Axis(Constant(1e4), 5.0))
+    bodies, springs, lower = [], [], "ground"
+    for i in range(n):
+        body = Body(f"b{i}", m, (0.0, 0.0, 0.2 * i + 0.1), tuple(map(tuple, J)))
+        bodies.append(body)
+        for k, (x, y) in enumerate([(0.2, 0.15), (-0.2, 0.15), (-0.2, -0.15), (0.2, -0.15)], 1):
+            p = (x, y, 0.2 * i)
+            springs.append(Spring(f"s{i}_{k}", lower, body.name, p, p, axes))
+        lower = body.name
+    return Stack(f"chain{n}", tuple(bodies), tuple(springs), (GroundMotion("z_g", "z"),),
+                 (Sensor.dof("z_top", bodies[-1], "z"),))
