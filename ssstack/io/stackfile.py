@@ -13,10 +13,11 @@ written by :func:`elastomers.serialize.model_to_dict`.
 A spring given by a pad's geometry (``[spring.pad]``) costs a finite-element solve when the
 file is read (``_Reader.pad_models`` calls :func:`elastomers.pad_fe.pad_stiffness`): the stack
 holds stiffness models, not geometry, so the file's pads become numbers here, once. The
-solve takes well under a second on the default axisymmetric mesh and seconds on a 3D one;
-results are cached by geometry, Poisson ratio and mesh (an ``lru_cache`` in
-:mod:`elastomers.pad_fe`), so reading the same file again, or many springs with the same pad,
-solves once. A file without ``pad`` tables never solves.
+solve takes a fraction of a second on the default axisymmetric mesh (cylinders, cones) and
+several seconds on the 3D one (blocks, pyramids); results are cached by geometry, Poisson
+ratio and mesh (an ``lru_cache`` in :mod:`elastomers.pad_fe`), so reading the same file
+again, or many springs with the same pad, solves once. A file without ``pad`` tables never
+solves; to skip the solve, give the spring's ``k`` (e.g. from ``ssstack pad --json``).
 """
 
 from __future__ import annotations
