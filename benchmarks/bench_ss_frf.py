@@ -16,24 +16,14 @@ frequencies and fitted as setup + per-frequency cost (stated in the table), sinc
 10000 frequencies of a 2000-state system would take python-control many minutes.
 Accuracy of each is checked against the direct solve on a common subset.
 
-Run: ``python benchmarks/ss_frf.py``
+Run: ``python benchmarks/bench_ss_frf.py``
 """
 
 from __future__ import annotations
 
-import runpy
-import sys
-from pathlib import Path
-
-# benchmarks/reduction.py would shadow the reduction package: keep this folder off the path
-HERE = Path(__file__).resolve().parent
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != HERE]
-
-_c = runpy.run_path(str(HERE / "_common.py"))   # by path: this folder stays off sys.path
-median_time, chain = _c["median_time"], _c["chain"]
-
 import numpy as np
 
+from _common import chain, median_time
 from ssstack import frequency_response, realize
 
 def fitted(fn, nf_small, nf_large, repeats=1):

@@ -6,18 +6,13 @@ Each case hides one effect of the catalogue (drawn as in tests/test_diagnose.py,
 A case is *detected* when the only finding is the hidden cause with its key parameter
 within tolerance (frequencies 2%, factors and levels 10%, offsets 15%).
 
-Run: ``python benchmarks/diagnose.py [cases per cause, default 3]``
+Run: ``python benchmarks/bench_diagnose.py [cases per cause, default 3]``
 """
 
 from __future__ import annotations
 
 import sys
 import time
-from pathlib import Path
-
-# benchmarks/reduction.py would shadow the reduction package: keep this folder off the path
-HERE = Path(__file__).resolve().parent
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != HERE]
 
 import numpy as np
 

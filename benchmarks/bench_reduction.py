@@ -7,24 +7,14 @@ system), and pyMOR's BTReductor (default solvers, dense or sparse as pyMOR choos
 pyMOR is installed (``pip install pymor``; it is not a dependency). Our time includes
 computing the achieved error; the column "ours w/o err" is the reduction alone.
 
-Run: ``python benchmarks/reduction.py``
+Run: ``python benchmarks/bench_reduction.py``
 """
 
 from __future__ import annotations
 
-import runpy
-import sys
-from pathlib import Path
-
-# benchmarks/reduction.py would shadow the reduction package: keep this folder off the path
-HERE = Path(__file__).resolve().parent
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != HERE]
-
-_c = runpy.run_path(str(HERE / "_common.py"))   # by path: this folder stays off sys.path
-median_time, chain = _c["median_time"], _c["chain"]
-
 import numpy as np
 
+from _common import chain, median_time
 from reduction.balanced import balanced_truncation, error_system
 from reduction.descriptor import DescriptorSystem
 from reduction.norms import hinf_norm

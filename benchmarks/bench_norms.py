@@ -5,23 +5,12 @@ runs without equilibration (with it, it declares E singular on these systems). T
 relative difference is (ours - AB13DD) / AB13DD: ours is an exact evaluation of
 sigma_max at the located peak, so a positive difference means AB13DD missed the peak.
 
-Run: ``python benchmarks/norms.py``
+Run: ``python benchmarks/bench_norms.py``
 """
 
 from __future__ import annotations
 
-import runpy
-import sys
-from pathlib import Path
-
-# benchmarks/reduction.py would shadow the reduction package: keep this folder off the path
-HERE = Path(__file__).resolve().parent
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != HERE]
-
-_c = runpy.run_path(str(HERE / "_common.py"))   # by path: this folder stays off sys.path
-median_time, chain = _c["median_time"], _c["chain"]
-
-
+from _common import chain, median_time
 from reduction.norms import h2_norm, hinf_norm, hinf_norm_ab13dd
 from ssstack import example, realize
 

@@ -8,20 +8,14 @@ The variants are a Monte Carlo over every pad's compression stiffness (5%) and p
 (+-1 mm); the metrics are the SVD worst case of x_cm/z_g over 1-100 Hz and |x_cm/x_g| at the
 sweep's 10 Hz point (both from the same FRF).
 
-Run: ``python benchmarks/sweep.py [N ...]`` (default 10 1000 100000; the naive loop and the
+Run: ``python benchmarks/bench_sweep.py [N ...]`` (default 10 1000 100000; the naive loop and the
 Dask runs are timed up to 10000 variants and scaled beyond, as printed).
 """
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
-# benchmarks/reduction.py would shadow the reduction package: keep this folder off the path
-HERE = Path(__file__).resolve().parent
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != HERE]
-
 import copy
+import sys
 import time
 import tomllib
 

@@ -2,25 +2,21 @@
 and LQG, in one run: design time, achieved gamma (weighted H-infinity norm of the full-order
 closed loop, all frequencies), peak reduction, amplification and modulus margin (direct solve).
 
-    python benchmarks/control.py [--stack active-platform] [--orders 8 12 20 0] [--state-space active-40m]
+    python benchmarks/bench_control.py [--stack active-platform] [--orders 8 12 20 0] [--state-space active-40m]
 
 Order 0 designs on the full realization. Medians of --repeats runs for the design times.
 """
 
 import argparse
-import os
-import sys
 import warnings
 from dataclasses import replace
 
-sys.path = [p for p in sys.path if os.path.abspath(p or ".") != os.path.dirname(os.path.abspath(__file__))]
+import numpy as np
 
-import numpy as np  # noqa: E402
-
-from ssstack.control.baselines import hinfsyn_baseline, lqg_baseline  # noqa: E402
-from ssstack.control.design import design, design_plants  # noqa: E402
-from ssstack.control.spec import bundled_spec  # noqa: E402
-from ssstack.io.examples import load  # noqa: E402
+from ssstack.control.baselines import hinfsyn_baseline, lqg_baseline
+from ssstack.control.design import design, design_plants
+from ssstack.control.spec import bundled_spec
+from ssstack.io.examples import load
 
 
 def main():

@@ -15,26 +15,16 @@ stiffness (Im K >= 0 on 1e-4 ... 1e7 Hz, and Re K(0) > 0).
   rational function of type (order, order)) — with complex coefficients: its poles
   are not in conjugate pairs, so it is not the stiffness of a real spring.
 
-Run: ``python benchmarks/vectfit.py`` (needs scikit-rf: ``pip install scikit-rf``).
+Run: ``python benchmarks/bench_vectfit.py`` (needs scikit-rf: ``pip install scikit-rf``).
 """
 
 from __future__ import annotations
-
-import runpy
-import sys
-from pathlib import Path
-
-# benchmarks/reduction.py would shadow the reduction package: keep this folder off the path
-HERE = Path(__file__).resolve().parent
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != HERE]
-
-_c = runpy.run_path(str(HERE / "_common.py"))   # by path: this folder stays off sys.path
-median_time = _c["median_time"]
 
 import warnings
 
 import numpy as np
 
+from _common import median_time
 from elastomers.fitting import fit_stiffness
 from elastomers.fractional import FractionalZener
 from elastomers.rational import RationalStiffness

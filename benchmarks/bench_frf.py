@@ -10,44 +10,15 @@ Compared, in one run (medians of several repeats):
 The stacks are chains of bodies on elastic + viscous springs (constant matrices, so
 the first-order form is exact and all three compute the same thing).
 
-Run: ``python benchmarks/frf.py``
+Run: ``python benchmarks/bench_frf.py``
 """
 
 from __future__ import annotations
 
-import sys
-import time
-from pathlib import Path
-
 import numpy as np
 
-# benchmarks/reduction.py would shadow the reduction package: keep this folder off the path
-HERE = Path(__file__).resolve().parent
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != HERE]
-sys.path.insert(0, str(HERE.parent / "tests"))
-
-from conftest import box_body, four_springs  # noqa: E402
-from ssstack import GroundMotion, Sensor, Stack, assemble, frequency_response  # noqa: E402
-
-
-def chain(n):
-    bodies, springs, lower = [], [], "ground"
-    for i in range(n):
-        b = box_body(f"b{i}", 5.0, (0.0, 0.0, 0.2 * i + 0.1))
-        bodies.append(b)
-        springs += four_springs(f"s{i}_", lower, b.name, 0.2 * i, 2e3, 2e3, 1e4, cx=3.0, cz=5.0)
-        lower = b.name
-    return Stack(f"chain{n}", tuple(bodies), tuple(springs), (GroundMotion("z_g", "z"),),
-                 (Sensor.dof("z_top", bodies[-1], "z"),))
-
-
-def median_time(fn, repeats):
-    ts = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return float(np.median(ts))
+from _common import box_chain, median_time
+from ssstack import assemble, frequency_response
 
 
 def main():
@@ -55,7 +26,7 @@ def main():
 
     rows = []
     for nb, nf in ((1, 2000), (10, 1000), (100, 200)):
-        st = chain(nb)
+        st = box_chain(nb)
         asm = assemble(st)
         f = np.logspace(-1, 2, nf)
         w = 2 * np.pi * f
@@ -88,9 +59,9 @@ def main():
         np.testing.assert_allclose(loop()[:, 0, 0], ref, rtol=1e-8)
         np.testing.assert_allclose(pyctrl(), ref, rtol=1e-6, atol=1e-12 * np.abs(ref).max())
         reps = 5 if nb < 100 else 3
-        t_d = median_time(direct, reps) / nf
-        t_l = median_time(loop, reps) / nf
-        t_c = median_time(pyctrl, reps) / nf
+        t_d = median_time(direct, reps)[1] / nf
+        t_l = median_time(loop, reps)[1] / nf
+        t_c = median_time(pyctrl, reps)[1] / nf
         rows.append((nb, n, nf, t_d, t_l, t_c))
     print("direct frequency solve: time per frequency (median of repeats), one run")
     print(f"{'bodies':>6} {'DOFs':>5} {'freqs':>6} {'ssstack':>11} {'np loop':>11} {'control':>11} "
