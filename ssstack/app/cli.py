@@ -202,10 +202,7 @@ def _pad(args) -> int:
     from ..model import units
 
     def q(flag, value, kind):
-        try:
-            return units.quantity(value, kind)
-        except units.QuantityError as exc:
-            raise SsstackError(f"--{flag}: {exc}") from None
+        return units.quantity(value, kind, f"--{flag}", lambda where, msg: SsstackError(f"{where}: {msg}"))
 
     L = {}
     for name in ("diameter", "d_bottom", "d_top", "width", "depth", "height", "hole"):

@@ -169,10 +169,7 @@ class _R:
         return ControlSpecError(f"{self.source}: {key}: {msg}")
 
     def q(self, v, kind, key):
-        try:
-            return units.quantity(v, kind)
-        except units.QuantityError as exc:
-            raise self.err(key, str(exc)) from None
+        return units.quantity(v, kind, key, self.err)
 
     def db(self, v, key):
         if isinstance(v, str):

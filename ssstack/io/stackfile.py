@@ -79,10 +79,7 @@ class _Reader:
         return v
 
     def q(self, value, kind: str, key: str) -> float:
-        try:
-            return units.quantity(value, kind)
-        except units.QuantityError as exc:
-            raise self.error(key, str(exc)) from None
+        return units.quantity(value, kind, key, self.error)
 
     def vec(self, value, kind: str, key: str, length: int = 3):
         try:

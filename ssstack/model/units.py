@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import math
 import re
+import tokenize
 from functools import lru_cache
+from typing import NamedTuple
 
 #: Physical dimensions of the quantities a stack file may hold, as pint
 #: dimensionality strings.
@@ -59,6 +61,13 @@ _MATRIX = re.compile(r"^\s*\[\s*(\[.*\])\s*\]\s*([^\]]*?)\s*$")
 _UNIT_CHARS = re.compile(r"^[A-Za-z_ ./*^()\-0-9µ°]{0,64}$")
 
 
+# What pint's unit parser raises for text that is not a unit (found by fuzzing unit-like
+# strings): its own errors, the tokenizer's, and plain Python errors from evaluating the
+# parsed expression. All of them mean "not a unit".
+_NOT_A_UNIT = (ValueError, TypeError, AttributeError, LookupError, ArithmeticError, AssertionError, SyntaxError,
+               tokenize.TokenError)
+
+
 class QuantityError(ValueError):
     """A value could not be read as a quantity of the expected kind."""
 
@@ -72,8 +81,8 @@ def registry():
 
 
 @lru_cache(maxsize=512)
-def _unit_factor(unit: str, kind: str) -> float:
-    """SI factor of ``unit``, checked against the dimension of ``kind``."""
+def _unit_factor(unit: str, kind: str | None) -> float:
+    """SI factor of ``unit``, checked against the dimension of ``kind`` (any dimension for None)."""
     if not unit:
         return 1.0
     if not _UNIT_CHARS.match(unit) or "**" in unit and re.search(r"\*\*\s*\d{3,}", unit):
@@ -82,8 +91,10 @@ def _unit_factor(unit: str, kind: str) -> float:
     try:
         parsed = ureg.parse_units(unit)
         q = (1.0 * parsed).to_base_units()
-    except Exception as exc:  # pint raises many types; all mean "not a unit"
+    except _NOT_A_UNIT as exc:
         raise QuantityError(f"'{unit}' is not a unit ({type(exc).__name__})") from None
+    if kind is None:
+        return float(q.magnitude)
     expected = ureg.get_dimensionality(DIMENSIONS[kind]) if DIMENSIONS[kind] else {}
     if dict(q.dimensionality) != dict(expected):
         raise QuantityError(
@@ -99,15 +110,25 @@ def _finite(x: float, text) -> float:
     return x
 
 
-def quantity(value, kind: str) -> float:
+def _labelled(where: str, message: str) -> QuantityError:
+    return QuantityError(f"{where}: {message}" if where else message)
+
+
+def quantity(value, kind: str | None, where: str = "", error=None) -> float:
     """Read one quantity of ``kind`` and return it in SI.
 
     Parameters
     ----------
     value : float, int or str
         A bare number (SI) or a string ``"<number> <unit>"``.
-    kind : str
-        One of :data:`DIMENSIONS`.
+    kind : str or None
+        One of :data:`DIMENSIONS`; None takes a unit of any dimension.
+    where : str, optional
+        What is being read (a key path, a flag), put before the error message.
+    error : callable, optional
+        ``error(where, message)`` builds the exception raised for a bad value (the
+        caller's own error type); the default is a :class:`QuantityError`
+        ``"<where>: <message>"``.
 
     Returns
     -------
@@ -116,22 +137,96 @@ def quantity(value, kind: str) -> float:
     Raises
     ------
     QuantityError
-        If the value is not a number with a unit of the right dimension.
+        If the value is not a number with a unit of the right dimension (or what
+        ``error`` builds).
     """
+    try:
+        return _quantity(value, kind)
+    except QuantityError as exc:
+        raise (error or _labelled)(where, str(exc)) from None
+
+
+def _quantity(value, kind: str | None) -> float:
+    what = kind or "quantity"
     if isinstance(value, bool):
-        raise QuantityError(f"expected a {kind}, got a boolean")
+        raise QuantityError(f"expected a {what}, got a boolean")
     if isinstance(value, (int, float)):
         return _finite(float(value), value)
     if not isinstance(value, str):
-        raise QuantityError(f"expected a {kind} (number or string with unit), got {type(value).__name__}")
+        raise QuantityError(f"expected a {what} (number or string with unit), got {type(value).__name__}")
     m = _NUMBER.match(value)
     if not m:
-        raise QuantityError(f"'{value}' is not a number followed by a unit ({_EXAMPLE_UNIT[kind]})")
+        hint = f" ({_EXAMPLE_UNIT[kind]})" if kind else ""
+        raise QuantityError(f"'{value}' is not a number followed by a unit{hint}")
     number = _finite(float(m.group(1)), value)
     unit = m.group(2)
     if kind == "angle" and unit in ("deg", "degree", "degrees", "°"):
         return number * math.pi / 180.0
     return number * _unit_factor(unit, kind)
+
+
+class Reading(NamedTuple):
+    """A stack-file value as written: its numbers (not converted), its unit text and
+    whether it is a vector."""
+
+    numbers: tuple[float, ...]
+    unit: str
+    is_vector: bool
+
+    def text(self):
+        """The value written back in the same form: a number, a list, ``"1.5 in"`` or
+        ``"[1.0, 2.0] in"``."""
+        if self.is_vector:
+            body = ", ".join(repr(x) for x in self.numbers)
+            return f"[{body}] {self.unit}".strip() if self.unit else [float(x) for x in self.numbers]
+        return f"{self.numbers[0]!r} {self.unit}".strip() if self.unit else float(self.numbers[0])
+
+
+def reading(value) -> Reading:
+    """Split a number, a list of numbers, ``"<number> <unit>"`` or ``"[a, b, c] <unit>"``
+    into its numbers and unit without converting (the unit is checked, of any dimension).
+
+    Raises
+    ------
+    QuantityError
+        If the value is none of these.
+    """
+    if isinstance(value, bool):
+        raise QuantityError("expected a number, got a boolean")
+    if isinstance(value, (int, float)):
+        return Reading((float(value),), "", False)
+    if isinstance(value, list) and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in value):
+        return Reading(tuple(float(x) for x in value), "", True)
+    if isinstance(value, str):
+        m = _VECTOR.match(value)
+        if m:
+            numbers = _numbers(m.group(1).split(","), value)
+            _unit_factor(m.group(2), None)
+            return Reading(numbers, m.group(2), True)
+        m = _NUMBER.match(value)
+        if m:
+            _unit_factor(m.group(2), None)
+            return Reading((_finite(float(m.group(1)), value),), m.group(2), False)
+    raise QuantityError(f"{value!r} is not a number, quantity or vector")
+
+
+def _numbers(parts, value) -> tuple[float, ...]:
+    out = []
+    for p in parts:
+        try:
+            out.append(_finite(float(p), p))
+        except ValueError:
+            raise QuantityError(f"'{p.strip()}' in '{value}' is not a number") from None
+    return tuple(out)
+
+
+def from_si(value: float, unit: str) -> float:
+    """An SI magnitude expressed in ``unit`` (the inverse of :func:`quantity`)."""
+    if not unit:
+        return value
+    ureg = registry()
+    _unit_factor(unit, None)
+    return float((value * ureg.Quantity(1.0, unit).to_base_units().units).to(unit).magnitude)
 
 
 def vector(value, kind: str, length: int = 3) -> tuple[float, ...]:
@@ -144,14 +239,8 @@ def vector(value, kind: str, length: int = 3) -> tuple[float, ...]:
         m = _VECTOR.match(value)
         if not m:
             raise QuantityError(f"'{value}' is not a vector like '[1, 2, 3] in'")
-        parts = [p for p in m.group(1).split(",")]
         factor = _unit_factor(m.group(2), kind)
-        out = []
-        for p in parts:
-            try:
-                out.append(_finite(float(p), p) * factor)
-            except ValueError:
-                raise QuantityError(f"'{p.strip()}' in '{value}' is not a number") from None
+        out = [x * factor for x in _numbers(m.group(1).split(","), value)]
     elif isinstance(value, (list, tuple)):
         out = [quantity(v, kind) for v in value]
     else:
