@@ -4,6 +4,8 @@ r"""System norms and worst-case gains of descriptor systems.
   frequency: a grid built from the poles (each lightly damped pole's frequency, plus a
   log grid), several candidate peaks refined by bounded scalar optimisation (nearly
   equal x/y pairs defeat single-peak refinement), and the limits at 0 and infinity.
+* :func:`refine_peak` — a grid maximum of ``sigma_max`` (or any function of frequency)
+  refined between its neighbours, on any evaluator (e.g. a direct frequency solve).
 * :func:`hinf_norm_ab13dd` — slycot's AB13DD, the certified check.
 * :func:`h2_norm` — from the controllability Gramian.
 * :func:`sigma` — ``sigma_max`` and ``sigma_min`` over frequency of a block of G: the SVD
@@ -11,6 +13,8 @@ r"""System norms and worst-case gains of descriptor systems.
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 import scipy.linalg
@@ -99,18 +103,8 @@ def hinf_norm(sys_: DescriptorSystem, *, candidates: int = 6, rtol: float = 1e-1
     else:
         ends = smax_exact([grid[0], grid[-1]])
         best = max((float(ends[0]), float(grid[0])), (float(ends[1]), float(grid[-1])))
-    # local maxima of the grid, largest first
-    idx = [i for i in range(len(grid)) if (i == 0 or vals[i] >= vals[i - 1]) and
-           (i == len(grid) - 1 or vals[i] >= vals[i + 1])]
-    idx = sorted(idx, key=lambda i: -vals[i])[:candidates]
-    for i in idx:
-        a = np.log(grid[max(i - 1, 0)])
-        b = np.log(grid[min(i + 1, len(grid) - 1)])
-        if b <= a:
-            b = a + 1e-6
-        res = minimize_scalar(lambda lw: -locate([np.exp(lw)])[0], bounds=(a, b), method="bounded",
-                              options={"xatol": rtol})
-        w = np.exp(res.x) if -res.fun >= vals[i] else grid[i]
+    for i in local_maxima(vals, candidates):
+        w = refine_peak(locate, grid, vals, i, rtol).x
         val = float(smax_exact([w])[0])            # the exact value at the located peak
         if val > best[0]:
             best = (val, float(w))
@@ -121,11 +115,56 @@ def hinf_norm(sys_: DescriptorSystem, *, candidates: int = 6, rtol: float = 1e-1
         if band is not None:
             lo_b, hi_b = max(lo_b, np.log(grid[0])), min(hi_b, np.log(grid[-1]))
         if hi_b > lo_b:
-            res = minimize_scalar(lambda x: -smax_exact([np.exp(x)])[0], bounds=(lo_b, hi_b),
-                                  method="bounded", options={"xatol": rtol})
-            if -res.fun > best[0]:
-                best = (float(-res.fun), float(np.exp(res.x)))
+            pk = maximize_log(smax_exact, lo_b, hi_b, rtol)
+            if pk.value > best[0]:
+                best = (pk.value, pk.x)
     return best[0], best[1] / (2 * np.pi)
+
+
+class Peak(NamedTuple):
+    """A maximum of a function: where (``x``) and how large (``value``)."""
+
+    x: float
+    value: float
+
+
+def local_maxima(vals, count: int) -> list[int]:
+    """Indices of the local maxima of ``vals`` (ends included), largest first, at most ``count``."""
+    n = len(vals)
+    idx = [i for i in range(n) if (i == 0 or vals[i] >= vals[i - 1]) and (i == n - 1 or vals[i] >= vals[i + 1])]
+    return sorted(idx, key=lambda i: -vals[i])[:count]
+
+
+def maximize_log(fun, log_lo: float, log_hi: float, rtol: float) -> Peak:
+    """The maximum of ``fun`` (a vectorized function of x > 0, e.g. ``sigma_max`` of a
+    frequency response) on ``log x`` in [log_lo, log_hi], by bounded Brent search to
+    ``rtol`` in ``log x``."""
+    res = minimize_scalar(lambda lx: -fun([np.exp(lx)])[0], bounds=(log_lo, log_hi), method="bounded",
+                          options={"xatol": rtol})
+    return Peak(float(np.exp(res.x)), float(-res.fun))
+
+
+def refine_peak(fun, grid, vals, i: int, rtol: float) -> Peak:
+    """Refine the grid maximum ``vals[i] = fun(grid[i])`` between its neighbours
+    (:func:`maximize_log`); the grid point when the search finds less.
+
+    Parameters
+    ----------
+    fun : callable
+        ``fun(x) -> values`` at an array of abscissae x > 0 (frequencies).
+    grid, vals : (n,) arrays
+        The grid, increasing, and ``fun`` on it.
+    i : int
+        Index of a local maximum of ``vals``.
+    rtol : float
+        Tolerance of the search in ``log x``.
+    """
+    a = np.log(grid[max(i - 1, 0)])
+    b = np.log(grid[min(i + 1, len(grid) - 1)])
+    if b <= a:
+        b = a + 1e-6
+    pk = maximize_log(fun, a, b, rtol)
+    return pk if pk.value >= vals[i] else Peak(float(grid[i]), float(vals[i]))
 
 
 def hinf_norm_ab13dd(sys_: DescriptorSystem, tol: float = 1e-10):
