@@ -19,6 +19,7 @@ relative error is ``eps * 1e12``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from scipy.linalg.lapack import zgbtrf, zgbtrs
@@ -70,6 +71,20 @@ def choose(mats, small: int = 12) -> str:
     return "banded" if 3 * band_ordering(mats).bandwidth <= n else "dense"
 
 
+class SumSystem(NamedTuple):
+    """One system ``(sum_j coeffs[j, k] mats[j]) X[k] = R[k]`` for :func:`solve_sums`.
+
+    ``rhs`` is an (n, m) array (the same at every k) or a callable
+    ``rhs(k0, k1) -> (k1 - k0, n, m)``; ``labels`` (nf,) name the points in the error
+    message of a singular ``Z`` (e.g. frequencies in Hz).
+    """
+
+    mats: list
+    coeffs: np.ndarray
+    rhs: object
+    labels: object = None
+
+
 def solve_sum(mats, coeffs, rhs, method: str = "auto", *, labels=None, refine: int = 1) -> np.ndarray:
     """Solve ``(sum_j coeffs[j, k] mats[j]) X[k] = R[k]`` for every ``k``.
 
@@ -88,60 +103,127 @@ def solve_sum(mats, coeffs, rhs, method: str = "auto", *, labels=None, refine: i
     -------
     (nf, n, m) complex array
     """
-    mats = [np.asarray(A) for A in mats]
-    coeffs = np.asarray(coeffs, dtype=complex)
-    n = mats[0].shape[0]
-    nf = coeffs.shape[1]
+    return solve_sums([SumSystem(mats, coeffs, rhs, labels)], method, refine=refine)[0]
+
+
+class _System(NamedTuple):
+    mats: list
+    coeffs: np.ndarray
+    get: object               # rhs(k0, k1)
+    labels: object
+    n: int
+    m: int
+    nf: int
+
+
+def _prepared(sys_: SumSystem) -> _System:
+    mats = [np.asarray(A) for A in sys_.mats]
+    coeffs = np.asarray(sys_.coeffs, dtype=complex)
+    rhs = sys_.rhs
     get = rhs if callable(rhs) else (lambda a, b: np.broadcast_to(np.asarray(rhs, dtype=complex),
                                                                    (b - a,) + np.shape(rhs)))
-    m = get(0, 1).shape[2]
+    return _System(mats, coeffs, get, sys_.labels, mats[0].shape[0], get(0, 1).shape[2], coeffs.shape[1])
+
+
+def solve_sums(systems, method: str = "auto", *, refine: int = 1) -> list[np.ndarray]:
+    """:func:`solve_sum` for several systems (:class:`SumSystem`) at once.
+
+    The dense ones of one size are stacked into batched LAPACK calls (each system's
+    result is the same as when it is solved alone); the banded ones are solved one by one.
+
+    Returns
+    -------
+    list of (nf, n, m) complex arrays, one per system
+    """
+    prepared = [_prepared(s) for s in systems]
+    out = [np.empty((p.nf, p.n, p.m), dtype=complex) for p in prepared]
+    todo = [i for i, p in enumerate(prepared) if p.nf and p.m]
+    methods = {i: choose(prepared[i].mats) if method == "auto" else method for i in todo}
+    bad = {m for m in methods.values() if m not in ("dense", "banded")}
+    if bad:
+        raise ValueError(f"unknown method '{bad.pop()}' (auto, dense or banded)")
+    for i in todo:
+        if methods[i] == "banded":
+            out[i] = _solve_banded(prepared[i], refine)
+    for batch in _dense_batches(prepared, [i for i in todo if methods[i] == "dense"]):
+        _solve_dense_batch(prepared, batch, out, refine)
+    return out
+
+
+class _Piece(NamedTuple):
+    system: int
+    a: int
+    b: int
+
+
+def _dense_batches(prepared, dense) -> list[list[_Piece]]:
+    """Frequency pieces of the dense systems packed into batches of one size that stay
+    within :data:`CHUNK_BYTES` (one system's pieces as :func:`solve_sum` always chunked)."""
+    batches, current, room, shape = [], [], 0, None
+    for i in dense:
+        p = prepared[i]
+        chunk = max(1, CHUNK_BYTES // (16 * p.n * (p.n + p.m)))
+        for a in range(0, p.nf, chunk):
+            b = min(p.nf, a + chunk)
+            if current and ((p.n, p.m) != shape or b - a > room):
+                batches.append(current)
+                current = []
+            if not current:
+                shape, room = (p.n, p.m), chunk
+            current.append(_Piece(i, a, b))
+            room -= b - a
+    if current:
+        batches.append(current)
+    return batches
+
+
+def _dense_sum(p: _System, a: int, b: int) -> np.ndarray:
+    Z = np.zeros((b - a, p.n, p.n), dtype=complex)
+    for A, c in zip(p.mats, p.coeffs):
+        if np.any(A):
+            Z += c[a:b, None, None] * A
+    return Z
+
+
+def _solve_dense_batch(prepared, batch, out, refine: int) -> None:
+    Z = np.concatenate([_dense_sum(prepared[q.system], q.a, q.b) for q in batch])
+    R = np.concatenate([np.asarray(prepared[q.system].get(q.a, q.b)) for q in batch])
+    try:
+        X = np.linalg.solve(Z, R)
+        for _ in range(refine):
+            X += np.linalg.solve(Z, R - Z @ X)
+    except np.linalg.LinAlgError:
+        raise np.linalg.LinAlgError(_singular_batch(prepared, batch)) from None
+    k = 0
+    for q in batch:
+        out[q.system][q.a:q.b] = X[k:k + q.b - q.a]
+        k += q.b - q.a
+
+
+def _singular_batch(prepared, batch) -> str:
+    for q in batch:
+        Z = _dense_sum(prepared[q.system], q.a, q.b)
+        try:
+            np.linalg.solve(Z, np.asarray(prepared[q.system].get(q.a, q.b)))
+        except np.linalg.LinAlgError:
+            return _singular(Z, prepared[q.system].labels, q.a)
+    return "the system matrix is singular"
+
+
+def _solve_banded(p: _System, refine: int) -> np.ndarray:
+    n, m, nf = p.n, p.m, p.nf
     X = np.empty((nf, n, m), dtype=complex)
-    if nf == 0 or m == 0:
-        return X
-    if method == "auto":
-        method = choose(mats)
-    if method == "dense":
-        chunk = max(1, CHUNK_BYTES // (16 * n * (n + m)))
-        for a in range(0, nf, chunk):
-            b = min(nf, a + chunk)
-            Z = np.zeros((b - a, n, n), dtype=complex)
-            for A, c in zip(mats, coeffs):
-                if np.any(A):
-                    Z += c[a:b, None, None] * A
-            R = np.asarray(get(a, b))
-            try:
-                Xc = np.linalg.solve(Z, R)
-                for _ in range(refine):
-                    Xc += np.linalg.solve(Z, R - Z @ Xc)
-            except np.linalg.LinAlgError:
-                raise np.linalg.LinAlgError(_singular(Z, labels, a)) from None
-            X[a:b] = Xc
-        return X
-    if method != "banded":
-        raise ValueError(f"unknown method '{method}' (auto, dense or banded)")
-    order = band_ordering(mats)
+    order = band_ordering(p.mats)
     perm, bw = order.perm, order.bandwidth
     ix = np.ix_(perm, perm)
-    used = [(A[ix], c) for A, c in zip(mats, coeffs) if np.any(A)]
+    used = [(A[ix], c) for A, c in zip(p.mats, p.coeffs) if np.any(A)]
     bands = [(to_band(A, bw, extra=bw), c) for A, c in used]
     sparse = [(csr_matrix(A), c) for A, c in used]
     chunk = max(1, CHUNK_BYTES // (16 * n * (m + 3 * bw + 1)))
     for a in range(0, nf, chunk):
         b = min(nf, a + chunk)
-        R = np.asarray(get(a, b))[:, perm, :]
-        factors = []
-        Xc = np.empty((b - a, n, m), dtype=complex)
-        for t in range(b - a):
-            k = a + t
-            Zb = bands[0][0] * bands[0][1][k]
-            for ab, c in bands[1:]:
-                Zb += c[k] * ab
-            lu, piv, info = zgbtrf(Zb, bw, bw, overwrite_ab=1)
-            if info > 0:
-                where = f" at {labels[k]:g}" if labels is not None else f" at point {k}"
-                raise np.linalg.LinAlgError(f"the system matrix is singular{where}")
-            Xc[t], _ = zgbtrs(lu, bw, bw, R[t], piv)
-            factors.append((lu, piv))
+        R = np.asarray(p.get(a, b))[:, perm, :]
+        Xc, factors = _banded_chunk(bands, bw, R, a, p.labels)
         for _ in range(refine):
             # residual of the whole chunk at once: one sparse product per matrix
             flat = Xc.transpose(1, 0, 2).reshape(n, -1)
@@ -153,6 +235,24 @@ def solve_sum(mats, coeffs, rhs, method: str = "auto", *, labels=None, refine: i
                 Xc[t] += d
         X[a:b][:, perm, :] = Xc
     return X
+
+
+def _banded_chunk(bands, bw: int, R: np.ndarray, a: int, labels):
+    """Band LU solves of one chunk of points; the solutions and the factors."""
+    factors = []
+    Xc = np.empty(R.shape, dtype=complex)
+    for t in range(R.shape[0]):
+        k = a + t
+        Zb = bands[0][0] * bands[0][1][k]
+        for ab, c in bands[1:]:
+            Zb += c[k] * ab
+        lu, piv, info = zgbtrf(Zb, bw, bw, overwrite_ab=1)
+        if info > 0:
+            where = f" at {labels[k]:g}" if labels is not None else f" at point {k}"
+            raise np.linalg.LinAlgError(f"the system matrix is singular{where}")
+        Xc[t], _ = zgbtrs(lu, bw, bw, R[t], piv)
+        factors.append((lu, piv))
+    return Xc, factors
 
 
 def _singular(Z, labels, offset):

@@ -117,7 +117,7 @@ def test_table_writes_csv_and_parquet(tmp_path, small_spec):
 def test_trend_plot(tmp_path, small_spec):
     import matplotlib
     matplotlib.use("Agg")
-    from ssstack.studies.sweep import trend_plot
+    from ssstack.app.plots import trend_plot
     t = sweep("40m-cubes", dataclasses.replace(small_spec, samples=4))
     fig = trend_plot(t, "pad11.kz", "f_z1_hz")
     fig.savefig(tmp_path / "t.png")

@@ -73,6 +73,19 @@ def sigma_plot(f_hz, smax, smin=None, *, label: str = "", unit: str = "", ax=Non
     return fig
 
 
+def trend_plot(table, parameter: str, metric: str):
+    """A sweep's metric against a parameter, one dot per variant (a table from
+    :func:`ssstack.studies.sweep.sweep`)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.plot(table[parameter], table[metric], ".", ms=3)
+    ax.set_xlabel(parameter)
+    ax.set_ylabel(metric)
+    ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
 def hsv_plot(result, ax=None):
     """Hankel singular values of a :class:`reduction.balanced.ReductionResult`, the kept
     ones marked, with the a-priori bound and the achieved error."""

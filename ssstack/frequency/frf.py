@@ -10,6 +10,26 @@ import numpy as np
 
 from ..model.errors import SsstackError
 from ..io.atomic import atomic_write
+from ..model.stack import GroundMotion
+
+
+def signal_units(stack) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """SI units of a stack's sensors (outputs) and excitations (inputs): ``m``, ``m/s``,
+    ``rad``, ``N``, ``N m``, ...
+
+    Returns
+    -------
+    (output_units, input_units) : tuple of str, tuple of str
+    """
+    powers = {"displacement": "", "velocity": "/s", "acceleration": "/s^2"}
+    out = tuple(("rad" if s.kind == "rotation" else "m") + powers[s.quantity] for s in stack.sensors)
+    inp = []
+    for e in stack.excitations:
+        if isinstance(e, GroundMotion):
+            inp.append("rad" if e.dof.startswith("r") else "m")
+        else:
+            inp.append("N" if e.kind == "force" else "N m")
+    return out, tuple(inp)
 
 
 @dataclass(frozen=True, eq=False)

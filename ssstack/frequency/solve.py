@@ -8,18 +8,19 @@ excitation at once, with
 Small stacks are solved by one batched dense LAPACK call over all frequencies;
 larger ones in band form after a reverse Cuthill–McKee ordering (bodies touch
 only their neighbours, so the bandwidth is small), by ``zgbsv`` at ``O(n b^2)``
-per frequency (:func:`reduction.solve_sum`).
+per frequency (:func:`reduction.solve_sum`). Several stacks of one size (the variants
+of a sweep) are solved together by :func:`frequency_responses`.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from reduction.linsolve import choose, solve_sum
+from reduction.linsolve import SumSystem, choose, solve_sums
 
 from .assembly import Assembly, assemble
-from .frf import FRF
-from ..model.stack import GroundMotion, Stack
+from .frf import FRF, signal_units
+from ..model.stack import Stack
 
 
 def _terms(asm: Assembly, f: np.ndarray):
@@ -44,25 +45,62 @@ def solve_dofs(asm: Assembly, f_hz, method: str = "auto") -> np.ndarray:
         Frequencies (Hz).
     method : {"auto", "dense", "banded"}
     """
+    return solve_dofs_batch([asm], f_hz, method)[0]
+
+
+def solve_dofs_batch(asms, f_hz, method: str = "auto") -> list[np.ndarray]:
+    """DOF responses of several assemblies (e.g. variants of one stack) at the same
+    frequencies: the direct solve, one (nf, n, n_exc) array per assembly.
+
+    This is the one entry point of the direct solve. The dense systems of one size are
+    solved together in batched LAPACK calls; each result is the same, bit for bit, as
+    that assembly's solve alone.
+
+    Parameters
+    ----------
+    asms : sequence of Assembly
+    f_hz : array_like
+        Frequencies (Hz).
+    method : {"auto", "dense", "banded"}
+    """
     f = np.atleast_1d(np.asarray(f_hz, dtype=float))
-    mats, coeffs = _terms(asm, f)
+    systems = [_system(asm, f) for asm in asms]
     try:
-        return solve_sum(mats, coeffs, lambda a, b: asm.excitation_force(f[a:b]), method,
-                         labels=f)
+        return solve_sums(systems, method)
     except np.linalg.LinAlgError as exc:
         raise np.linalg.LinAlgError(f"{exc} Hz (a mode with no damping exactly at that frequency?)") from None
 
 
-def _units(stack: Stack):
-    powers = {"displacement": "", "velocity": "/s", "acceleration": "/s^2"}
-    out = tuple(("rad" if s.kind == "rotation" else "m") + powers[s.quantity] for s in stack.sensors)
-    inp = []
-    for e in stack.excitations:
-        if isinstance(e, GroundMotion):
-            inp.append("rad" if e.dof.startswith("r") else "m")
-        else:
-            inp.append("N" if e.kind == "force" else "N m")
-    return out, tuple(inp)
+class _Excitation:
+    """The right-hand sides ``R(f[a:b])`` of one assembly, for :func:`solve_sums`."""
+
+    def __init__(self, asm: Assembly, f: np.ndarray):
+        self.asm, self.f = asm, f
+
+    def __call__(self, a: int, b: int) -> np.ndarray:
+        return self.asm.excitation_force(self.f[a:b])
+
+
+def _system(asm: Assembly, f: np.ndarray) -> SumSystem:
+    mats, coeffs = _terms(asm, f)
+    return SumSystem(mats, coeffs, _Excitation(asm, f), f)
+
+
+def _frequencies(f_hz) -> np.ndarray:
+    f = np.atleast_1d(np.asarray(f_hz, dtype=float))
+    if f.ndim != 1 or not np.all(np.isfinite(f)) or np.any(f < 0):
+        raise ValueError("frequencies must be finite and >= 0 Hz")
+    return f
+
+
+def _frf(stack: Stack, asm: Assembly, f: np.ndarray, X: np.ndarray) -> FRF:
+    """The sensors' responses from the DOF responses ``X``."""
+    Y = np.einsum("sn,fne->fse", asm.S, X)
+    iw = 2j * np.pi * f
+    Y *= iw[:, None, None] ** asm.sensor_power[None, :, None]
+    out_units, in_units = signal_units(stack)
+    aliases = tuple((t.name, t.sensor, t.excitation) for t in stack.tfs)
+    return FRF(f, asm.sensor_names, asm.exc_names, Y, stack.name, aliases, out_units, in_units)
 
 
 def frequency_response(stack: Stack, f_hz, *, method: str = "auto", assembly: Assembly | None = None) -> FRF:
@@ -83,17 +121,31 @@ def frequency_response(stack: Stack, f_hz, *, method: str = "auto", assembly: As
         ``values[k, i, j]`` is sensor ``i`` per unit excitation ``j`` at ``f_hz[k]``;
         declared TFs are available by name (:meth:`FRF.tf`).
     """
-    f = np.atleast_1d(np.asarray(f_hz, dtype=float))
-    if f.ndim != 1 or not np.all(np.isfinite(f)) or np.any(f < 0):
-        raise ValueError("frequencies must be finite and >= 0 Hz")
-    asm = assembly if assembly is not None else assemble(stack)
-    X = solve_dofs(asm, f, method)
-    Y = np.einsum("sn,fne->fse", asm.S, X)
-    iw = 2j * np.pi * f
-    Y *= iw[:, None, None] ** asm.sensor_power[None, :, None]
-    out_units, in_units = _units(stack)
-    aliases = tuple((t.name, t.sensor, t.excitation) for t in stack.tfs)
-    return FRF(f, asm.sensor_names, asm.exc_names, Y, stack.name, aliases, out_units, in_units)
+    return frequency_responses([stack], f_hz, method=method, assemblies=[assembly])[0]
+
+
+def frequency_responses(stacks, f_hz, *, method: str = "auto", assemblies=None) -> list[FRF]:
+    """:func:`frequency_response` of several stacks (e.g. the variants of a sweep) at the
+    same frequencies, solved together by :func:`solve_dofs_batch`.
+
+    Parameters
+    ----------
+    stacks : sequence of Stack
+    f_hz : array_like
+        Frequencies (Hz), >= 0.
+    method : {"auto", "dense", "banded"}
+    assemblies : sequence of (Assembly or None), optional
+        Matrices already assembled (None entries are assembled here).
+
+    Returns
+    -------
+    list of FRF
+    """
+    f = _frequencies(f_hz)
+    given = list(assemblies) if assemblies is not None else [None] * len(stacks)
+    asms = [a if a is not None else assemble(s) for s, a in zip(stacks, given)]
+    X = solve_dofs_batch(asms, f, method)
+    return [_frf(s, a, f, x) for s, a, x in zip(stacks, asms, X)]
 
 
 def residual(asm: Assembly, f_hz, X) -> np.ndarray:

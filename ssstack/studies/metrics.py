@@ -1,0 +1,107 @@
+"""The metrics of a sweep, and the evaluation of a chunk of variants.
+
+Each metric is a function ``(stack, metric table, frequencies, cache) -> float``; the
+cache holds what several metrics of one variant share (its modes, its FRF on the
+sweep's grid, its assembly).
+"""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+
+from ..frequency.assembly import assemble
+from ..frequency.modes import modes
+from ..frequency.noise import noise_budget
+from ..frequency.peaks import peak_gain, sigma_max
+from ..frequency.solve import frequency_response, frequency_responses
+from ..io.stackfile import stack_from_dict
+from ..model.errors import SsstackError
+from .keypaths import apply_change
+
+
+def _m_mode(stack, m, f, cache):
+    if "modes" not in cache:
+        cache["modes"] = modes(stack).table()
+    t = cache["modes"]
+    if "index" in m:
+        return float(t[int(m["index"])]["frequency_hz"])
+    if "starts_with" in m:      # e.g. "z": every mode whose largest motion is vertical
+        hits = [r for r in t if r["label"].startswith(m["starts_with"])]
+    else:
+        hits = [r for r in t if m["label"] in r["label"]]
+    nth = int(m.get("nth", 0))
+    if len(hits) <= nth:
+        raise SsstackError(f"metric '{m['name']}': no mode labelled '{m.get('label', m.get('starts_with'))}' "
+                           f"(number {nth})")
+    return float(hits[nth]["frequency_hz"])
+
+
+def _frf(stack, f, cache):
+    if "frf" not in cache:
+        cache["frf"] = frequency_response(stack, f, assembly=_assembly(stack, cache))
+    return cache["frf"]
+
+
+def _assembly(stack, cache):
+    if "assembly" not in cache:
+        cache["assembly"] = assemble(stack)
+    return cache["assembly"]
+
+
+def _m_tf(stack, m, f, cache):
+    frf = frequency_response(stack, [float(m["at_hz"])], assembly=_assembly(stack, cache))
+    return float(np.abs(frf.tf(m["tf"])[0]))
+
+
+def _m_worst(stack, m, f, cache):
+    band = m.get("band", [f[0], f[-1]])
+    sel = (f >= band[0]) & (f <= band[1])
+    return float(sigma_max(_frf(stack, f, cache), m["inputs"], m["outputs"])[sel].max())
+
+
+def _m_hinf(stack, m, f, cache):
+    return peak_gain(stack, f, m["inputs"], m["outputs"], frf=_frf(stack, f, cache),
+                     assembly=_assembly(stack, cache)).value
+
+
+def _m_noise(stack, m, f, cache):
+    top = 10.0 if m.get("ground", "nlnm") in ("nlnm", "nhnm") else f[-1]
+    fn = f[(f >= float(m.get("fmin", f[0]))) & (f <= min(f[-1], top))]
+    nb = noise_budget(stack, fn, m.get("ground", "nlnm"))
+    return nb.rms(m["sensor"])
+
+
+METRICS = {"mode_frequency": _m_mode, "tf_magnitude": _m_tf, "worst_case": _m_worst, "hinf": _m_hinf,
+           "noise_rms": _m_noise}
+
+
+def variant_stack(base_data: dict, params: tuple, v: dict):
+    """The stack of one variant: ``base_data`` with the parameter values ``v`` applied."""
+    data = copy.deepcopy(base_data)
+    for p in params:
+        val = v[p.name]
+        if val is not None:
+            for key in (p.key if isinstance(p.key, (list, tuple)) else [p.key]):
+                apply_change(data, key, p.how, val)
+    try:
+        return stack_from_dict(data, "variant")
+    except SsstackError as exc:
+        raise SsstackError(f"variant {v}: {exc}") from None
+
+
+def evaluate_chunk(base_data: dict, params: tuple, metrics: tuple, f: np.ndarray, chunk: list) -> list:
+    """Metrics of each variant in ``chunk`` (a list of parameter dicts): a plain function of
+    its arguments, so it runs the same in process, in a pool or on a Dask worker.
+
+    The variants' FRFs on ``f`` (for ``worst_case`` and ``hinf``) are solved together
+    (:func:`ssstack.frequency.solve.frequency_responses`).
+    """
+    stacks = [variant_stack(base_data, params, v) for v in chunk]
+    caches = [{} for _ in stacks]
+    if any(m["kind"] in ("worst_case", "hinf") for m in metrics):
+        asms = [_assembly(st, c) for st, c in zip(stacks, caches)]
+        for c, frf in zip(caches, frequency_responses(stacks, f, assemblies=asms)):
+            c["frf"] = frf
+    return [{m["name"]: METRICS[m["kind"]](st, m, f, c) for m in metrics} for st, c in zip(stacks, caches)]

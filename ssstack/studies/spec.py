@@ -1,0 +1,168 @@
+"""Sweep and optimization specs: reading the TOML, and the variants it describes.
+
+See :mod:`ssstack.studies.sweep` for the format. A parameter changes one or several key
+paths (:mod:`ssstack.studies.keypaths`) by a fixed value, a grid, a Monte Carlo
+distribution or (for an optimization) within bounds.
+"""
+
+from __future__ import annotations
+
+import itertools
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from ..model import units
+from ..model.errors import SsstackError
+from .metrics import METRICS
+
+_RANDOM = ("normal", "uniform")
+
+
+@dataclass(frozen=True)
+class Parameter:
+    key: str
+    how: str            # scale | offset | set
+    fixed: object = None
+    grid: tuple = ()
+    distribution: str = ""
+    a: float = 0.0      # sd, or low
+    b: float = 0.0      # high
+    name: str = ""
+
+
+@dataclass(frozen=True)
+class Spec:
+    """A sweep or optimization spec (see :mod:`ssstack.studies.sweep`)."""
+
+    parameters: tuple
+    metrics: tuple
+    freq_hz: np.ndarray
+    samples: int = 0
+    seed: int = 0
+    chunk: int = 50
+    objective: dict | None = None
+    source: str = ""
+
+
+def _si(v, where):
+    return units.quantity(v, None, where, _error)
+
+
+def _error(where: str, message: str) -> SsstackError:
+    return SsstackError(f"{where}: {message}")
+
+
+def _spec_text(path_or_name) -> tuple[str, str]:
+    """(TOML text, source label) of a spec file or a bundled spec."""
+    p = Path(str(path_or_name))
+    if p.exists():
+        return p.read_text(encoding="utf-8"), str(p)
+    bundled = resources.files("ssstack").joinpath(f"data/specs/{path_or_name}.toml")
+    if not bundled.is_file():
+        names = sorted(x.name[:-5] for x in resources.files("ssstack").joinpath("data/specs").iterdir()
+                       if x.name.endswith(".toml") and not x.name.startswith("active"))   # not design specs
+        raise SsstackError(f"{path_or_name}: no such spec file (bundled specs: {', '.join(names)})")
+    return bundled.read_text(encoding="utf-8"), f"specs/{path_or_name}.toml"
+
+
+def _frequencies(head: dict, src: str) -> np.ndarray:
+    fr = head.get("freq_hz", {"fmin": 1.0, "fmax": 100.0, "n": 200})
+    try:
+        return np.geomspace(float(fr["fmin"]), float(fr["fmax"]), int(fr["n"]))
+    except (KeyError, TypeError, ValueError):
+        raise SsstackError(f"{src}: sweep.freq_hz must be {{fmin, fmax, n}}") from None
+
+
+def _varied(key, how: str, v: dict, name: str, where: str) -> Parameter:
+    """A parameter given as a table: a grid, a distribution or bounds."""
+    if "grid" in v:
+        return Parameter(key, how, grid=tuple(v["grid"]), name=name)
+    if v.get("distribution") == "normal":
+        return Parameter(key, how, distribution="normal", a=_si(v.get("sd", 0.0), where), name=name)
+    if v.get("distribution") == "uniform":
+        return Parameter(key, how, distribution="uniform", a=_si(v["low"], where), b=_si(v["high"], where),
+                         name=name)
+    if "bounds" in v:
+        lo, hi = (_si(x, where) for x in v["bounds"])
+        return Parameter(key, how, fixed=_si(v.get("start", 0.5 * (lo + hi)), where), distribution="bounds",
+                         a=lo, b=hi, name=name)
+    raise SsstackError(f"{where}: expected grid, a normal or uniform distribution, or bounds")
+
+
+def _parameter(pd: dict, where: str) -> Parameter:
+    if "key" not in pd:
+        raise SsstackError(f"{where}: missing key")
+    hows = [h for h in ("scale", "offset", "set") if h in pd]
+    if len(hows) != 1:
+        raise SsstackError(f"{where}: give one of scale, offset or set")
+    how = hows[0]
+    key = tuple(pd["key"]) if isinstance(pd["key"], list) else pd["key"]
+    name = pd.get("name", f"{key}:{how}" if isinstance(key, str) else f"{key[0]}+:{how}")
+    if isinstance(pd[how], dict):
+        return _varied(key, how, pd[how], name, where)
+    return Parameter(key, how, fixed=pd[how], name=name)
+
+
+def read_spec(path_or_name) -> Spec:
+    """A spec file, or the name of a bundled spec (``pad-tolerance``, ``pad-layout``).
+
+    Parameters
+    ----------
+    path_or_name : str or Path
+
+    Returns
+    -------
+    Spec
+
+    Raises
+    ------
+    SsstackError
+        If the spec cannot be found or is not valid.
+    """
+    text, src = _spec_text(path_or_name)
+    try:
+        d = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SsstackError(f"{src}: not valid TOML: {exc}") from None
+    head = d.get("sweep", {})
+    f = _frequencies(head, src)
+    params = [_parameter(pd, f"{src}: parameter[{i}]") for i, pd in enumerate(d.get("parameter", []))]
+    metrics = tuple(d.get("metric", []))
+    for i, m in enumerate(metrics):
+        if "name" not in m or m.get("kind") not in METRICS:
+            raise SsstackError(f"{src}: metric[{i}] needs a name and a kind in {', '.join(METRICS)}")
+    return Spec(tuple(params), metrics, f, int(head.get("samples", 0)), int(head.get("seed", 0)),
+                int(head.get("chunk", 50)), d.get("objective"), src)
+
+
+def _draws(rand: list, n: int, rng) -> dict:
+    draws = {}
+    for p in rand:
+        if p.distribution == "normal":
+            base = 0.0 if p.how != "scale" else 1.0
+            draws[p.name] = base + p.a * rng.standard_normal(n)
+        else:
+            draws[p.name] = rng.uniform(p.a, p.b, n)
+    return draws
+
+
+def variants(spec: Spec) -> list:
+    """Every variant's parameter values (grids crossed, then ``samples`` draws per grid point)."""
+    grids = [p for p in spec.parameters if p.grid]
+    rand = [p for p in spec.parameters if p.distribution in _RANDOM]
+    fixed = {p.name: p.fixed for p in spec.parameters if not p.grid and p.distribution not in _RANDOM}
+    rng = np.random.default_rng(spec.seed)
+    out = []
+    for combo in itertools.product(*[p.grid for p in grids]) if grids else [()]:
+        n = spec.samples if rand else 1
+        draws = _draws(rand, n, rng)
+        for k in range(max(n, 1)):
+            v = {p.name: g for p, g in zip(grids, combo)}
+            v.update({p.name: float(draws[p.name][k]) for p in rand})
+            v.update(fixed)
+            out.append(v)
+    return out
