@@ -177,17 +177,33 @@ def _dense_batches(prepared, dense) -> list[list[_Piece]]:
     return batches
 
 
-def _dense_sum(p: _System, a: int, b: int) -> np.ndarray:
-    Z = np.zeros((b - a, p.n, p.n), dtype=complex)
+def _add_sum(p: _System, a: int, b: int, Z: np.ndarray, tmp: np.ndarray) -> None:
+    """``Z += sum_j coeffs[j, a:b] mats[j]``, term by term into ``Z`` (``tmp`` a scratch
+    array of Z's shape)."""
     for A, c in zip(p.mats, p.coeffs):
         if np.any(A):
-            Z += c[a:b, None, None] * A
+            np.multiply(c[a:b, None, None], A, out=tmp)
+            Z += tmp
+
+
+def _dense_sum(p: _System, a: int, b: int) -> np.ndarray:
+    Z = np.zeros((b - a, p.n, p.n), dtype=complex)
+    _add_sum(p, a, b, Z, np.empty_like(Z))
     return Z
 
 
 def _solve_dense_batch(prepared, batch, out, refine: int) -> None:
-    Z = np.concatenate([_dense_sum(prepared[q.system], q.a, q.b) for q in batch])
-    R = np.concatenate([np.asarray(prepared[q.system].get(q.a, q.b)) for q in batch])
+    """Solve a batch of pieces in one batched LAPACK call (built in place: no copies)."""
+    first = prepared[batch[0].system]
+    total = sum(q.b - q.a for q in batch)
+    Z = np.zeros((total, first.n, first.n), dtype=complex)
+    R = np.empty((total, first.n, first.m), dtype=complex)
+    k = 0
+    for q in batch:
+        Zq = Z[k:k + q.b - q.a]
+        _add_sum(prepared[q.system], q.a, q.b, Zq, np.empty_like(Zq))
+        R[k:k + q.b - q.a] = prepared[q.system].get(q.a, q.b)
+        k += q.b - q.a
     try:
         X = np.linalg.solve(Z, R)
         for _ in range(refine):

@@ -66,13 +66,13 @@ def sweep(stack_name: str, spec: Spec, *, workers: int = 0, scheduler: str | Non
         A stack file or a bundled example.
     spec : Spec
         The sweep spec (:func:`read_spec`).
-    workers : int
-        0 in process; N > 0 a local process pool of N workers.
-    scheduler : str, optional
-        A Dask scheduler address (``tcp://host:port``): chunks are submitted with
-        ``dask.distributed.Client``.
-    progress : bool
-        Show a tqdm progress bar.
+    workers, scheduler, progress
+        Where the chunks run (in process by default, a pool of ``workers``, a Dask
+        ``scheduler``) and a progress bar: :func:`ssstack.studies.backends.run_chunks`.
+
+    Returns
+    -------
+    pandas.DataFrame
     """
     import pandas as pd
 
