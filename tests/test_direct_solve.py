@@ -156,6 +156,32 @@ def test_banded_solve_equals_the_dense_solve():
     assert choose_method(asm) == "banded"
 
 
+def test_several_stacks_solved_together_equal_each_solve_alone():
+    """One direct solve: the batched solve of a sweep's variants (dense systems of one size
+    stacked into one LAPACK call) gives each stack's frequency_response bit for bit, also
+    when the batch mixes sizes and banded systems."""
+    from ssstack.frequency.solve import frequency_responses
+    stacks = [example("40m-cubes"), example("40m-cars"), sdof_stack(), _chain(30, FourPole(1e4, 3e4, 40.0)),
+              example("40m-cubes")]
+    f = np.geomspace(0.5, 200, 90)
+    for frf, st in zip(frequency_responses(stacks, f), stacks):
+        alone = frequency_response(st, f)
+        assert frf.title == alone.title and frf.outputs == alone.outputs and frf.inputs == alone.inputs
+        assert np.array_equal(frf.values, alone.values)
+        assert frf.output_units == alone.output_units and frf.input_units == alone.input_units
+
+
+def test_the_peak_of_a_direct_solve_is_refined_between_grid_points():
+    from ssstack.frequency.peaks import peak_gain, sigma_max
+    st = example("40m-cubes")
+    coarse = np.geomspace(1, 100, 40)
+    pk = peak_gain(st, coarse, ["z_g"], ["x_cm"])
+    fine = np.geomspace(pk.x * 0.99, pk.x * 1.01, 2001)
+    best = sigma_max(frequency_response(st, fine), ["z_g"], ["x_cm"]).max()
+    grid = sigma_max(frequency_response(st, coarse), ["z_g"], ["x_cm"]).max()
+    assert pk.value >= grid and pk.value == pytest.approx(best, rel=1e-6)
+
+
 def test_identical_models_are_grouped_so_the_frequency_loop_stays_small():
     st = _chain(10, FourPole(1e4, 3e4, 40.0))
     asm = assemble(st)

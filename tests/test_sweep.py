@@ -39,6 +39,18 @@ def test_key_paths_change_one_pad_and_keep_units():
             apply_change(_data(), key, "scale", 1.1)
 
 
+def test_key_path_values_are_read_by_the_one_quantity_parser():
+    """Spec values and stack-file values go through ssstack.model.units: its unit check
+    applies (the sweep's own regexes are gone) and errors name the parameter."""
+    d = _data()
+    with pytest.raises(SsstackError, match="parameter 'spring\\[pad12\\].at\\[0\\]': 'nope' is not a unit"):
+        apply_change(d, "spring[pad12].at[0]", "offset", "1 nope")
+    with pytest.raises(SsstackError, match="is not a number, quantity or vector"):
+        apply_change({"stack": {"mass": "3 k$g"}}, "stack.mass", "scale", 1.1)
+    apply_change(d, "spring[pad12].at[0]", "set", 0.0254)            # SI in, the file's inches out
+    assert d["spring"][[s.get("name") for s in d["spring"]].index("pad12")]["at"].startswith("[1.0, ")
+
+
 def test_metrics_match_the_direct_computations():
     spec = read_spec("pad-tolerance")
     row = evaluate_chunk(_data(), (), spec.metrics, spec.freq_hz, [{}])[0]
