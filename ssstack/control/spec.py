@@ -220,24 +220,8 @@ class _R:
 
     def _gain(self, v, key):
         """A gain, possibly with a unit (SI factor taken, dimension not checked)."""
-        if isinstance(v, str):
-            parts = v.strip().split(None, 1)
-            try:
-                x = float(parts[0])
-            except ValueError:
-                raise self.err(key, f"expected a number (optionally with a unit), got {v!r}") from None
-            if len(parts) == 2:
-                try:
-                    x *= units.registry()(parts[1]).to_base_units().magnitude
-                except Exception:
-                    raise self.err(key, f"unknown unit {parts[1]!r}") from None
-        else:
-            x = v
-        try:
-            x = float(x)
-        except (TypeError, ValueError):
-            raise self.err(key, f"expected a number, got {v!r}") from None
-        if not (math.isfinite(x) and x > 0):
+        x = self.q(v, None, key)
+        if not x > 0:
             raise self.err(key, f"must be a positive number, got {v!r}")
         return x
 
