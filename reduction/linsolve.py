@@ -8,6 +8,8 @@ r"""Solving :math:`Z_k X_k = R_k` at many frequencies, with :math:`Z_k = \sum_j 
   ``O(n b^2)`` per frequency.
 
 ``method="auto"`` takes ``"banded"`` when ``3 b <= n`` and ``n`` is not tiny.
+:func:`solve_sums` solves several such systems at once (a sweep's variants): the dense ones
+of one size share batched LAPACK calls; :func:`solve_sum` is the batch of one.
 
 Each solve is followed by ``refine`` steps of iterative refinement (residual in
 working precision, correction with the same factors). One step makes the small
@@ -129,7 +131,16 @@ def solve_sums(systems, method: str = "auto", *, refine: int = 1) -> list[np.nda
     """:func:`solve_sum` for several systems (:class:`SumSystem`) at once.
 
     The dense ones of one size are stacked into batched LAPACK calls (each system's
-    result is the same as when it is solved alone); the banded ones are solved one by one.
+    result is the same, bit for bit, as when it is solved alone); the banded ones are
+    solved one by one.
+
+    Parameters
+    ----------
+    systems : sequence of SumSystem
+    method : {"auto", "dense", "banded"}
+        ``"auto"`` chooses for each system (:func:`choose`).
+    refine : int
+        Steps of iterative refinement.
 
     Returns
     -------
