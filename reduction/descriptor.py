@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from . import interconnect
 from .linsolve import choose, solve_sum
 from .structured import structured_solve
 
@@ -211,23 +212,10 @@ class DescriptorSystem:
         return DescriptorSystem(E, A, B, C, other.D @ self.D, _prefixed(self, other), self.inputs, other.outputs)
 
     def feedback(self, other: "DescriptorSystem", sign: float = -1.0) -> "DescriptorSystem":
-        """Close the loop ``u = r + sign * other(y)``; inputs ``r``, outputs ``y``."""
-        if other.shape != (self.shape[1], self.shape[0]):
-            raise ValueError("feedback: the controller must map this system's outputs to its inputs")
-        m = self.shape[1]
-        Q = np.eye(m) - sign * other.D @ self.D
-        try:
-            Qi = np.linalg.inv(Q)
-        except np.linalg.LinAlgError:
-            raise np.linalg.LinAlgError("feedback: the algebraic loop (I - sign D2 D1) is singular") from None
-        # u = Qi (r + sign C2 x2 + sign D2 C1 x1),  y = C1 x1 + D1 u
-        Ux1, Ux2, Ur = sign * Qi @ other.D @ self.C, sign * Qi @ other.C, Qi
-        Cy1, Cy2, Dy = self.C + self.D @ Ux1, self.D @ Ux2, self.D @ Ur
-        A = np.block([[self.A + self.B @ Ux1, self.B @ Ux2], [other.B @ Cy1, other.A + other.B @ Cy2]])
-        B = np.vstack([self.B @ Ur, other.B @ Dy])
-        E = scipy.linalg.block_diag(self.E, other.E)
-        return DescriptorSystem(E, A, B, np.hstack([Cy1, Cy2]), Dy, _prefixed(self, other),
-                                self.inputs, self.outputs)
+        """Close the loop ``u = r + sign * other(y)``; inputs ``r``, outputs ``y``
+        (:func:`reduction.interconnect.feedback`)."""
+        E, A, B, C, D = interconnect.feedback(self, other, sign)
+        return DescriptorSystem(E, A, B, C, D, _prefixed(self, other), self.inputs, self.outputs)
 
     # -- python-control -------------------------------------------------------------
     def eliminate_algebraic(self):

@@ -12,6 +12,8 @@ r"""System norms and worst-case gains of descriptor systems.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 import scipy.linalg
 from scipy.optimize import minimize_scalar
@@ -49,7 +51,7 @@ class _Modal:
 
 
 def hinf_norm(sys_: DescriptorSystem, *, candidates: int = 6, rtol: float = 1e-10, band=None,
-              modal=None, exact=None):
+              modal=None, exact=None, grid=None, poles=None, unstable: str = "raise"):
     """H-infinity norm and peak frequency (Hz) of a stable system.
 
     Peaks are located on a modal evaluation when the eigenvectors are well conditioned
@@ -63,69 +65,109 @@ def hinf_norm(sys_: DescriptorSystem, *, candidates: int = 6, rtol: float = 1e-1
     modal, exact : optional
         A precomputed modal form (``_Modal``) and an exact evaluator ``f_hz -> G`` (used by
         balanced truncation for its error system, whose parts are already known).
+    grid : array_like, optional
+        Frequencies (Hz) to locate the peaks on, instead of a grid built from the poles.
+    poles : array_like, optional
+        The system's poles when the caller knows them better than the pencil's eigenvalues
+        (a weighted closed loop: those of the loop and of the weights, whose eigenvalues near
+        zero are ill conditioned); they decide stability and seed the grid.
+    unstable : {"raise", "inf"}
+        An unstable system raises, or has the norm ``inf`` (at frequency ``nan``).
 
     Raises
     ------
     ValueError
-        If the system is not stable (the norm is then infinite).
+        If the system is not stable (the norm is then infinite) and ``unstable="raise"``.
     """
-    if modal is None:
-        E_ok = sys_.e_invertible
-        modal = _Modal(sys_) if E_ok and sys_.order else None
-    if exact is None:
-        exact = sys_.freqresp
-    smax_exact = lambda w: np.linalg.svd(exact(np.asarray(w) / (2 * np.pi)), compute_uv=False)[:, 0]  # noqa: E731
-    use_modal = modal is not None and modal.ok
-    p = modal.lam if use_modal else sys_.poles()
+    ev = _evaluators(sys_, modal, exact)
+    p = np.asarray(poles) if poles is not None else (ev.modal.lam if ev.use_modal else sys_.poles())
     if len(p) and not np.all(p.real < 0):
+        if unstable == "inf":
+            return float("inf"), float("nan")
         raise ValueError("the H-infinity norm of an unstable system is infinite")
-    locate = modal.smax if use_modal else smax_exact
-    mags = np.abs(p[np.abs(p) > 0]) if len(p) else np.array([1.0])
-    lo, hi = mags.min() / 10, mags.max() * 10
-    grid = np.concatenate([np.logspace(np.log10(lo), np.log10(hi), 400),
-                           np.abs(p.imag[(p.imag > 0)]), mags])
+    w = _peak_grid(p, band, grid)
+    vals = ev.locate(w)
+    best = _limits(sys_, ev, p, band, w)
+    # local maxima of the grid, largest first
+    idx = [i for i in range(len(w)) if (i == 0 or vals[i] >= vals[i - 1]) and
+           (i == len(w) - 1 or vals[i] >= vals[i + 1])]
+    for i in sorted(idx, key=lambda i: -vals[i])[:candidates]:
+        best = max(best, _refine(ev, w, vals, i, rtol), key=lambda b: b[0])
+    if ev.use_modal and np.isfinite(best[1]) and best[1] > 0:
+        best = _polish(ev, best, w, band, rtol)
+    return best[0], best[1] / (2 * np.pi)
+
+
+class _Evaluators(NamedTuple):
+    modal: object
+    use_modal: bool
+    exact: object          # f_hz -> G
+    locate: object         # w -> sigma_max, where the peaks are looked for
+
+    def smax_exact(self, w):
+        return np.linalg.svd(self.exact(np.asarray(w) / (2 * np.pi)), compute_uv=False)[:, 0]
+
+
+def _evaluators(sys_, modal, exact) -> _Evaluators:
+    if modal is None:
+        modal = _Modal(sys_) if sys_.e_invertible and sys_.order else None
+    exact = sys_.freqresp if exact is None else exact
+    use_modal = modal is not None and modal.ok
+    ev = _Evaluators(modal, use_modal, exact, None)
+    return ev._replace(locate=modal.smax if use_modal else ev.smax_exact)
+
+
+def _peak_grid(p, band, grid_hz):
+    """The frequencies (rad/s) to locate peaks on: from the poles, or ``grid_hz``; in ``band``."""
+    if grid_hz is not None:
+        grid = 2 * np.pi * np.asarray(grid_hz, float)
+    else:
+        mags = np.abs(p[np.abs(p) > 0]) if len(p) else np.array([1.0])
+        lo, hi = mags.min() / 10, mags.max() * 10
+        grid = np.concatenate([np.logspace(np.log10(lo), np.log10(hi), 400),
+                               np.abs(p.imag[(p.imag > 0)]), mags])
     if band is not None:
         wlo, whi = 2 * np.pi * float(band[0]), 2 * np.pi * float(band[1])
         grid = np.concatenate([grid[(grid > wlo) & (grid < whi)], np.geomspace(wlo, whi, 200)])
-    grid = np.unique(grid[grid > 0])
-    vals = locate(grid)
-    best = (0.0, float(grid[0]))
-    if band is None:
-        g0 = exact(np.zeros(1))[0] if sys_.order == 0 or np.all(p != 0) else None
-        best = (float(np.linalg.svd(g0, compute_uv=False)[0]) if g0 is not None and g0.size else 0.0, 0.0)
-        dinf = float(np.linalg.svd(modal.D if use_modal else sys_.D, compute_uv=False)[0]) if sys_.D.size else 0.0
-        if dinf > best[0]:
-            best = (dinf, np.inf)
-    else:
-        ends = smax_exact([grid[0], grid[-1]])
-        best = max((float(ends[0]), float(grid[0])), (float(ends[1]), float(grid[-1])))
-    # local maxima of the grid, largest first
-    idx = [i for i in range(len(grid)) if (i == 0 or vals[i] >= vals[i - 1]) and
-           (i == len(grid) - 1 or vals[i] >= vals[i + 1])]
-    idx = sorted(idx, key=lambda i: -vals[i])[:candidates]
-    for i in idx:
-        a = np.log(grid[max(i - 1, 0)])
-        b = np.log(grid[min(i + 1, len(grid) - 1)])
-        if b <= a:
-            b = a + 1e-6
-        res = minimize_scalar(lambda lw: -locate([np.exp(lw)])[0], bounds=(a, b), method="bounded",
-                              options={"xatol": rtol})
-        w = np.exp(res.x) if -res.fun >= vals[i] else grid[i]
-        val = float(smax_exact([w])[0])            # the exact value at the located peak
-        if val > best[0]:
-            best = (val, float(w))
-    if use_modal and np.isfinite(best[1]) and best[1] > 0:
-        # polish the winning peak on exact evaluations (the modal one may sit a hair off)
-        lw = np.log(best[1])
-        lo_b, hi_b = lw - 1e-3, lw + 1e-3
-        if band is not None:
-            lo_b, hi_b = max(lo_b, np.log(grid[0])), min(hi_b, np.log(grid[-1]))
-        if hi_b > lo_b:
-            res = minimize_scalar(lambda x: -smax_exact([np.exp(x)])[0], bounds=(lo_b, hi_b),
-                                  method="bounded", options={"xatol": rtol})
-            if -res.fun > best[0]:
-                best = (float(-res.fun), float(np.exp(res.x)))
-    return best[0], best[1] / (2 * np.pi)
+    return np.unique(grid[grid > 0])
+
+
+def _limits(sys_, ev, p, band, grid):
+    """``(sigma_max, w)`` at the ends: 0 and infinity, or the band's edges."""
+    if band is not None:
+        ends = ev.smax_exact([grid[0], grid[-1]])
+        return max((float(ends[0]), float(grid[0])), (float(ends[1]), float(grid[-1])))
+    g0 = ev.exact(np.zeros(1))[0] if sys_.order == 0 or np.all(p != 0) else None
+    best = (float(np.linalg.svd(g0, compute_uv=False)[0]) if g0 is not None and g0.size else 0.0, 0.0)
+    D = ev.modal.D if ev.use_modal else sys_.D
+    dinf = float(np.linalg.svd(D, compute_uv=False)[0]) if sys_.D.size else 0.0
+    return (dinf, np.inf) if dinf > best[0] else best
+
+
+def _refine(ev, grid, vals, i, rtol):
+    """The peak near grid point ``i`` by bounded scalar search; its exact value."""
+    a = np.log(grid[max(i - 1, 0)])
+    b = np.log(grid[min(i + 1, len(grid) - 1)])
+    if b <= a:
+        b = a + 1e-6
+    res = minimize_scalar(lambda lw: -ev.locate([np.exp(lw)])[0], bounds=(a, b), method="bounded",
+                          options={"xatol": rtol})
+    w = np.exp(res.x) if -res.fun >= vals[i] else grid[i]
+    return float(ev.smax_exact([w])[0]), float(w)            # the exact value at the located peak
+
+
+def _polish(ev, best, grid, band, rtol):
+    """The winning peak on exact evaluations (the modal one may sit a hair off)."""
+    lw = np.log(best[1])
+    lo_b, hi_b = lw - 1e-3, lw + 1e-3
+    if band is not None:
+        lo_b, hi_b = max(lo_b, np.log(grid[0])), min(hi_b, np.log(grid[-1]))
+    if hi_b > lo_b:
+        res = minimize_scalar(lambda x: -ev.smax_exact([np.exp(x)])[0], bounds=(lo_b, hi_b),
+                              method="bounded", options={"xatol": rtol})
+        if -res.fun > best[0]:
+            return float(-res.fun), float(np.exp(res.x))
+    return best
 
 
 def hinf_norm_ab13dd(sys_: DescriptorSystem, tol: float = 1e-10):
