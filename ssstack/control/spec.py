@@ -246,14 +246,41 @@ class _R:
 
 
 def spec_from_dict(data: dict, source: str = "<spec>") -> ControlSpec:
-    """Build a :class:`ControlSpec` from parsed TOML, with errors naming ``source`` and the key."""
+    """Build a :class:`ControlSpec` from parsed TOML, with errors naming ``source`` and the key.
+
+    Parameters
+    ----------
+    data : dict
+        The spec file's tables: ``plant``, ``controller``, ``weights``, ``requirements``, ``spec``.
+    source : str
+        The file name the errors name.
+
+    Raises
+    ------
+    ControlSpecError
+        On an unknown section or key, or a value of the wrong kind.
+    """
     r = _R(source)
+    _check_sections(r, data)
+    p, c, w, q = (data.get(k, {}) for k in ("plant", "controller", "weights", "requirements"))
+    kw = {"source": source}
+    kw.update(_plant_keys(r, p))
+    kw.update(_controller_keys(r, c))
+    kw.update(_weight_keys(r, w))
+    kw.update(_requirement_keys(r, q, kw["structure"]))
+    notes = data.get("spec", {}).get("notes", [])
+    if not isinstance(notes, list) or not all(isinstance(n, str) for n in notes):
+        raise r.err("spec.notes", "expected a list of strings")
+    kw["notes"] = tuple(notes)
+    return ControlSpec(**kw)
+
+
+def _check_sections(r: _R, data) -> None:
     if not isinstance(data, dict):
         raise r.err("", "expected a table")
     bad = set(data) - set(_SECTIONS)
     if bad:
         raise r.err(", ".join(sorted(bad)), f"unknown section; expected {', '.join(sorted(_SECTIONS))}")
-    kw = {"source": source}
     for sec, allowed in _SECTIONS.items():
         d = data.get(sec, {})
         if not isinstance(d, dict):
@@ -261,14 +288,25 @@ def spec_from_dict(data: dict, source: str = "<spec>") -> ControlSpec:
         extra = set(d) - allowed
         if extra:
             raise r.err(f"{sec}.{sorted(extra)[0]}", f"unknown key; expected one of {', '.join(sorted(allowed))}")
-    p, c, w, q = (data.get(k, {}) for k in ("plant", "controller", "weights", "requirements"))
-    for k in ("disturbances", "performance", "actuators", "sensors"):
-        kw[k] = r.names(p.get(k), f"plant.{k}")
+
+
+def _plant_keys(r: _R, p: dict) -> dict:
+    kw = {k: r.names(p.get(k), f"plant.{k}") for k in ("disturbances", "performance", "actuators", "sensors")}
     kw["order"] = r.integer(p.get("order", 16), "plant.order", 0)      # 0: the full model
-    structure = c.get("structure", "filters")
-    if structure not in ("filters", "state-space"):
-        raise r.err("controller.structure", f"expected 'filters' or 'state-space', got {structure!r}")
-    kw["structure"] = structure
+    return kw
+
+
+def _choice(r: _R, c: dict, key: str, default, allowed, message: str):
+    value = c.get(key, default)
+    if value not in allowed:
+        raise r.err(f"controller.{key}", f"{message}, got {value!r}")
+    return value
+
+
+def _controller_keys(r: _R, c: dict) -> dict:
+    kw = {}
+    structure = kw["structure"] = _choice(r, c, "structure", "filters", ("filters", "state-space"),
+                                          "expected 'filters' or 'state-space'")
     loops = c.get("loops", [])
     if not isinstance(loops, list) or not all(isinstance(x, list) and len(x) == 2 and all(isinstance(y, str) for y in x)
                                              for x in loops):
@@ -280,10 +318,8 @@ def spec_from_dict(data: dict, source: str = "<spec>") -> ControlSpec:
     if not isinstance(shared, bool):
         raise r.err("controller.shared", "expected true or false")
     kw["shared"] = shared
-    sign = c.get("sign", "negative")
-    if sign not in ("negative", "positive", "free"):
-        raise r.err("controller.sign", f"expected negative, positive or free, got {sign!r}")
-    kw["sign"] = sign
+    kw["sign"] = _choice(r, c, "sign", "negative", ("negative", "positive", "free"),
+                         "expected negative, positive or free")
     kw["zeros"] = r.integer(c.get("zeros", 1), "controller.zeros")
     kw["poles"] = r.integer(c.get("poles", 2), "controller.poles")
     if kw["zeros"] > kw["poles"]:
@@ -299,18 +335,33 @@ def spec_from_dict(data: dict, source: str = "<spec>") -> ControlSpec:
     kw["restarts"] = r.integer(c.get("restarts", 4), "controller.restarts")
     kw["starts"] = r.integer(c.get("starts", 1), "controller.starts", 1)
     kw["rounds"] = r.integer(c.get("rounds", 10), "controller.rounds", 1)
-    initial = c.get("initial", "filters" if structure == "state-space" else "random")
-    if initial not in ("filters", "random"):
-        raise r.err("controller.initial", f"expected 'filters' or 'random', got {initial!r}")
+    initial = _choice(r, c, "initial", "filters" if structure == "state-space" else "random", ("filters", "random"),
+                      "expected 'filters' or 'random'")
     if initial == "filters" and not loops:
         raise r.err("controller.loops", "a state-space design started from filters needs [sensor, actuator] loops "
                                         "(or controller.initial = \"random\")")
     kw["initial"] = initial
     kw["seed"] = r.integer(c.get("seed", 0), "controller.seed")
-    kw["w_performance"] = r.weight(w.get("performance", 1.0), "weights.performance")
+    return kw
+
+
+def _weight_keys(r: _R, w: dict) -> dict:
+    kw = {"w_performance": r.weight(w.get("performance", 1.0), "weights.performance")}
     for k in ("effort", "noise", "disturbance"):
         if k in w:
             kw[f"w_{k}"] = r.weight(w[k], f"weights.{k}").gain
+    return kw
+
+
+def _flag(r: _R, q: dict, key: str, default):
+    value = q.get(key, default)
+    if not isinstance(value, bool):
+        raise r.err(f"requirements.{key}", "expected true or false")
+    return value
+
+
+def _requirement_keys(r: _R, q: dict, structure: str) -> dict:
+    kw = {}
     fr = q.get("frequencies", {})
     if not isinstance(fr, dict) or set(fr) - {"min", "max", "points"}:
         raise r.err("requirements.frequencies", "expected {min, max, points}")
@@ -335,17 +386,10 @@ def spec_from_dict(data: dict, source: str = "<spec>") -> ControlSpec:
     if not isinstance(ground, str):
         raise r.err("requirements.ground", "expected nlnm, nhnm, ham4 or a CSV path")
     kw["ground"] = ground
-    force_rms = q.get("force_rms", True)
-    if not isinstance(force_rms, bool):
-        raise r.err("requirements.force_rms", "expected true or false")
-    kw["force_rms"] = force_rms
+    kw["force_rms"] = _flag(r, q, "force_rms", True)
     if "noise_rms" in q:
         kw["noise_rms"] = r.q(q["noise_rms"], "length", "requirements.noise_rms")
-    notes = data.get("spec", {}).get("notes", [])
-    if not isinstance(notes, list) or not all(isinstance(n, str) for n in notes):
-        raise r.err("spec.notes", "expected a list of strings")
-    kw["notes"] = tuple(notes)
-    return ControlSpec(**kw)
+    return kw
 
 
 def read_spec(path) -> ControlSpec:
