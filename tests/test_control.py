@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from ssstack.app.cli import main
-from ssstack.control.design import Controller, closed_loop, loop_responses
+from ssstack.control.controller import Controller
+from ssstack.control.loops import closed_loop, loop_responses
 from ssstack.control.spec import ControlSpecError, spec_from_dict
 from ssstack.model.errors import SsstackError
 from ssstack.io.examples import example
@@ -198,7 +199,8 @@ def test_baselines_on_a_small_plant():
     import control
 
     from ssstack.control.baselines import generalized_plant, hinfsyn_baseline, lqg_baseline
-    from ssstack.control.design import Controller, design_plants, weighted_system
+    from ssstack.control.design import design_plants
+    from ssstack.control.metrics import weighted_system
 
     stack = _two_bodies()
     spec = spec_from_dict({"plant": {"disturbances": ["z_g"], "performance": ["z_top"], "sensors": ["geo"],
@@ -325,8 +327,10 @@ def test_gauss_newton_hessian_is_the_residuals_jacobian_product():
     import casadi as ca
     import dataclasses
 
-    from ssstack.control.design import (_constraint_function, _derivative_functions, _frequency_data, _smax,
-                                 _state_space_for, design_plants)
+    from ssstack.control.design import design_plants
+    from ssstack.control.metrics import smax
+    from ssstack.control.nlp import constraint_function, derivative_functions, frequency_data
+    from ssstack.control.starts import state_space_for
 
     stack = _two_bodies()
     spec = spec_from_dict({"plant": {"disturbances": ["z_g"], "performance": ["z_top"], "sensors": ["geo", "rel_g"],
@@ -341,11 +345,11 @@ def test_gauss_newton_hessian_is_the_residuals_jacobian_product():
     nz, nw, ny, nu = plant.n_z, plant.n_w, len(plant.sensors), len(plant.actuators)
     f = np.geomspace(spec.f_min, spec.f_max, spec.points)
     P = red.freqresp(f)
-    ctrl = _state_space_for(spec, plant, P, f)
-    data = _frequency_data(P, f, spec, plant, _smax(P[:, :nz, :nw]))
+    ctrl = state_space_for(spec, plant, P, f)
+    data = frequency_data(P, f, spec, plant, smax(P[:, :nz, :nw]))
     rng = np.random.default_rng(3)
     n_cuts, n = 2, ctrl.n_params
-    F = _constraint_function(ctrl, nw, nu, nz, ny, spec, n_cuts, gauss_newton=("cuts", "rms"))
+    F = constraint_function(ctrl, nw, nu, nz, ny, spec, n_cuts, gauss_newton=("cuts", "rms"))
     cuts = rng.normal(size=(F.size1_in(3), len(f)))
     lo, hi = ctrl.bounds()
     x = np.clip(ctrl.initial(rng), lo, hi)
@@ -383,10 +387,10 @@ def test_gauss_newton_hessian_is_the_residuals_jacobian_product():
     idx = list(range(len(f)))
     n_cut_g = 4 * n_cuts * len(f)
     xt = ca.MX.sym("x", n + 1)
-    G, force, noise = _constraint_function(ctrl, nw, nu, nz, ny, spec, n_cuts).map(len(f))(xt[:n], xt[n], data, cuts)
+    G, force, noise = constraint_function(ctrl, nw, nu, nz, ny, spec, n_cuts).map(len(f))(xt[:n], xt[n], data, cuts)
     fin = np.nonzero(np.isfinite(limits))[0].tolist()
     g_expr = ca.vertcat(ca.vec(G), ca.sum2(force)[fin] / limits[fin] ** 2, ca.sum2(noise) / spec.noise_rms ** 2)
-    jac, H = _derivative_functions(ctrl, xt, g_expr, (nw, nu, nz, ny), spec, n_cuts, data, cuts, idx, len(f),
+    jac, H = derivative_functions(ctrl, xt, g_expr, (nw, nu, nz, ny), spec, n_cuts, data, cuts, idx, len(f),
                                    n_cut_g, True, limits)
     xt0 = np.concatenate([x, [t]])
     g0, J0 = (np.array(ca.densify(v)) for v in jac(xt0, np.zeros(0)))

@@ -501,7 +501,8 @@ def _fit_stiffness(args) -> int:
 
 
 def _control(args) -> int:
-    from ..control.design import design, write_design
+    from ..control.design import design
+    from ..control.result import write_design
     from ..control.spec import bundled_spec, read_spec
     from ..io.examples import load
 

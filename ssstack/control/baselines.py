@@ -2,7 +2,7 @@
 
 The generalized plant has inputs ``[w~, n~, u]`` and outputs ``[W_p z, W_u u, y]`` with
 ``w = W_d w~`` and sensor noise ``W_n n~`` — exactly the channels whose worst-case gain
-:func:`ssstack.control.design` minimises, so the gammas compare. hinfsyn needs
+:func:`ssstack.control.design.design` minimises, so the gammas compare. hinfsyn needs
 python-control (a test extra); LQG uses SciPy's Riccati solvers.
 """
 
@@ -15,7 +15,9 @@ import numpy as np
 
 from reduction.descriptor import DescriptorSystem
 
-from .design import Controller, _stable, _weighted_hinf, closed_loop
+from .controller import Controller
+from .loops import closed_loop
+from .metrics import weighted_hinf
 from .spec import ControlSpec
 
 
@@ -83,8 +85,8 @@ def hinfsyn_baseline(red, full, spec: ControlSpec, plant) -> Baseline:
     # u = su u~ = su K~ y~ = su K~ sy y
     ctrl = _controller(K.A, K.B * sy, K.C * su, K.D * su * sy, red, n_w, n_z, "hinfsyn")
     cl = closed_loop(full, ctrl, n_w, n_z)
-    ok, _ = _stable(cl)
-    return Baseline("hinfsyn", ctrl, _weighted_hinf(cl, spec, plant) if ok else float("inf"), float(gam), dt, ok)
+    ok = cl.is_stable()
+    return Baseline("hinfsyn", ctrl, weighted_hinf(cl, spec, plant) if ok else float("inf"), float(gam), dt, ok)
 
 
 def lqg_baseline(red, full, spec: ControlSpec, plant) -> Baseline:
@@ -107,5 +109,5 @@ def lqg_baseline(red, full, spec: ControlSpec, plant) -> Baseline:
     dt = time.perf_counter() - t0
     ctrl = _controller(Ak, L, -Kc, np.zeros((B2.shape[1], ny)), red, n_w, n_z, "lqg")
     cl = closed_loop(full, ctrl, n_w, n_z)
-    ok, _ = _stable(cl)
-    return Baseline("lqg", ctrl, _weighted_hinf(cl, spec, plant) if ok else float("inf"), float("nan"), dt, ok)
+    ok = cl.is_stable()
+    return Baseline("lqg", ctrl, weighted_hinf(cl, spec, plant) if ok else float("inf"), float("nan"), dt, ok)

@@ -1,0 +1,110 @@
+"""A verified design: the controller, what it achieves on the reduced and the full model, and
+the files ``ssstack control --out`` writes."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from reduction.descriptor import DescriptorSystem
+
+from .controller import Controller
+from .metrics import Metrics
+from .spec import ControlSpec
+from ..statespace.plant import ControlPlant
+
+
+@dataclass(frozen=True)
+class DesignResult:
+    """A design, verified.
+
+    Attributes
+    ----------
+    controller : Controller
+    reduced, full : Metrics
+        On the reduced design plant (design grid) and on the full model by the direct solve
+        (dense grid).
+    gamma_full : float
+        Weighted H-infinity norm of the full-order closed loop, over all frequencies (exact,
+        not on the design grid).
+    closed_loop : DescriptorSystem
+        The full-order closed loop (inputs w and sensor noise; outputs z and forces).
+    stable_on_full_model, stable_on_reduced_model : bool
+    design_time_s : float
+        The IPOPT solves and their set-up (not the reduction or the verification).
+    reduction_time_s : float
+    plant_order, reduced_order : int
+    iterations : int
+        Cutting-plane rounds of the accepted design.
+    restarts : int
+    max_pole_real : float
+        Largest real part of the full closed loop's poles (1/s).
+    freq_hz : ndarray
+        The dense verification grid.
+    responses_full : dict
+        Closed-loop responses on it (direct solve).
+    state_space_error : float
+        Largest difference of the closed loop's state space and the direct solve, relative
+        to the largest response (the realization's elastomer fits).
+    warm_start_gamma, warm_start_gamma_full : float
+        A state space started from the filters: the start's gamma on the design grid, and on
+        the full model (the result is the start itself when the full model rates it better).
+    """
+
+    controller: Controller
+    reduced: Metrics
+    full: Metrics
+    gamma_full: float
+    closed_loop: DescriptorSystem
+    stable_on_full_model: bool
+    stable_on_reduced_model: bool
+    design_time_s: float
+    reduction_time_s: float
+    plant_order: int
+    reduced_order: int
+    iterations: int
+    restarts: int
+    max_pole_real: float
+    freq_hz: np.ndarray
+    responses_full: dict
+    spec: ControlSpec
+    plant: ControlPlant
+    state_space_error: float = float("nan")
+    warm_start_gamma: float = float("nan")
+    warm_start_gamma_full: float = float("nan")
+
+    def to_json(self) -> dict:
+        m = self.full
+        return {"gamma": self.gamma_full, "peak_reduction_db": m.peak_reduction_db,
+                "worst_amplification_db": m.worst_amplification_db, "modulus_margin": m.modulus_margin,
+                "controller_order": self.controller.order, "design_time_s": self.design_time_s,
+                "stable_on_full_model": self.stable_on_full_model,
+                "stable_on_reduced_model": self.stable_on_reduced_model,
+                "worst_amplification_hz": m.worst_amplification_hz, "force_rms_n": list(m.force_rms),
+                "noise_rms": m.noise_rms, "peaks_hz": list(m.peaks_hz), "gamma_grid_reduced": self.reduced.gamma,
+                "plant_order": self.plant_order, "reduced_order": self.reduced_order,
+                "reduction_time_s": self.reduction_time_s, "iterations": self.iterations,
+                "restarts": self.restarts, "max_pole_real": self.max_pole_real,
+                "structure": self.controller.structure, "state_space_vs_direct_solve": self.state_space_error,
+                "warm_start_gamma_grid": (None if not np.isfinite(self.warm_start_gamma)
+                                          else self.warm_start_gamma),
+                "warm_start_gamma": (None if not np.isfinite(self.warm_start_gamma_full)
+                                     else self.warm_start_gamma_full),
+                "targets": {"peak_reduction_db": self.spec.peak_reduction_db,
+                            "max_amplification_db": self.spec.max_amplification_db,
+                            "modulus_margin": self.spec.modulus_margin}}
+
+
+def write_design(res: DesignResult, out) -> None:
+    """Write ``controller.npz``, ``closed_loop.npz`` (as ``ssstack ss``) and ``design.json`` to ``out``;
+    all or nothing."""
+    import json
+    from pathlib import Path
+
+    from ..io.atomic import atomic_directory
+
+    with atomic_directory(Path(out)) as tmp:
+        res.controller.to_npz(tmp / "controller.npz")
+        res.closed_loop.to_npz(tmp / "closed_loop.npz")
+        (tmp / "design.json").write_text(json.dumps(res.to_json(), indent=1), encoding="utf-8")

@@ -1,0 +1,261 @@
+r"""Cutting-plane rounds of IPOPT, optionally in a trust region.
+
+Each round adds cuts at the latest point (:mod:`.cuts`), solves the NLP of the cuts so far
+(:mod:`.nlp`) and assesses the new point on the grid; the answer is the best round that
+meets the requirements (within 0.5 %) and that ``accept(x)`` (the closed loop's stability on
+the full model) allows, the last round if none does.
+
+With ``trust`` (a step scale per parameter) each round is confined to a box of
+``radius * trust`` around the best point so far: the radius doubles after a round that
+improves on it and halves after one that does not (whose cuts are kept). Without it a
+MIMO state space, whose parameters can move far, leaves the few cuts of the first rounds
+far behind (gamma 0.49 against 0.07 predicted on the 40 m stack). A trust-region round
+constrains only the frequencies where a requirement is near its bound (at the latest point
+or at the centre; kept once seen), and the rms integrals only when near theirs: the trust
+region keeps the others away, the check after the round catches any.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import NamedTuple
+
+import numpy as np
+
+from .cuts import near_bounds, new_cuts
+from .nlp import constraint_function, derivative_functions
+from .problem import Problem, problem as make_problem
+
+MET = 1.005 ** 2           # a requirement within 0.5 % of its bound (squared): met
+NEARLY_MET = 1.1 ** 2      # within 10 %: a candidate for the full-model check
+SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Maximum_Iterations_Exceeded")
+
+
+@dataclass(frozen=True)
+class RoundState:
+    """What the rounds carry from one to the next."""
+
+    x: np.ndarray               # the latest point
+    gamma: float                # its weighted gain on the grid (inf before a round)
+    cuts: tuple                 # the cut sets so far, each (nf, cut size)
+    best_gamma: float           # the best point that meets the requirements (inf, None: none yet)
+    best_x: np.ndarray | None
+    center: np.ndarray          # the trust region's centre and radius
+    radius: float
+    active: np.ndarray          # the frequencies a trust-region round constrains
+    rms_active: bool            # whether it constrains the rms integrals
+    rounds: int = 0
+
+
+class Nlp(NamedTuple):
+    """One round's NLP: variables ``[x, t]``, constraints ``g <= ubg``, the box, the start."""
+
+    xt: object
+    f: object
+    g: object
+    ubg: np.ndarray
+    lbx: np.ndarray
+    ubx: np.ndarray
+    start: np.ndarray
+    derivs: tuple | None        # (jac_g, hess_lag) of a trust-region round
+
+
+class Outcome(NamedTuple):
+    """A round's point assessed on the grid."""
+
+    x: np.ndarray
+    t_opt: float
+    gamma: float
+    violation: float
+    excess: float
+    status: str
+    candidate: bool             # better, requirements nearly met: checked on the full model
+    stable: bool                # a candidate that ``accept`` allows
+    improved: bool              # and meets the requirements: the new best
+    gain: float                 # relative improvement on the best so far
+
+
+def initial_state(prob: Problem, x0, accept) -> RoundState:
+    """The rounds' start; the start itself is the best so far if it meets the requirements
+    and ``accept`` allows it."""
+    x = np.asarray(x0, float)
+    best_gamma, best_x = np.inf, None
+    if accept is not None:
+        resp = prob.responses(x)
+        if prob.violation(resp) <= MET and accept(x):
+            best_gamma, best_x = prob.gamma(resp), x.copy()
+    return RoundState(x, np.inf, (), best_gamma, best_x, x, 0.25, np.zeros(len(prob.f), bool),
+                      prob.spec.noise_rms is not None)
+
+
+def _activated(prob: Problem, state: RoundState, resp: dict) -> tuple[RoundState, float]:
+    """A trust-region round's constrained frequencies, from the latest point and the centre;
+    the centre's squared weighted gain (the reference of ``t``)."""
+    rc = prob.responses(state.center)
+    t_ref = prob.gamma(rc) ** 2
+    active, rms_active = state.active, state.rms_active
+    for r_ in (resp, rc):
+        on, near_rms = near_bounds(prob, r_, t_ref)
+        active = active | on
+        rms_active = rms_active or near_rms
+    return replace(state, active=active, rms_active=rms_active), t_ref
+
+
+def _constraints(prob: Problem, X, t, all_cuts, n_cuts, idx, rms_on):
+    """``(g parts, ubg parts)``: the ``n_cuts`` cut sets at the frequencies ``idx`` (all when
+    None), then the rms requirements when ``rms_on``."""
+    import casadi as ca
+
+    nw, nu, nz, ny = prob.dims
+    spec, limits, data = prob.spec, prob.limits, prob.data
+    if idx is None:
+        F = constraint_function(prob.ctrl, nw, nu, nz, ny, spec, n_cuts).map(len(prob.f), "serial")
+        G, force, noise = F(X, t, data, all_cuts)
+        n_on = len(prob.f)
+    else:
+        F = constraint_function(prob.ctrl, nw, nu, nz, ny, spec, n_cuts).map(len(idx), "serial")
+        G, _, _ = F(X, t, data[:, idx], all_cuts[:, idx])
+        n_on = len(idx)
+        if rms_on:
+            F0 = constraint_function(prob.ctrl, nw, nu, nz, ny, spec, 0).map(len(prob.f), "serial")
+            _, force, noise = F0(X, t, data, np.zeros((0, len(prob.f))))
+    g = [ca.vec(G)]
+    ubg = [np.tile(np.array([0.0, prob.s_max ** 2, 1.0, 1.0] * n_cuts), n_on)]
+    if spec.force_rms and rms_on:
+        fin = np.isfinite(limits)
+        if fin.any():
+            g.append(ca.sum2(force)[np.nonzero(fin)[0].tolist()] / (limits[fin] ** 2))
+            ubg.append(np.ones(int(fin.sum())))
+    if spec.noise_rms is not None and rms_on:
+        g.append(ca.sum2(noise) / spec.noise_rms ** 2)
+        ubg.append(np.ones(nz))
+    return g, ubg
+
+
+def _assemble(prob: Problem, state: RoundState, t_ref: float, trust) -> Nlp:
+    """The round's NLP: minimise ``t / t_ref`` subject to the cuts so far and the
+    rms requirements, in the trust region's box (the parameter bounds without one)."""
+    import casadi as ca
+
+    n = prob.ctrl.n_params
+    xt = ca.MX.sym("x", n + 1)
+    X, t = xt[:n], xt[n]
+    all_cuts = np.hstack(state.cuts).T
+    n_cuts = len(state.cuts)
+    lo, hi = prob.ctrl.bounds()
+    if trust is None:
+        g, ubg = _constraints(prob, X, t, all_cuts, n_cuts, None, True)
+        center, lo_r, hi_r = state.x, lo, hi
+    else:
+        idx = np.nonzero(state.active)[0].tolist()
+        g, ubg = _constraints(prob, X, t, all_cuts, n_cuts, idx, state.rms_active)
+        center = state.center
+        lo_r = np.maximum(lo, center - state.radius * trust)
+        hi_r = np.minimum(hi, center + state.radius * trust)
+    g = ca.vertcat(*g)
+    derivs = None
+    if trust is not None:
+        derivs = derivative_functions(prob.ctrl, xt, g, prob.dims, prob.spec, n_cuts, prob.data, all_cuts, idx,
+                                      len(prob.f), int(ubg[0].shape[0]), state.rms_active, prob.limits)
+    return Nlp(xt, t / t_ref, g, np.concatenate(ubg), np.concatenate([lo_r, [0]]),
+               np.concatenate([hi_r, [np.inf]]), np.concatenate([center, [t_ref]]), derivs)
+
+
+def _ipopt(nlp: Nlp, verbose, trust) -> tuple[np.ndarray, str]:
+    """IPOPT on the round's NLP: ``([x, t], return status)``."""
+    import casadi as ca
+
+    opts = {"ipopt.print_level": 5 if verbose > 1 else 0, "print_time": False,
+            "ipopt.max_iter": 600 if trust is None else 200,
+            "ipopt.tol": 1e-7, "ipopt.acceptable_tol": 1e-4, "ipopt.sb": "yes",
+            # a state space's trust-region rounds converge with a Gauss-Newton Hessian (with
+            # L-BFGS they stalled at the iteration limit; the exact one took 2-3 s an iteration
+            # on the 4x4 platform); both it and the Jacobian come from analytic residual Jacobians
+            "ipopt.hessian_approximation": "limited-memory" if trust is None else "exact"}
+    if nlp.derivs is not None:
+        opts["jac_g"], opts["hess_lag"] = nlp.derivs
+    solver = ca.nlpsol("design", "ipopt", {"x": nlp.xt, "f": nlp.f, "g": nlp.g}, opts)
+    sol = solver(x0=nlp.start, lbx=nlp.lbx, ubx=nlp.ubx, lbg=np.full(len(nlp.ubg), -np.inf), ubg=nlp.ubg)
+    return np.array(sol["x"]).ravel(), solver.stats()["return_status"]
+
+
+def _assess(prob: Problem, state: RoundState, xn, status, accept) -> Outcome:
+    """The round's point on the grid: its gamma, how far it exceeds the requirements and the
+    epigraph, and whether it is the new best."""
+    x, t_opt = xn[:-1], xn[-1]
+    resp = prob.responses(x)
+    gamma = prob.gamma(resp)
+    violation = prob.violation(resp)
+    excess = max(gamma ** 2 / max(t_opt, 1e-300), violation)
+    candidate = gamma < state.best_gamma and violation <= NEARLY_MET
+    stable = candidate and (accept is None or accept(x))
+    improved = violation <= MET and stable
+    gain = 1.0 - gamma / state.best_gamma if np.isfinite(state.best_gamma) else 1.0
+    return Outcome(x, t_opt, gamma, violation, excess, status, candidate, stable, improved, gain)
+
+
+def _log(state: RoundState, out: Outcome, trust) -> None:
+    tail = "" if trust is None else (f", radius {state.radius:.3g}, {'better' if out.improved else 'not better'}"
+                                     + (" (unstable on the full model)" if out.candidate and not out.stable else ""))
+    print(f"round {state.rounds}: gamma {out.gamma:.4g}, sqrt(t) {np.sqrt(out.t_opt):.4g}, excess {out.excess:.4f}, "
+          f"{out.status}{tail}")
+
+
+def _advance(state: RoundState, out: Outcome, trust) -> tuple[RoundState, bool]:
+    """The state after a round, and whether the rounds stop."""
+    state = replace(state, x=out.x, gamma=out.gamma)
+    if out.improved:
+        state = replace(state, best_gamma=out.gamma, best_x=out.x.copy())
+    if trust is None:
+        return state, out.excess <= MET or out.status not in SOLVED
+    if out.improved:
+        on_box = np.any(np.abs(out.x - state.center) >= 0.99 * state.radius * trust)
+        state = replace(state, center=out.x)
+        if out.excess <= MET and (not on_box or out.gain < 1e-3):
+            return state, True
+        return replace(state, radius=min(2 * state.radius, 8.0)), False
+    if state.best_x is None:
+        return replace(state, center=out.x), False      # no feasible point yet: move on from the latest
+    if not out.stable:
+        # no progress, or a closed loop unstable on the full model (which new cuts would not
+        # change): a smaller box (the new cuts stay)
+        state = replace(state, radius=0.5 * state.radius)
+        return state, state.radius < 1e-2
+    return state, False
+
+
+def run_round(prob: Problem, state: RoundState, accept, trust, verbose=False) -> tuple[RoundState, bool]:
+    """One round: cuts at the latest point, the NLP, IPOPT, the assessment; the next state and
+    whether the rounds stop."""
+    state = replace(state, rounds=state.rounds + 1)
+    resp = prob.responses(state.x)
+    state = replace(state, cuts=state.cuts + new_cuts(prob, resp, state.rounds == 1))
+    if trust is None:
+        t_ref = prob.gamma(resp) ** 2           # the reference of t: the latest point's squared gain
+    else:
+        state, t_ref = _activated(prob, state, resp)
+    xn, status = _ipopt(_assemble(prob, state, t_ref, trust), verbose, trust)
+    if not np.all(np.isfinite(xn)):
+        return state, True
+    out = _assess(prob, state, xn, status, accept)
+    if verbose:
+        _log(state, out, trust)
+    return _advance(state, out, trust)
+
+
+def solve_rounds(ctrl, x0, P, f, spec, plant, ol_smax, verbose=False, max_rounds=10, accept=None, trust=None):
+    """Cutting-plane rounds of IPOPT from ``x0``; returns ``(x, gamma, rounds)``.
+
+    The answer is the best round that meets the requirements (within 0.5 %) and that
+    ``accept(x)`` allows; the last round if none does. With ``trust`` (a step scale per
+    parameter) the rounds move in a trust region (three times ``max_rounds`` of them at most).
+    """
+    prob = make_problem(ctrl, P, f, spec, plant, ol_smax)
+    state = initial_state(prob, x0, accept)
+    for _ in range(3 * max_rounds if trust is not None else max_rounds):
+        state, stop = run_round(prob, state, accept, trust, verbose)
+        if stop:
+            break
+    if state.best_x is not None:
+        return state.best_x, state.best_gamma, state.rounds
+    return state.x, state.gamma, state.rounds
