@@ -4,6 +4,8 @@ r"""System norms and worst-case gains of descriptor systems.
   frequency: a grid built from the poles (each lightly damped pole's frequency, plus a
   log grid), several candidate peaks refined by bounded scalar optimisation (nearly
   equal x/y pairs defeat single-peak refinement), and the limits at 0 and infinity.
+* :func:`refine_peak` — a grid maximum of ``sigma_max`` (or any function of frequency)
+  refined between its neighbours, on any evaluator (e.g. a direct frequency solve).
 * :func:`hinf_norm_ab13dd` — slycot's AB13DD, the certified check.
 * :func:`h2_norm` — from the controllability Gramian.
 * :func:`sigma` — ``sigma_max`` and ``sigma_min`` over frequency of a block of G: the SVD
@@ -11,6 +13,8 @@ r"""System norms and worst-case gains of descriptor systems.
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 import scipy.linalg
@@ -49,7 +53,7 @@ class _Modal:
 
 
 def hinf_norm(sys_: DescriptorSystem, *, candidates: int = 6, rtol: float = 1e-10, band=None,
-              modal=None, exact=None):
+              modal=None, exact=None, grid=None, poles=None, unstable: str = "raise"):
     """H-infinity norm and peak frequency (Hz) of a stable system.
 
     Peaks are located on a modal evaluation when the eigenvectors are well conditioned
@@ -63,69 +67,145 @@ def hinf_norm(sys_: DescriptorSystem, *, candidates: int = 6, rtol: float = 1e-1
     modal, exact : optional
         A precomputed modal form (``_Modal``) and an exact evaluator ``f_hz -> G`` (used by
         balanced truncation for its error system, whose parts are already known).
+    grid : array_like, optional
+        Frequencies (Hz) to locate the peaks on, instead of a grid built from the poles.
+    poles : array_like, optional
+        The system's poles when the caller knows them better than the pencil's eigenvalues
+        (a weighted closed loop: those of the loop and of the weights, whose eigenvalues near
+        zero are ill conditioned); they decide stability and seed the grid.
+    unstable : {"raise", "inf"}
+        An unstable system raises, or has the norm ``inf`` (at frequency ``nan``).
 
     Raises
     ------
     ValueError
-        If the system is not stable (the norm is then infinite).
+        If the system is not stable (the norm is then infinite) and ``unstable="raise"``.
     """
-    if modal is None:
-        E_ok = sys_.e_invertible
-        modal = _Modal(sys_) if E_ok and sys_.order else None
-    if exact is None:
-        exact = sys_.freqresp
-    smax_exact = lambda w: np.linalg.svd(exact(np.asarray(w) / (2 * np.pi)), compute_uv=False)[:, 0]  # noqa: E731
-    use_modal = modal is not None and modal.ok
-    p = modal.lam if use_modal else sys_.poles()
+    ev = _evaluators(sys_, modal, exact)
+    p = np.asarray(poles) if poles is not None else (ev.modal.lam if ev.use_modal else sys_.poles())
     if len(p) and not np.all(p.real < 0):
+        if unstable == "inf":
+            return float("inf"), float("nan")
         raise ValueError("the H-infinity norm of an unstable system is infinite")
-    locate = modal.smax if use_modal else smax_exact
-    mags = np.abs(p[np.abs(p) > 0]) if len(p) else np.array([1.0])
-    lo, hi = mags.min() / 10, mags.max() * 10
-    grid = np.concatenate([np.logspace(np.log10(lo), np.log10(hi), 400),
-                           np.abs(p.imag[(p.imag > 0)]), mags])
+    w = _peak_grid(p, band, grid)
+    vals = ev.locate(w)
+    best = _limits(sys_, ev, p, band, w)
+    for i in local_maxima(vals, candidates):
+        best = max(best, _refine(ev, w, vals, i, rtol), key=lambda b: b[0])
+    if ev.use_modal and np.isfinite(best[1]) and best[1] > 0:
+        best = _polish(ev, best, w, band, rtol)
+    return best[0], best[1] / (2 * np.pi)
+
+
+class _Evaluators(NamedTuple):
+    modal: object
+    use_modal: bool
+    exact: object          # f_hz -> G
+    locate: object         # w -> sigma_max, where the peaks are looked for
+
+    def smax_exact(self, w):
+        return np.linalg.svd(self.exact(np.asarray(w) / (2 * np.pi)), compute_uv=False)[:, 0]
+
+
+def _evaluators(sys_, modal, exact) -> _Evaluators:
+    if modal is None:
+        modal = _Modal(sys_) if sys_.e_invertible and sys_.order else None
+    exact = sys_.freqresp if exact is None else exact
+    use_modal = modal is not None and modal.ok
+    ev = _Evaluators(modal, use_modal, exact, None)
+    return ev._replace(locate=modal.smax if use_modal else ev.smax_exact)
+
+
+def _peak_grid(p, band, grid_hz):
+    """The frequencies (rad/s) to locate peaks on: from the poles, or ``grid_hz``; in ``band``."""
+    if grid_hz is not None:
+        grid = 2 * np.pi * np.asarray(grid_hz, float)
+    else:
+        mags = np.abs(p[np.abs(p) > 0]) if len(p) else np.array([1.0])
+        lo, hi = mags.min() / 10, mags.max() * 10
+        grid = np.concatenate([np.logspace(np.log10(lo), np.log10(hi), 400),
+                               np.abs(p.imag[(p.imag > 0)]), mags])
     if band is not None:
         wlo, whi = 2 * np.pi * float(band[0]), 2 * np.pi * float(band[1])
         grid = np.concatenate([grid[(grid > wlo) & (grid < whi)], np.geomspace(wlo, whi, 200)])
-    grid = np.unique(grid[grid > 0])
-    vals = locate(grid)
-    best = (0.0, float(grid[0]))
-    if band is None:
-        g0 = exact(np.zeros(1))[0] if sys_.order == 0 or np.all(p != 0) else None
-        best = (float(np.linalg.svd(g0, compute_uv=False)[0]) if g0 is not None and g0.size else 0.0, 0.0)
-        dinf = float(np.linalg.svd(modal.D if use_modal else sys_.D, compute_uv=False)[0]) if sys_.D.size else 0.0
-        if dinf > best[0]:
-            best = (dinf, np.inf)
-    else:
-        ends = smax_exact([grid[0], grid[-1]])
-        best = max((float(ends[0]), float(grid[0])), (float(ends[1]), float(grid[-1])))
-    # local maxima of the grid, largest first
-    idx = [i for i in range(len(grid)) if (i == 0 or vals[i] >= vals[i - 1]) and
-           (i == len(grid) - 1 or vals[i] >= vals[i + 1])]
-    idx = sorted(idx, key=lambda i: -vals[i])[:candidates]
-    for i in idx:
-        a = np.log(grid[max(i - 1, 0)])
-        b = np.log(grid[min(i + 1, len(grid) - 1)])
-        if b <= a:
-            b = a + 1e-6
-        res = minimize_scalar(lambda lw: -locate([np.exp(lw)])[0], bounds=(a, b), method="bounded",
-                              options={"xatol": rtol})
-        w = np.exp(res.x) if -res.fun >= vals[i] else grid[i]
-        val = float(smax_exact([w])[0])            # the exact value at the located peak
-        if val > best[0]:
-            best = (val, float(w))
-    if use_modal and np.isfinite(best[1]) and best[1] > 0:
-        # polish the winning peak on exact evaluations (the modal one may sit a hair off)
-        lw = np.log(best[1])
-        lo_b, hi_b = lw - 1e-3, lw + 1e-3
-        if band is not None:
-            lo_b, hi_b = max(lo_b, np.log(grid[0])), min(hi_b, np.log(grid[-1]))
-        if hi_b > lo_b:
-            res = minimize_scalar(lambda x: -smax_exact([np.exp(x)])[0], bounds=(lo_b, hi_b),
-                                  method="bounded", options={"xatol": rtol})
-            if -res.fun > best[0]:
-                best = (float(-res.fun), float(np.exp(res.x)))
-    return best[0], best[1] / (2 * np.pi)
+    return np.unique(grid[grid > 0])
+
+
+def _limits(sys_, ev, p, band, grid):
+    """``(sigma_max, w)`` at the ends: 0 and infinity, or the band's edges."""
+    if band is not None:
+        ends = ev.smax_exact([grid[0], grid[-1]])
+        return max((float(ends[0]), float(grid[0])), (float(ends[1]), float(grid[-1])))
+    g0 = ev.exact(np.zeros(1))[0] if sys_.order == 0 or np.all(p != 0) else None
+    best = (float(np.linalg.svd(g0, compute_uv=False)[0]) if g0 is not None and g0.size else 0.0, 0.0)
+    D = ev.modal.D if ev.use_modal else sys_.D
+    dinf = float(np.linalg.svd(D, compute_uv=False)[0]) if sys_.D.size else 0.0
+    return (dinf, np.inf) if dinf > best[0] else best
+
+
+def _refine(ev, grid, vals, i, rtol):
+    """The peak near grid point ``i`` by bounded scalar search; its exact value."""
+    w = refine_peak(ev.locate, grid, vals, i, rtol).x
+    return float(ev.smax_exact([w])[0]), float(w)            # the exact value at the located peak
+
+
+def _polish(ev, best, grid, band, rtol):
+    """The winning peak on exact evaluations (the modal one may sit a hair off)."""
+    lw = np.log(best[1])
+    lo_b, hi_b = lw - 1e-3, lw + 1e-3
+    if band is not None:
+        lo_b, hi_b = max(lo_b, np.log(grid[0])), min(hi_b, np.log(grid[-1]))
+    if hi_b > lo_b:
+        pk = maximize_log(ev.smax_exact, lo_b, hi_b, rtol)
+        if pk.value > best[0]:
+            return pk.value, pk.x
+    return best
+
+
+class Peak(NamedTuple):
+    """A maximum of a function: where (``x``) and how large (``value``)."""
+
+    x: float
+    value: float
+
+
+def local_maxima(vals, count: int) -> list[int]:
+    """Indices of the local maxima of ``vals`` (ends included), largest first, at most ``count``."""
+    n = len(vals)
+    idx = [i for i in range(n) if (i == 0 or vals[i] >= vals[i - 1]) and (i == n - 1 or vals[i] >= vals[i + 1])]
+    return sorted(idx, key=lambda i: -vals[i])[:count]
+
+
+def maximize_log(fun, log_lo: float, log_hi: float, rtol: float) -> Peak:
+    """The maximum of ``fun`` (a vectorized function of x > 0, e.g. ``sigma_max`` of a
+    frequency response) on ``log x`` in [log_lo, log_hi], by bounded Brent search to
+    ``rtol`` in ``log x``."""
+    res = minimize_scalar(lambda lx: -fun([np.exp(lx)])[0], bounds=(log_lo, log_hi), method="bounded",
+                          options={"xatol": rtol})
+    return Peak(float(np.exp(res.x)), float(-res.fun))
+
+
+def refine_peak(fun, grid, vals, i: int, rtol: float) -> Peak:
+    """Refine the grid maximum ``vals[i] = fun(grid[i])`` between its neighbours
+    (:func:`maximize_log`); the grid point when the search finds less.
+
+    Parameters
+    ----------
+    fun : callable
+        ``fun(x) -> values`` at an array of abscissae x > 0 (frequencies).
+    grid, vals : (n,) arrays
+        The grid, increasing, and ``fun`` on it.
+    i : int
+        Index of a local maximum of ``vals``.
+    rtol : float
+        Tolerance of the search in ``log x``.
+    """
+    a = np.log(grid[max(i - 1, 0)])
+    b = np.log(grid[min(i + 1, len(grid) - 1)])
+    if b <= a:
+        b = a + 1e-6
+    pk = maximize_log(fun, a, b, rtol)
+    return pk if pk.value >= vals[i] else Peak(float(grid[i]), float(vals[i]))
 
 
 def hinf_norm_ab13dd(sys_: DescriptorSystem, tol: float = 1e-10):

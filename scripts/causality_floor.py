@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 
 from ssstack import frequency_response
-from ssstack.fitted import causality_floor
-from ssstack.realization import realize_with_fits
-from ssstack.stackfile import stack_from_dict
+from ssstack.statespace.fitted import causality_floor
+from ssstack.statespace.realization import realize_with_fits
+from ssstack.io.stackfile import stack_from_dict
 
 FIXTURE = Path(__file__).resolve().parent.parent / "tests" / "data" / "two-body-eta.toml"
 

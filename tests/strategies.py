@@ -82,7 +82,7 @@ from elastomers.viton import viton_table1  # noqa: E402
 
 #: Every spring model the harness draws. "exact" ones have a finite-dimensional
 #: realization (realize() uses them as they are); "fitted" ones are replaced by passive
-#: rational fits first (ssstack.fitted), so they agree with the direct solve only to the
+#: rational fits first (ssstack.statespace.fitted), so they agree with the direct solve only to the
 #: fit's accuracy.
 EXACT_KINDS = ("constant", "viscous", "four-pole", "rational")
 FITTED_KINDS = ("complex", "loss", "table", "fractional")

@@ -13,7 +13,7 @@ from hypothesis import strategies as hs
 
 from reduction.balanced import ReductionError, _bound_reason, balanced_truncation
 from reduction.descriptor import DescriptorSystem
-from ssstack.cli import main
+from ssstack.app.cli import main
 
 DATA = Path(__file__).parent / "data"
 

@@ -1,6 +1,6 @@
 """Diagnosis: hide an effect in synthetic data, require the diagnosis to name it and recover it.
 
-The truth is built by :mod:`ssstack.synthetic`, which applies each effect to the physics in
+The truth is built by :mod:`ssstack.diagnosis.synthetic`, which applies each effect to the physics in
 its own way (a rattling body on three springs, a heavy support body, random-phase pickup,
 tabulated elastomers, a solved-and-superposed tilted drive) and never calls the
 diagnosis's extension code. Parameters are drawn from wide physical ranges with seeded
@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from ssstack import example
-from ssstack import synthetic as syn
-from ssstack.diagnose import diagnose
+from ssstack.diagnosis import synthetic as syn
+from ssstack.diagnosis.diagnose import diagnose
 
 TFS_40M = ["x_cm/x_g", "x_cm/z_g", "z_cm/z_g", "z_cm/x_g", "y_cm/x_g", "y_cm/z_g", "x_edge/z_g", "z_edge/z_g",
            "x_edge/x_g"]
@@ -207,8 +207,8 @@ def test_error_measures_are_one_weighted_mean_whatever_the_coherence(pattern):
     """Data exactly 0.5 x the model: every error measure is 20 log10 2 = 6.0206 dB, whatever the
     coherence pattern (the held-out mean square is normalised by its own points' weights)."""
     from ssstack import frequency_response
-    from ssstack.compare import compare
-    from ssstack.measured import MeasuredData, MeasuredTF
+    from ssstack.diagnosis.compare import compare
+    from ssstack.io.measured import MeasuredData, MeasuredTF
     st = example("single-stage-viton")
     f = np.geomspace(0.5, 300, 301)
     frf = frequency_response(st, f)
@@ -235,7 +235,7 @@ def test_error_measures_are_one_weighted_mean_whatever_the_coherence(pattern):
 
 
 def test_weighted_mean_is_normalised_by_its_own_points():
-    from ssstack.compare import weighted_mean
+    from ssstack.diagnosis.compare import weighted_mean
     x = np.array([1.0, 4.0, 9.0, 16.0])
     w = np.array([0.5, 1.0, 0.5, 1.0])
     assert weighted_mean(x, w) == pytest.approx((0.5 + 4 + 4.5 + 16) / 3.0)
@@ -244,8 +244,8 @@ def test_weighted_mean_is_normalised_by_its_own_points():
 
 
 def test_floor_levels_combine_as_the_prediction_does():
-    from ssstack import effects as fx
-    from ssstack.diagnose import floor_levels
+    from ssstack.model import extensions as fx
+    from ssstack.diagnosis.diagnose import floor_levels
     effs = (fx.NoiseFloor(1e-4, ("a/b",)), fx.NoiseFloor(3e-4, ()), fx.NoiseFloor(5e-4, ("c/d",)))
     lv = floor_levels(effs, ("a/b", "c/d", "e/f"))
     assert lv == {"a/b": 3e-4, "c/d": 5e-4, "e/f": 3e-4}

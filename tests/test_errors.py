@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from ssstack import example
-from ssstack.cli import main
-from ssstack.examples import example_path
-from ssstack.io_utils import InputFileError, read_csv_rows
+from ssstack.app.cli import main
+from ssstack.io.examples import example_path
+from ssstack.io.atomic import InputFileError, read_csv_rows
 
 
 def _one_error_line(capsys, *needles):
@@ -44,7 +44,7 @@ def test_a_byte_order_mark_is_read_in_stack_files(tmp_path, capsys, viton_text):
     p.write_bytes(b"\xef\xbb\xbf" + viton_text.encode())
     assert main(["modes", str(p), "--json"]) == 0
     got = [r["frequency_hz"] for r in json.loads(capsys.readouterr().out)["modes"]]
-    from ssstack.modes import modes
+    from ssstack.frequency.modes import modes
     np.testing.assert_allclose(got, modes(example("single-stage-viton")).frequency_hz, rtol=1e-12)
 
 
@@ -88,7 +88,7 @@ def test_comment_and_blank_lines_keep_line_numbers(tmp_path):
 
 
 def test_an_frf_csv_with_a_ragged_row_is_refused(tmp_path):
-    from ssstack.frf import FRF
+    from ssstack.frequency.frf import FRF
 
     p = tmp_path / "f.csv"
     p.write_text("tf,freq_hz,re,im\na,1,0,0\na,2,0,0,7\n")
@@ -124,8 +124,8 @@ def test_a_negative_pendulum_length_is_refused(capsys):
         main(["noise", "single-stage-viton", "--pendulum", "z_cm", "--pendulum-length", "-1"])
     assert exc.value.code == 2
     _one_error_line(capsys, "--pendulum-length", "positive", "'-1'")
-    from ssstack.errors import SsstackError
-    from ssstack.noise import noise_budget
+    from ssstack.model.errors import SsstackError
+    from ssstack.frequency.noise import noise_budget
     with pytest.raises(SsstackError, match="pendulum length"):
         noise_budget(example("single-stage-viton"), [1.0, 2.0], pendulum_on="z_cm", pendulum_length=0.0)
 
@@ -211,7 +211,7 @@ def test_diagnose_keeps_its_json_file_and_dash_forms(tmp_path, capsys):
 
 
 def test_an_unexpected_exception_is_one_line_saying_internal_error(monkeypatch, capsys):
-    import ssstack.cli as cli
+    import ssstack.app.cli as cli
 
     def boom(args):
         raise KeyError("x")

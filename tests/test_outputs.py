@@ -7,9 +7,9 @@ import os
 import numpy as np
 import pytest
 
-from ssstack.cli import main
-from ssstack.errors import SsstackError
-from ssstack.io_utils import (OutputError, atomic_write, check_directory, ensure_directory, save_figure,
+from ssstack.app.cli import main
+from ssstack.model.errors import SsstackError
+from ssstack.io.atomic import (OutputError, atomic_write, check_directory, ensure_directory, save_figure,
                               save_npz, write_text)
 
 
@@ -95,7 +95,7 @@ def test_write_design_keeps_the_users_files(tmp_path):
     from types import SimpleNamespace
 
     from reduction.descriptor import DescriptorSystem
-    from ssstack.control import write_design
+    from ssstack.control.design import write_design
 
     sys_ = DescriptorSystem(np.eye(1), -np.eye(1), np.ones((1, 1)), np.ones((1, 1)), np.zeros((1, 1)),
                             ["x"], ["u"], ["y"])
@@ -185,7 +185,7 @@ def test_save_npz_round_trips(tmp_path):
 def test_a_failing_rename_is_reported_on_the_users_path(tmp_path, monkeypatch):
     import errno
 
-    import ssstack.io_utils as io_utils
+    import ssstack.io.atomic as io_utils
 
     def fail(src, dst):
         raise OSError(errno.ENOSPC, "No space left on device", src)

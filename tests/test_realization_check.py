@@ -19,11 +19,11 @@ import pytest
 
 from reduction.descriptor import DescriptorSystem, Verification
 from ssstack import example, frequency_response, read_stack, realize
-from ssstack.cli import main
-from ssstack.errors import StackError
-from ssstack.fitted import causality_floor, fit_springs, stack_band
-from ssstack.stackfile import stack_from_dict
-from ssstack.realization import RealizationError, RealizationWarning, check_grid, realize_with_fits, verify
+from ssstack.app.cli import main
+from ssstack.model.errors import StackError
+from ssstack.statespace.fitted import causality_floor, fit_springs, stack_band
+from ssstack.io.stackfile import stack_from_dict
+from ssstack.statespace.realization import RealizationError, RealizationWarning, check_grid, realize_with_fits, verify
 
 FIXTURE = Path(__file__).parent / "data" / "two-body-eta.toml"
 

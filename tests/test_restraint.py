@@ -11,12 +11,12 @@ from hypothesis import strategies as st
 
 from elastomers.models import Constant, FrequencyTable
 from ssstack import UnrestrainedError, example, frequency_response, modes
-from ssstack.cli import main
-from ssstack.errors import NonFiniteError, SsstackError, UnstableError
-from ssstack.noise import noise_budget
-from ssstack.restraint import check_stack
-from ssstack.stackfile import read_stack
-from ssstack.sweep import batched_frf, evaluate_chunk
+from ssstack.app.cli import main
+from ssstack.model.errors import NonFiniteError, SsstackError, UnstableError
+from ssstack.frequency.noise import noise_budget
+from ssstack.frequency.restraint import check_stack
+from ssstack.io.stackfile import read_stack
+from ssstack.studies.sweep import batched_frf, evaluate_chunk
 from strategies import stacks
 
 SQUARE = [(0.2, 0.2), (-0.2, 0.2), (-0.2, -0.2), (0.2, -0.2)]
@@ -116,8 +116,8 @@ def test_sweep_refuses_a_variant_that_frees_a_body():
 
 
 def test_diagnose_refuses_an_unrestrained_stack(tmp_path):
-    from ssstack import synthetic as syn
-    from ssstack.diagnose import diagnose
+    from ssstack.diagnosis import synthetic as syn
+    from ssstack.diagnosis.diagnose import diagnose
     good = example("single-stage-viton")
     data = syn.measure(good, ["z_cm/z_g"], np.geomspace(1, 100, 40), noise=0.01, rng=1)
     s0 = good.springs[0]
@@ -131,7 +131,7 @@ def test_a_nonfinite_response_is_an_error_not_output(tmp_path, capsys, monkeypat
     # 1e308 kg far below its mode is a finite, correct answer; a NaN from the solve is an error
     heavy = read_stack(_write(tmp_path, "heavy"))
     assert np.all(np.isfinite(frequency_response(heavy, [1e-3, 1e-2]).values))
-    import ssstack.solve as solve
+    import ssstack.frequency.solve as solve
 
     real = solve.solve_dofs
 
@@ -182,7 +182,7 @@ def test_restrained_stacks_of_very_different_scales_pass():
 def read_stack_text(text):
     import tomllib
 
-    from ssstack.stackfile import stack_from_dict
+    from ssstack.io.stackfile import stack_from_dict
     return stack_from_dict(tomllib.loads(text), "<test>")
 
 

@@ -10,10 +10,10 @@ import pandas as pd
 import pytest
 
 from ssstack import example, frequency_response, modes
-from ssstack.errors import SsstackError
-from ssstack.examples import example_path
-from ssstack.stackfile import stack_from_dict
-from ssstack.sweep import apply_change, evaluate_chunk, optimize, read_spec, sweep, write_table
+from ssstack.model.errors import SsstackError
+from ssstack.io.examples import example_path
+from ssstack.io.stackfile import stack_from_dict
+from ssstack.studies.sweep import apply_change, evaluate_chunk, optimize, read_spec, sweep, write_table
 
 
 def _data(name="40m-cubes"):
@@ -37,6 +37,18 @@ def test_key_paths_change_one_pad_and_keep_units():
                      ("spring[pad11].at[5]", "out of range"), ("stack.name", "not a number")):
         with pytest.raises(SsstackError, match=msg):
             apply_change(_data(), key, "scale", 1.1)
+
+
+def test_key_path_values_are_read_by_the_one_quantity_parser():
+    """Spec values and stack-file values go through ssstack.model.units: its unit check
+    applies (the sweep's own regexes are gone) and errors name the parameter."""
+    d = _data()
+    with pytest.raises(SsstackError, match="parameter 'spring\\[pad12\\].at\\[0\\]': 'nope' is not a unit"):
+        apply_change(d, "spring[pad12].at[0]", "offset", "1 nope")
+    with pytest.raises(SsstackError, match="is not a number, quantity or vector"):
+        apply_change({"stack": {"mass": "3 k$g"}}, "stack.mass", "scale", 1.1)
+    apply_change(d, "spring[pad12].at[0]", "set", 0.0254)            # SI in, the file's inches out
+    assert d["spring"][[s.get("name") for s in d["spring"]].index("pad12")]["at"].startswith("[1.0, ")
 
 
 def test_metrics_match_the_direct_computations():
@@ -74,7 +86,7 @@ def test_the_sweep_cli_with_a_local_dask_scheduler(tmp_path):
     on a local Dask scheduler (`--scheduler tcp://127.0.0.1:PORT`)."""
     distributed = pytest.importorskip("distributed")
     p1, p2 = tmp_path / "a.csv", tmp_path / "b.parquet"
-    base = [sys.executable, "-m", "ssstack.cli", "sweep", "40m-cubes", "--spec", "pad-tolerance", "--samples", "6"]
+    base = [sys.executable, "-m", "ssstack.app.cli", "sweep", "40m-cubes", "--spec", "pad-tolerance", "--samples", "6"]
     subprocess.run(base + ["--out", str(p1)], check=True, capture_output=True)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
                                   host="127.0.0.1") as cl:
@@ -117,7 +129,7 @@ def test_table_writes_csv_and_parquet(tmp_path, small_spec):
 def test_trend_plot(tmp_path, small_spec):
     import matplotlib
     matplotlib.use("Agg")
-    from ssstack.sweep import trend_plot
+    from ssstack.app.plots import trend_plot
     t = sweep("40m-cubes", dataclasses.replace(small_spec, samples=4))
     fig = trend_plot(t, "pad11.kz", "f_z1_hz")
     fig.savefig(tmp_path / "t.png")

@@ -1,0 +1,225 @@
+r"""Assembly of a stack's matrices.
+
+The dynamic stiffness is
+
+.. math::
+
+    Z(\omega) = -\omega^2 M + i\omega C + K_0 + \sum_m k_m(\omega) K_m
+
+where ``K_0`` collects the constant springs (with their loss factors), ``C`` the
+viscous dampers and each ``K_m`` the springs that share one frequency-dependent
+stiffness model ``k_m``: a stack of many identical pads has few ``K_m``, so the
+frequency loop costs a few matrix additions. Ground motion ``g`` (6 DOFs of the
+ground reference point) enters as the force ``G(\omega) g`` with the same split.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..model.geometry import DOF_NAMES, point_kinematics
+from ..model.stack import GROUND, GroundMotion, PointLoad, Stack
+
+
+@dataclass(frozen=True)
+class Assembly:
+    """The matrices of a stack (read-only numpy arrays).
+
+    Attributes
+    ----------
+    M : (n, n) mass matrix
+    C : (n, n) viscous damping
+    K0 : (n, n) complex constant stiffness (loss factors included)
+    Km : tuple of (n, n) complex, one per frequency-dependent model in ``models``
+    models : tuple of StiffnessModel
+    G0, Gc, Gm : ground-motion force matrices (n, 6), split like K
+    F : (n, n_loads) generalised forces of the point loads
+    S : (n_sensors, n) sensor output matrix (displacement-level)
+    sensor_power : (n_sensors,) 0, 1 or 2: displacement, velocity, acceleration
+    exc_names, sensor_names, dof_names : names
+    exc_ground : index of each excitation into the 6 ground DOFs, or -1 for a point load
+    exc_load : index of each excitation into F's columns, or -1
+    """
+
+    M: np.ndarray
+    C: np.ndarray
+    K0: np.ndarray
+    Km: tuple
+    models: tuple
+    G0: np.ndarray
+    Gc: np.ndarray
+    Gm: tuple
+    F: np.ndarray
+    S: np.ndarray
+    sensor_power: np.ndarray
+    exc_names: tuple
+    sensor_names: tuple
+    dof_names: tuple
+    exc_ground: np.ndarray
+    exc_load: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return self.M.shape[0]
+
+    def stiffness(self, f_hz) -> np.ndarray:
+        """Complex stiffness ``K0 + i w C + sum k_m K_m`` at each frequency, shape (nf, n, n)."""
+        f = np.atleast_1d(np.asarray(f_hz, float))
+        w = 2 * np.pi * f
+        K = np.empty((len(f), self.n, self.n), dtype=complex)
+        K[:] = self.K0
+        K += 1j * w[:, None, None] * self.C
+        for model, Km in zip(self.models, self.Km):
+            K += model.at(f)[:, None, None] * Km
+        return K
+
+    def dynamic_stiffness(self, f_hz) -> np.ndarray:
+        """``Z(w) = -w^2 M + K(w)``, shape (nf, n, n)."""
+        f = np.atleast_1d(np.asarray(f_hz, float))
+        w = 2 * np.pi * f
+        return self.stiffness(f) - (w * w)[:, None, None] * self.M
+
+    def ground_force(self, f_hz, dofs=None) -> np.ndarray:
+        """Force per unit ground motion, shape (nf, n, 6), or (nf, n, len(dofs))."""
+        f = np.atleast_1d(np.asarray(f_hz, float))
+        cols = np.arange(6) if dofs is None else np.asarray(dofs, dtype=int)
+        w = 2 * np.pi * f
+        G = np.empty((len(f), self.n, len(cols)), dtype=complex)
+        G[:] = self.G0[:, cols]
+        Gc = self.Gc[:, cols]
+        if np.any(Gc):
+            G += (1j * w)[:, None, None] * Gc
+        for model, Gm in zip(self.models, self.Gm):
+            G += model.at(f)[:, None, None] * Gm[:, cols]
+        return G
+
+    def excitation_force(self, f_hz) -> np.ndarray:
+        """Right-hand side for every excitation, shape (nf, n, n_exc)."""
+        f = np.atleast_1d(np.asarray(f_hz, float))
+        R = np.zeros((len(f), self.n, len(self.exc_names)), dtype=complex)
+        ig = np.nonzero(self.exc_ground >= 0)[0]
+        if len(ig):
+            R[:, :, ig] = self.ground_force(f, self.exc_ground[ig])
+        il = np.nonzero(self.exc_load >= 0)[0]
+        if len(il):
+            R[:, :, il] = self.F[:, self.exc_load[il]]
+        return R
+
+    def dc_stiffness(self) -> np.ndarray:
+        """Complex stiffness at f = 0 (the seed's DC properties)."""
+        return self.stiffness([0.0])[0]
+
+
+def dof_offsets(stack: Stack) -> dict:
+    """First DOF index of every body (6 DOFs) and node (3 DOFs)."""
+    out = {b.name: 6 * i for i, b in enumerate(stack.bodies)}
+    base = 6 * len(stack.bodies)
+    out.update({nd.name: base + 3 * i for i, nd in enumerate(stack.nodes)})
+    return out
+
+
+def spring_rows(stack: Stack, spring, offsets: dict | None = None):
+    """For each spring axis ``(v, h)``: its elongation is ``v @ q + h @ g``
+    (``q`` the DOFs, ``g`` the 6 ground DOFs at the ground reference)."""
+    offsets = dof_offsets(stack) if offsets is None else offsets
+    n = stack.n_dofs
+    nodes = {nd.name for nd in stack.nodes}
+    index = {b.name: i for i, b in enumerate(stack.bodies)}
+    R = spring.axis_vectors
+    ref = np.asarray(stack.ground_reference)
+    rows = []
+    for j in range(3):
+        e = R[:, j]
+        v = np.zeros(n)
+        h = np.zeros(6)
+        for end, point, sign in ((spring.body_a, spring.point_a, -1.0), (spring.body_b, spring.point_b, 1.0)):
+            if end == GROUND:
+                h += sign * e @ point_kinematics(np.asarray(point) - ref)
+            elif end in nodes:
+                o = offsets[end]
+                v[o:o + 3] += sign * e
+            else:
+                cm = np.asarray(stack.bodies[index[end]].cm)
+                o = offsets[end]
+                v[o:o + 6] += sign * e @ point_kinematics(np.asarray(point) - cm)
+        rows.append((v, h))
+    return rows
+
+
+def assemble(stack: Stack) -> Assembly:
+    """Assemble the mass, stiffness, damping, excitation and sensor matrices of ``stack``."""
+    n = stack.n_dofs
+    index = {b.name: i for i, b in enumerate(stack.bodies)}
+    offsets = dof_offsets(stack)
+    M = np.zeros((n, n))
+    for i, b in enumerate(stack.bodies):
+        M[6 * i:6 * i + 6, 6 * i:6 * i + 6] = b.mass_matrix
+    C = np.zeros((n, n))
+    Gc = np.zeros((n, 6))
+    K0 = np.zeros((n, n), dtype=complex)
+    G0 = np.zeros((n, 6), dtype=complex)
+    Km: dict = {}
+    Gm: dict = {}
+    for spring in stack.springs:
+        for axis, (v, h) in zip(spring.axes, spring_rows(stack, spring, offsets)):
+            vv = np.outer(v, v)
+            vh = -np.outer(v, h)
+            if axis.damping:
+                C += axis.damping * vv
+                Gc += axis.damping * vh
+            factor = 1 + 1j * axis.loss_factor
+            model = axis.stiffness
+            if model.is_constant:
+                k = model.dc() * factor
+                if k != 0:
+                    K0 += k * vv
+                    G0 += k * vh
+            else:
+                if model not in Km:
+                    Km[model] = np.zeros((n, n), dtype=complex)
+                    Gm[model] = np.zeros((n, 6), dtype=complex)
+                Km[model] += factor * vv
+                Gm[model] += factor * vh
+    models = tuple(Km)
+    exc_ground, exc_load, F_cols = [], [], []
+    for e in stack.excitations:
+        if isinstance(e, GroundMotion):
+            exc_ground.append(DOF_NAMES.index(e.dof))
+            exc_load.append(-1)
+        elif isinstance(e, PointLoad):
+            i = index[e.body]
+            col = np.zeros(n)
+            d = np.asarray(e.direction)
+            if e.kind == "force":
+                T = point_kinematics(np.asarray(e.point) - np.asarray(stack.bodies[i].cm))
+                col[6 * i:6 * i + 6] = T.T @ d
+            else:
+                col[6 * i + 3:6 * i + 6] = d
+            exc_ground.append(-1)
+            exc_load.append(len(F_cols))
+            F_cols.append(col)
+    F = np.array(F_cols).T if F_cols else np.zeros((n, 0))
+    S = np.zeros((len(stack.sensors), n))
+    power = np.zeros(len(stack.sensors), dtype=int)
+    for k, s in enumerate(stack.sensors):
+        i = index[s.body]
+        d = np.asarray(s.direction)
+        if s.kind == "point":
+            T = point_kinematics(np.asarray(s.point) - np.asarray(stack.bodies[i].cm))
+            S[k, 6 * i:6 * i + 6] = d @ T
+        else:
+            S[k, 6 * i + 3:6 * i + 6] = d
+        power[k] = ("displacement", "velocity", "acceleration").index(s.quantity)
+    arrays = dict(M=M, C=C, K0=K0, G0=G0, Gc=Gc, F=F, S=S, sensor_power=power,
+                  exc_ground=np.array(exc_ground, dtype=int), exc_load=np.array(exc_load, dtype=int))
+    for a in arrays.values():
+        a.setflags(write=False)
+    for d in (Km, Gm):
+        for a in d.values():
+            a.setflags(write=False)
+    return Assembly(Km=tuple(Km[m] for m in models), Gm=tuple(Gm[m] for m in models), models=models,
+                    exc_names=tuple(e.name for e in stack.excitations),
+                    sensor_names=tuple(s.name for s in stack.sensors),
+                    dof_names=stack.dof_names, **arrays)

@@ -1,0 +1,398 @@
+r"""Stacks as descriptor state-space systems, exactly.
+
+For a stack with elastic springs, viscous dampers and four-pole elastomers,
+
+.. math::
+
+    M q'' + C q' + K q = G g + G_c \dot g + F u + V_b K_2 \zeta, \qquad
+    c_b \zeta' = K_2 (V_b^T q + H_b^T g - \zeta),
+
+where ``zeta`` are the dashpot elongations of the four-pole Maxwell branches
+(``k(s) = k1 + k2 c s / (k2 + c s)`` realized exactly, one state per branch) and
+``G_c \dot g`` is the force of viscous dampers to ground. The states are the
+displacements ``q``, the body velocities
+
+.. math:: v = q' + M^{-1} (C q - G_c g)
+
+(the velocity itself for a stack without viscous dampers, as the bundled ones;
+shifted by the damper terms otherwise, so that no input derivative is needed)
+and ``zeta``:
+
+.. math::
+
+    q' = v - M^{-1} C q + M^{-1} G_c g, \quad M v' = -K q + V_b K_2 \zeta + G g + F u,
+
+and massless nodes keep their force balance :math:`C_n q' = -K_n q + \dots` as
+(differential or algebraic) rows, so ``E = diag(I, M, c_b)`` is singular exactly
+when the stack has massless nodes without dampers. Velocity outputs have the
+feedthrough of ground dampers, and acceleration outputs the ``M^{-1} (G, F)``
+feedthrough, that physics gives them.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from elastomers.models import Constant, FourPole
+from elastomers.rational import RationalStiffness
+from reduction.descriptor import DescriptorSystem
+
+from ..frequency.assembly import assemble, dof_offsets, spring_rows
+from ..model.errors import StackError
+from ..model.geometry import DOF_NAMES
+from ..model.stack import GroundMotion, PointLoad, Stack
+
+
+class NotRealizableError(StackError):
+    """A spring's stiffness has no exact finite-dimensional realization (yet)."""
+
+
+class RealizationError(StackError):
+    """A realization differs from the direct solve by more than the tolerance (``strict=True``)."""
+
+
+class RealizationWarning(UserWarning):
+    """A realization differs from the direct solve by more than the tolerance."""
+
+
+def _classify(stack: Stack, spring, j: int, axis):
+    model = axis.stiffness
+    name = f"spring '{spring.name}', axis {'xyz'[j]}"
+    if axis.loss_factor:
+        raise NotRealizableError(
+            f"{name}: a constant loss factor (eta = {axis.loss_factor:g}) is not causal and has no exact "
+            "realization; fit it with a passive rational model first (elastomers)")
+    if isinstance(model, Constant):
+        if model.value.imag != 0:
+            raise NotRealizableError(f"{name}: a complex constant stiffness {model.value:g} is not causal; "
+                                     "fit a passive rational model first (elastomers)")
+        return "constant", model.value.real
+    if isinstance(model, FourPole):
+        return "four-pole", model
+    if isinstance(model, RationalStiffness):
+        if not model.stable:
+            raise NotRealizableError(f"{name}: the rational stiffness has unstable poles")
+        if model.e < 0:
+            raise NotRealizableError(f"{name}: the rational stiffness has a negative viscous term e")
+        return "rational", model
+    raise NotRealizableError(f"{name}: a '{model.kind}' stiffness needs a passive rational fit before it can "
+                             "be realized (elastomers); realize() takes constants, viscous dampers and four-pole models")
+
+
+def realize(stack: Stack, *, fit: bool = True, check: bool = True, band=None, strict: bool = False,
+            tolerance: float | None = None, fit_order: int | None = None, fit_tol: float | None = None,
+            fit_method: str = "vf") -> DescriptorSystem:
+    """The descriptor realization of ``stack``, checked against the direct solve.
+
+    Exact for constant, viscous, four-pole and rational springs. With ``fit=True``
+    (default) table, complex-constant, loss-factor and fractional springs are first
+    replaced by passive rational fits over the stack's band
+    (:func:`ssstack.statespace.fitted.fit_springs` with ``fit_order``, ``fit_tol``, ``fit_method``);
+    with ``fit=False`` they raise :class:`NotRealizableError`.
+
+    With ``check=True`` (default) the realization is evaluated on a grid over the band
+    (:func:`check_grid`) against :func:`ssstack.frequency.solve.frequency_response` of ``stack``
+    itself — with its loss factors and tables — and the result is carried as
+    :attr:`~reduction.descriptor.DescriptorSystem.verification`; above ``tolerance``
+    (default :func:`default_tolerance`) a :class:`RealizationWarning` is issued, or with
+    ``strict=True`` a :class:`RealizationError` naming the TF and frequency is raised.
+
+    States: DOF displacements ``body.x ... body.rz`` (and ``node.x, .y, .z``),
+    body velocities ``body.vx ... body.vrz`` and the elastomers' internal states
+    (``spring.axis.maxwell``, ``spring.axis.poleK``). Inputs: the excitations;
+    outputs: the sensors.
+
+    Raises
+    ------
+    NotRealizableError
+        Naming the spring whose stiffness (table, complex constant, loss factor)
+        has no exact realization, or a sensor/damper combination that is not proper.
+    RealizationError
+        With ``strict=True``, when the check exceeds the tolerance.
+    """
+    return realize_with_fits(stack, fit=fit, check=check, band=band, strict=strict, tolerance=tolerance,
+                             fit_order=fit_order, fit_tol=fit_tol, fit_method=fit_method)[0]
+
+
+def realize_with_fits(stack: Stack, *, fit: bool = True, check: bool = True, band=None, strict: bool = False,
+                      tolerance: float | None = None, fit_order: int | None = None, fit_tol: float | None = None,
+                      fit_method: str = "vf"):
+    """As :func:`realize`, and the fits made: ``(DescriptorSystem, tuple of SpringFit)``."""
+    from .fitted import fit_springs, stack_band
+
+    sb = stack_band(stack, band)
+    fits = ()
+    target = stack
+    if fit:
+        target, fits = fit_springs(stack, order=fit_order, tol=fit_tol, method=fit_method,
+                                   band=(sb.fmin_hz, sb.fmax_hz))
+    sys_ = _realize_exact(target)
+    if not check:
+        return sys_, fits
+    tol = default_tolerance(fits, sb) if tolerance is None else float(tolerance)
+    if not (np.isfinite(tol) and tol > 0):
+        raise StackError(f"realization check tolerance must be > 0, got {tolerance}")
+    ver = verify(sys_, stack, sb, tol)
+    sys_ = sys_.with_verification(ver)
+    if not ver.ok:
+        msg = (f"stack '{stack.name}': the realization differs from the direct solve by {ver.max_error:.3g} of "
+               f"the peak of TF {ver.at} at {ver.at_hz:.4g} Hz (tolerance {ver.tolerance:.3g})")
+        bad = [f"{ft.source}: {n}" for ft in fits for n in ft.notes]
+        if bad:
+            msg += "; " + "; ".join(bad)
+        if strict:
+            raise RealizationError(msg)
+        warnings.warn(msg, RealizationWarning, stacklevel=3)
+    return sys_, fits
+
+
+#: tolerance of the check of an exact realization (constants, four-pole, rational springs)
+EXACT_TOLERANCE = 1e-6
+
+
+def default_tolerance(fits, band) -> float:
+    """The check's tolerance: ``EXACT_TOLERANCE`` for an exact realization; with fits, what
+    their stiffness errors at the modal frequencies allow.
+
+    A relative stiffness error ``e`` at a mode of damping ratio ``zeta`` changes the
+    response near its peak by about ``e / (2 zeta)`` of the peak; the tolerance is twice
+    that for the fits' largest modal error (storage or loss, in units of ``|K|``),
+    the lightest-damped mode of the band, and never above 1 (an error as large as the
+    peak is never a fit's level).
+    """
+    if not fits:
+        return EXACT_TOLERANCE
+    errs = []
+    for ft in fits:
+        f, K = ft.result.freq_hz, ft.result.data
+        fm = np.asarray(band.modal_hz, float)
+        pts = fm if len(fm) else f
+        H = ft.result.model.at(pts)
+        Kp = K[np.searchsorted(f, pts).clip(0, len(f) - 1)]
+        errs.append(float(np.max(np.abs(H - Kp) / np.abs(Kp))))
+    z = [x for x in band.damping if x > 0]
+    zeta = min(z) if z else 0.5 * max(errs)
+    return float(min(1.0, max(EXACT_TOLERANCE, 2 * max(errs) / (2 * max(zeta, 1e-6)))))
+
+
+#: bounds of the check grid
+GRID_LOG_POINTS = 200
+GRID_MAX_MODES = 25
+GRID_PER_MODE = 8
+
+
+def check_grid(band) -> np.ndarray:
+    """Frequencies to check a realization at: ``GRID_LOG_POINTS`` log-spaced over the band
+    and, around each of up to ``GRID_MAX_MODES`` modes (the lightest damped first),
+    ``GRID_PER_MODE`` points within 3 half-power bandwidths ``2 zeta f`` (0.1 % of f for an
+    undamped mode; the modal frequency itself is left out, where an undamped direct solve
+    is singular)."""
+    lo, hi = band.fmin_hz, band.fmax_hz
+    f = [np.geomspace(lo, hi, GRID_LOG_POINTS)]
+    modes = sorted(zip(band.damping, band.modal_hz))[:GRID_MAX_MODES]
+    t = np.concatenate([-np.geomspace(3, 0.1, GRID_PER_MODE // 2), np.geomspace(0.1, 3, GRID_PER_MODE // 2)])
+    for z, fm in modes:
+        bw = fm * max(2 * z, 1e-3)
+        f.append(fm + bw * t)
+    f = np.concatenate(f)
+    return np.unique(f[(f >= lo) & (f <= hi)])
+
+
+def verify(sys_: DescriptorSystem, stack: Stack, band, tolerance: float):
+    """Check ``sys_`` against the direct solve of ``stack`` on :func:`check_grid`.
+
+    Each TF's error is ``max_f |H - H_ref| / max_f |H_ref|``; a TF that vanishes (by
+    symmetry) is judged against ``1e-8`` of the geometric mean of the largest TF of its
+    sensor and of its excitation.
+
+    Returns
+    -------
+    reduction.descriptor.Verification
+    """
+    from reduction.descriptor import Verification
+
+    from ..frequency.solve import frequency_response
+
+    f = check_grid(band)
+    ref = frequency_response(stack, f).values
+    try:
+        H = sys_.freqresp(f)
+    except np.linalg.LinAlgError:
+        H = sys_.freqresp(f, "dense")
+    peak = np.abs(ref).max(axis=0)                                  # (p, m)
+    row, col = peak.max(axis=1, initial=0.0), peak.max(axis=0, initial=0.0)
+    floor = 1e-8 * np.sqrt(np.outer(row, col))
+    scale = np.maximum(peak, np.maximum(floor, 1e-300))
+    err = np.abs(H - ref) / scale[None]
+    if not np.all(np.isfinite(err)):
+        err = np.where(np.isfinite(err), err, np.inf)
+    k, i, j = np.unravel_index(int(np.argmax(err)), err.shape) if err.size else (0, 0, 0)
+    e = float(err[k, i, j]) if err.size else 0.0
+    at = f"{sys_.outputs[i]}/{sys_.inputs[j]}" if err.size else ""
+    return Verification(f"direct solve of '{stack.name}'", e, float(f[k]) if err.size else float("nan"), at,
+                        float(tolerance), float(band.fmin_hz), float(band.fmax_hz), int(len(f)),
+                        bool(e <= tolerance))
+
+
+def _realize_exact(stack: Stack) -> DescriptorSystem:
+    """The exact realization of a stack of constant, viscous, four-pole and rational springs."""
+    asm = assemble(stack)
+    offsets = dof_offsets(stack)
+    n = stack.n_dofs
+    nm = 6 * len(stack.bodies)
+    K = np.zeros((n, n))
+    C = np.zeros((n, n))
+    G = np.zeros((n, 6))
+    Gc = np.zeros((n, 6))
+    # internal states: each block has E (diag), A, the coupling from the DOFs (rows
+    # Bq z' <- Bq q + Bg g) and the force it puts back on the DOFs (columns Fz)
+    zE, zA, zBq, zBg, zF, znames, first, second = [], [], [], [], [], [], [], []
+    for spring in stack.springs:
+        rows = spring_rows(stack, spring, offsets)
+        for j, (axis, (v, h)) in enumerate(zip(spring.axes, rows)):
+            kind, model = _classify(stack, spring, j, axis)
+            tag = f"{spring.name}.{'xyz'[j]}"
+            if kind == "constant":
+                k = model
+            elif kind == "four-pole":
+                k = model.k1 + model.k2
+            else:
+                k = model.d
+            if k:
+                K += k * np.outer(v, v)
+                G -= k * np.outer(v, h)
+            damping = axis.damping + (model.e if kind == "rational" else 0.0)
+            if damping:
+                C += damping * np.outer(v, v)
+                Gc -= damping * np.outer(v, h)
+                if np.any(h) and np.any(v[nm:]):
+                    raise NotRealizableError(
+                        f"spring '{spring.name}': a viscous damper from ground to a massless node needs the "
+                        "ground velocity as input; model it as a four-pole spring")
+            if kind == "four-pole":
+                # dashpot elongation zeta: c zeta' = k2 (delta - zeta); force k2 (delta - zeta)
+                first.append(len(znames))
+                znames.append(f"{tag}.maxwell")
+                zE.append(np.array([model.c]))
+                zA.append(np.array([[-model.k2]]))
+                zBq.append(model.k2 * v[None, :])
+                zBg.append(model.k2 * h[None, :])
+                zF.append(model.k2 * v[:, None])
+            elif kind == "rational" and model.order:
+                Ak, bk, ck = model.realization()
+                base = len(znames)
+                k_ = 0
+                while k_ < len(bk):
+                    pair = k_ + 1 < len(bk) and Ak[k_, k_ + 1] != 0
+                    first.append(base + k_)
+                    if pair:
+                        second.append(base + k_ + 1)
+                        znames += [f"{tag}.pole{k_}.re", f"{tag}.pole{k_}.im"]
+                        k_ += 2
+                    else:
+                        znames.append(f"{tag}.pole{k_}")
+                        k_ += 1
+                zE.append(np.ones(len(bk)))
+                zA.append(Ak)
+                zBq.append(np.outer(bk, v))
+                zBg.append(np.outer(bk, h))
+                zF.append(-np.outer(v, ck))
+    nb = len(znames)
+    from scipy.linalg import block_diag
+    Ez = np.concatenate(zE) if zE else np.zeros(0)
+    Az = block_diag(*zA) if zA else np.zeros((0, 0))
+    Bqz = np.vstack(zBq) if zBq else np.zeros((0, n))
+    Bgz = np.vstack(zBg) if zBg else np.zeros((0, 6))
+    Fz = np.hstack(zF) if zF else np.zeros((n, 0))
+    N = n + nm + nb
+    iq, iv, iz = slice(0, n), slice(n, n + nm), slice(n + nm, N)
+    E = np.zeros((N, N))
+    A = np.zeros((N, N))
+    M = asm.M
+    Minv = np.zeros((nm, nm))
+    for i in range(len(stack.bodies)):
+        Minv[6 * i:6 * i + 6, 6 * i:6 * i + 6] = np.linalg.inv(M[6 * i:6 * i + 6, 6 * i:6 * i + 6])
+    # body kinematics: q_b' = v_b - Minv C_b q + Minv Gc_b g
+    E[:nm, :nm] = np.eye(nm)
+    A[:nm, iq] = -Minv @ C[:nm]
+    A[:nm, iv] = np.eye(nm)
+    # node balance: C_n q' = -K_n q + F_z z + G_n g
+    E[nm:n, iq] = C[nm:]
+    A[nm:n, iq] = -K[nm:]
+    A[nm:n, iz] = Fz[nm:]
+    # dynamics: M_b v_b' = -K_b q + V_b K2 zeta + G_b g + F_b u
+    E[iv, iv] = M[:nm, :nm]
+    A[iv, iq] = -K[:nm]
+    A[iv, iz] = Fz[:nm]
+    # internal states: E_z z' = A_z z + B_q q + B_g g
+    E[iz, iz] = np.diag(Ez)
+    A[iz, iq] = Bqz
+    A[iz, iz] = Az
+    # inputs
+    ne = len(stack.excitations)
+    B = np.zeros((N, ne))
+    Bg = np.zeros((n, ne))      # force per input on the DOFs (G or F)
+    Bgc = np.zeros((n, ne))     # ground-damper part
+    for col, e in enumerate(stack.excitations):
+        if isinstance(e, GroundMotion):
+            d = DOF_NAMES.index(e.dof)
+            Bg[:, col] = G[:, d]
+            Bgc[:, col] = Gc[:, d]
+            B[iz, col] = Bgz[:, d]
+        elif isinstance(e, PointLoad):
+            Bg[:, col] = asm.F[:, asm.exc_load[col]]
+    B[:nm, :] = Minv @ Bgc[:nm]
+    B[nm:n, :] = Bg[nm:]
+    B[iv, :] = Bg[:nm]
+    # outputs
+    ns = len(stack.sensors)
+    Cout = np.zeros((ns, N))
+    D = np.zeros((ns, ne))
+    for k, sensor in enumerate(stack.sensors):
+        S = asm.S[k, :nm]
+        power = int(asm.sensor_power[k])
+        if power == 0:
+            Cout[k, :nm] = S
+            continue
+        SM = S @ Minv
+        if power == 1:      # q_b' = v_b - Minv C_b q + Minv Gc_b g
+            Cout[k, iq] = -SM @ C[:nm]
+            Cout[k, iv] = S
+            D[k] = SM @ Bgc[:nm]
+            continue
+        scale = np.abs(SM).max() * max(np.abs(C).max(), np.abs(Gc).max(), 1e-300)
+        if np.abs(SM @ Gc[:nm]).max(initial=0) > 1e-14 * scale or np.abs(SM @ C[:nm, nm:]).max(initial=0) > 1e-14 * scale:
+            raise NotRealizableError(
+                f"sensor '{sensor.name}': the acceleration of a body held by viscous dampers to ground or to a "
+                "massless node is improper per unit ground displacement; use displacement or velocity")
+        # a = v_b' - Minv C_bb q_b'  (no ground or node dampers on the sensed body)
+        Cbb = C[:nm, :nm]
+        Cout[k, iq] = SM @ (-K[:nm] + Cbb @ Minv @ C[:nm])
+        Cout[k, iv] = -SM @ Cbb
+        Cout[k, iz] = SM @ Fz[:nm]
+        D[k] = SM @ (Bg[:nm] - Cbb @ Minv @ Bgc[:nm])
+    body_dofs = stack.dof_names
+    states = list(body_dofs) + [f"{b.name}.v{d}" for b in stack.bodies for d in DOF_NAMES] + znames
+    # fast frequency responses: eliminate the Maxwell states (from their own
+    # equations), then the velocities (from the kinematic equations, pivot -1),
+    # leaving the banded second-order system in the displacements
+    z1 = tuple(n + nm + i for i in first)
+    z2 = tuple(n + nm + i for i in second)
+    plan = ((z1, z1), (z2, z2), (tuple(range(nm)), tuple(range(n, n + nm))))
+    return DescriptorSystem(E, A, B, Cout, D, states, [e.name for e in stack.excitations],
+                            [s.name for s in stack.sensors], plan)
+
+
+def state_space_frf(sys_: DescriptorSystem, f_hz, title: str = "", method: str = "auto"):
+    """The frequency response of a realization as an :class:`~ssstack.frequency.frf.FRF`."""
+    from ..frequency.frf import FRF
+
+    f = np.atleast_1d(np.asarray(f_hz, dtype=float))
+    return FRF(f, sys_.outputs, sys_.inputs, sys_.freqresp(f, method), title)
+
+
+def internal_states(sys_: DescriptorSystem) -> tuple[str, ...]:
+    """The elastomers' internal states of a realization (Maxwell branches, rational poles)."""
+    return tuple(s for s in sys_.states if s.endswith(".maxwell") or ".pole" in s)

@@ -1,0 +1,104 @@
+"""Design studies: parameter sweeps, Monte Carlo tolerance studies and optimization.
+
+A **spec** (TOML) names parameters by their key path in the stack file and how to vary
+them, and the metrics to compute for every variant::
+
+    [sweep]
+    samples = 200            # Monte Carlo variants (parameters with a distribution)
+    seed = 1
+    freq_hz = { fmin = 1.0, fmax = 100.0, n = 200 }
+
+    [[parameter]]
+    key = "stiffness.compression.k1"      # a number or quantity in the stack file
+    scale = { distribution = "normal", sd = 0.1 }       # value * (1 + N(0, 0.1))
+
+    [[parameter]]
+    key = "spring[pad11].at[0]"           # a component of a vector; springs by name
+    offset = { distribution = "uniform", low = "-1 mm", high = "1 mm" }
+
+    [[metric]]
+    name = "f_bounce"
+    kind = "mode_frequency"               # the first mode whose label contains `label`
+    label = "z bounce"
+
+Parameter changes: ``scale`` (multiplies), ``offset`` (adds, with units) or ``set`` (the
+value, with units), each either a fixed number, a ``grid = [...]`` (the variants are the
+Cartesian product of all grids) or a distribution (``normal`` with ``sd``, relative for a
+scale or absolute for an offset; ``uniform`` with ``low`` and ``high``).
+
+Metrics: ``mode_frequency`` (``label`` contained in the mode's label, or ``starts_with`` its
+dominant motion, e.g. ``"z"``; ``nth`` of those, default 0; or ``index``), ``tf_magnitude`` (``tf``, ``at_hz``),
+``worst_case`` (sigma_max of ``inputs`` -> ``outputs`` over ``band``), ``hinf`` (the
+H-infinity norm of that block by the direct solve on the sweep's grid, refined at its peak),
+``noise_rms`` (``sensor``, ``ground``, ``fmin``).
+
+Execution: variants are evaluated in chunks by :func:`evaluate_chunk` — in process by
+default, on a local process pool (``workers``), or on a Dask cluster (``scheduler``
+address, ``dask.distributed.Client``). Each chunk is evaluated by the same code wherever it
+runs, so every backend gives the same table, bit for bit.
+
+The parts: :mod:`.keypaths` (key paths and changes), :mod:`.spec` (the spec and its
+variants), :mod:`.metrics` (metrics and chunk evaluation), :mod:`.backends` (where chunks
+run), :mod:`.optimize` (SLSQP optimization); this module runs a sweep and writes its table.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..frequency.solve import frequency_responses as batched_frf
+from .backends import Job, run_chunks
+from .keypaths import apply_change, stack_data
+from .metrics import METRICS, check_metrics, evaluate_chunk
+from .optimize import Optimum, optimize
+from .spec import Parameter, Spec, read_spec, variants
+
+__all__ = ["METRICS", "Optimum", "Parameter", "Spec", "apply_change", "batched_frf", "evaluate_chunk", "optimize",
+           "read_spec", "sweep", "variants", "write_table"]
+
+
+def sweep(stack_name: str, spec: Spec, *, workers: int = 0, scheduler: str | None = None, progress: bool = False):
+    """Run the sweep; returns a pandas DataFrame (one row per variant: parameters, metrics).
+
+    Parameters
+    ----------
+    stack_name : str
+        A stack file or a bundled example.
+    spec : Spec
+        The sweep spec (:func:`read_spec`).
+    workers, scheduler, progress
+        Where the chunks run (in process by default, a pool of ``workers``, a Dask
+        ``scheduler``) and a progress bar: :func:`ssstack.studies.backends.run_chunks`.
+
+    Returns
+    -------
+    pandas.DataFrame
+    """
+    import pandas as pd
+
+    base = stack_data(stack_name)
+    check_metrics(base, spec, stack_name)
+    vs = variants(spec)
+    chunks = [vs[i:i + spec.chunk] for i in range(0, len(vs), spec.chunk)]
+    job = Job(base, spec.parameters, spec.metrics, spec.freq_hz)
+    results = run_chunks(job, chunks, workers=workers, scheduler=scheduler, progress=progress)
+    rows = [r for chunk in results for r in chunk]
+    table = pd.DataFrame([{**{k: v[k] for k in v}, **r} for v, r in zip(vs, rows)])
+    table.attrs["stack"] = stack_name
+    return table
+
+
+def write_table(table, path) -> None:
+    """CSV, or Parquet for ``.parquet``; never a partial file."""
+    import io as _io
+
+    from ..io.atomic import atomic_write
+    path = Path(path)
+    if path.suffix == ".parquet":
+        buf = _io.BytesIO()
+        table.to_parquet(buf, index=False)
+        with atomic_write(path, "wb") as fh:
+            fh.write(buf.getvalue())
+    else:
+        with atomic_write(path, encoding="utf-8", newline="") as fh:
+            table.to_csv(fh, index=False)
