@@ -130,17 +130,15 @@ def _resolve(stack: Stack, name: str, where: str):
 
 
 def _unit_factor(unit: str, expected: str, where: str) -> float:
-    """Factor converting values in ``unit`` to the SI ``expected`` unit, or an error."""
-    ureg = units.registry()
+    """Factor converting values in ``unit`` to the SI ``expected`` unit
+    (:func:`ssstack.model.units.conversion_factor`), or an error naming ``where``."""
     try:
-        u = ureg.parse_units(unit.replace("^", "**"))
-        x = ureg.parse_units(expected.replace("^", "**"))
-    except Exception:
+        return units.conversion_factor(unit, expected)
+    except units.UnitMismatchError as exc:
+        raise SsstackError(f"{where}: unit {unit!r} has dimension {exc.dimension}, but this TF is in "
+                           f"{expected} ({exc.target_dimension})") from None
+    except units.QuantityError:
         raise SsstackError(f"{where}: unknown unit {unit!r}") from None
-    if u.dimensionality != x.dimensionality:
-        raise SsstackError(f"{where}: unit {unit!r} has dimension {u.dimensionality}, but this TF is in "
-                           f"{expected} ({x.dimensionality})")
-    return float((1 * u).to(x).magnitude)
 
 
 def _finish(stack, rows_by_tf, where_of, source):

@@ -80,28 +80,77 @@ def registry():
     return pint.UnitRegistry()
 
 
+class UnitMismatchError(QuantityError):
+    """Two units of different physical dimensions (:func:`conversion_factor`).
+
+    Attributes
+    ----------
+    unit, target : str
+        The two unit texts.
+    dimension, target_dimension : str
+        Their dimensions as pint writes them (``[length] / [mass]``, ``dimensionless``).
+    """
+
+    def __init__(self, unit: str, target: str, dimension: str, target_dimension: str):
+        self.unit, self.target = unit, target
+        self.dimension, self.target_dimension = dimension, target_dimension
+        super().__init__(f"unit '{unit}' has dimension {dimension}, expected {target} ({target_dimension})")
+
+
+@lru_cache(maxsize=512)
+def _si(unit: str):
+    """(SI factor, pint dimensionality) of a non-empty unit text, after the strict character check."""
+    if not _UNIT_CHARS.match(unit) or "**" in unit and re.search(r"\*\*\s*\d{3,}", unit):
+        raise QuantityError(f"'{unit}' is not a unit")
+    try:
+        q = (1.0 * registry().parse_units(unit)).to_base_units()
+    except _NOT_A_UNIT as exc:
+        raise QuantityError(f"'{unit}' is not a unit ({type(exc).__name__})") from None
+    return float(q.magnitude), q.dimensionality
+
+
 @lru_cache(maxsize=512)
 def _unit_factor(unit: str, kind: str | None) -> float:
     """SI factor of ``unit``, checked against the dimension of ``kind`` (any dimension for None)."""
     if not unit:
         return 1.0
-    if not _UNIT_CHARS.match(unit) or "**" in unit and re.search(r"\*\*\s*\d{3,}", unit):
-        raise QuantityError(f"'{unit}' is not a unit")
-    ureg = registry()
-    try:
-        parsed = ureg.parse_units(unit)
-        q = (1.0 * parsed).to_base_units()
-    except _NOT_A_UNIT as exc:
-        raise QuantityError(f"'{unit}' is not a unit ({type(exc).__name__})") from None
+    factor, dimensionality = _si(unit)
     if kind is None:
-        return float(q.magnitude)
-    expected = ureg.get_dimensionality(DIMENSIONS[kind]) if DIMENSIONS[kind] else {}
-    if dict(q.dimensionality) != dict(expected):
+        return factor
+    expected = registry().get_dimensionality(DIMENSIONS[kind]) if DIMENSIONS[kind] else {}
+    if dict(dimensionality) != dict(expected):
         raise QuantityError(
-            f"unit '{unit}' has dimension {q.dimensionality or 'none'}, "
+            f"unit '{unit}' has dimension {dimensionality or 'none'}, "
             f"expected a {kind} ({_EXAMPLE_UNIT[kind]})"
         )
-    return float(q.magnitude)
+    return factor
+
+
+def conversion_factor(unit: str, target: str) -> float:
+    """The factor converting values in ``unit`` to ``target`` (``"mm/N"`` to ``"m/N"``: 0.001).
+
+    Parameters
+    ----------
+    unit, target : str
+        Unit texts (``"m/s^2/N"``, ``"in/lbf"``), read by the same strict parser as
+        :func:`quantity`.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    UnitMismatchError
+        If the two have different dimensions.
+    QuantityError
+        If either is not a unit.
+    """
+    factor, dimensionality = _si(unit)
+    target_factor, target_dimensionality = _si(target)
+    if dict(dimensionality) != dict(target_dimensionality):
+        raise UnitMismatchError(unit, target, str(dimensionality), str(target_dimensionality))
+    return factor / target_factor
 
 
 def _finite(x: float, text) -> float:
