@@ -225,7 +225,7 @@ def read_uff(path, stack: Stack) -> MeasuredData:
                            "(give them uff = [node, direction])")
     try:
         sets = pyuff.UFF(src).read_sets()
-    except Exception as exc:      # pyuff raises many kinds on a malformed file
+    except Exception as exc:      # pyuff raises bare Exception (and TypeError, ValueError...) on a malformed file
         raise SsstackError(f"{src}: not a readable UFF file ({type(exc).__name__}: {exc})") from None
     if isinstance(sets, dict):
         sets = [sets]
