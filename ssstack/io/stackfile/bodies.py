@@ -105,7 +105,7 @@ def read_bodies(r: FileReader, data: dict) -> tuple[Body, ...]:
     bodies = [read_body(r, r.table(b, f"body[{i}]"), f"body[{i}]") for i, b in enumerate(r.array(data, "body"))]
     names = [b.name for b in bodies]
     if len(set(names)) != len(bodies):
-        dup = [n for n in names if names.count(n) > 1][0]
+        dup = next(n for n in names if names.count(n) > 1)
         raise r.error("body", f"body name '{dup}' is used twice")
     return tuple(bodies)
 

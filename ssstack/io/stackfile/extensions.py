@@ -7,7 +7,13 @@ from __future__ import annotations
 import numpy as np
 
 from ...model.errors import SsstackError
-from ...model.extensions import CAUSES, effect_from_dict, effect_to_dict, extend, is_measurement
+from ...model.extensions import (
+    CAUSES,
+    effect_from_dict,
+    effect_to_dict,
+    extend,
+    is_measurement,
+)
 from ...model.stack import Stack
 from .reader import FileReader
 

@@ -11,7 +11,13 @@ from ..atomic import InputFileError, parse_toml
 from .bodies import read_bodies, read_nodes
 from .extensions import apply_extensions, read_measurement
 from .reader import FileReader
-from .signals import read_actuator, read_control_sensor, read_excitation, read_sensor, read_tfs
+from .signals import (
+    read_actuator,
+    read_control_sensor,
+    read_excitation,
+    read_sensor,
+    read_tfs,
+)
 from .springs import read_models, read_spring, read_templates
 
 _TOP_KEYS = {"stack", "stiffness", "spring_type", "body", "node", "spring", "excitation", "sensor", "measurement",

@@ -11,9 +11,9 @@ reader, a table and its key path. Quantities are read by the one parser,
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from types import MappingProxyType
-from typing import Mapping
 
 from elastomers.models import StiffnessModel
 from elastomers.serialize import ModelSpecError, check_keys

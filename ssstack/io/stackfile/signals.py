@@ -6,8 +6,17 @@ from __future__ import annotations
 import dataclasses
 
 from ...model.geometry import DOF_NAMES
-from ...model.stack import (GROUND, Actuator, Body, ControlSensor, GroundMotion, NoiseASD, PointLoad, Sensor,
-                            TransferFunction)
+from ...model.stack import (
+    GROUND,
+    Actuator,
+    Body,
+    ControlSensor,
+    GroundMotion,
+    NoiseASD,
+    PointLoad,
+    Sensor,
+    TransferFunction,
+)
 from .reader import FileReader
 
 _EXC_KEYS = {"name", "ground", "body", "at", "force", "moment", "uff"}

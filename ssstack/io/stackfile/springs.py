@@ -9,8 +9,9 @@ pad finite-element solve (:func:`pad_models`; see :mod:`ssstack.io.stackfile`).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, NamedTuple
+from typing import NamedTuple
 
 from elastomers.models import Constant, StiffnessModel
 from elastomers.serialize import ModelSpecError, parse_model

@@ -5,7 +5,15 @@ from __future__ import annotations
 
 from elastomers.serialize import model_to_dict
 
-from ...model.stack import Actuator, Body, ControlSensor, GroundMotion, Sensor, Spring, Stack
+from ...model.stack import (
+    Actuator,
+    Body,
+    ControlSensor,
+    GroundMotion,
+    Sensor,
+    Spring,
+    Stack,
+)
 from ..atomic import atomic_write
 from .extensions import measurement_to_dict
 
