@@ -214,7 +214,7 @@ def _sweep(args) -> int:
 
 
 def _diagnose(args) -> int:
-    from ..diagnosis.diagnose import write_diagnosis
+    from .diagnosis_output import write_diagnosis
     from ..io.examples import load
     from ..io.measured import read_measured
 

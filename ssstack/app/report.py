@@ -114,13 +114,11 @@ def _check_line(ver) -> str:
 
 def _diagnosis_section(stack, data, tmp, out, figures):
     """What the model gets wrong about the measured data, the named causes and the gain."""
-    from ..diagnosis.compare import compare
-    from ..diagnosis.diagnose import diagnose
+    from ..diagnosis.diagnose import diagnose_and_compare
     from ..io.measured import tf_unit
     from .plots import comparison_plot
 
-    d = diagnose(stack, data)
-    before, after = compare(stack, data), compare(d.extended, data)
+    d, before, after = diagnose_and_compare(stack, data)
     rows = []
     for f in d.findings:
         par = ", ".join(f"{k} = {_fmt(v)}" + (f" ± {_fmt(f.uncertainties[k])}" if k in f.uncertainties else "")

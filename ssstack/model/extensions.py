@@ -25,11 +25,17 @@ cause                     kind         what it is
 Physics extensions become bodies, springs and parameters of the stack (written as such in a
 stack file); measurement extensions are kept in ``Stack.measurement`` and written as
 ``[[measurement]]`` tables. :func:`ssstack.diagnosis.predict.predict` gives what a measurement of a stack shows.
+
+The two kinds are the protocols :class:`PhysicsEffect` (``cause``, ``parameters()``,
+``apply(stack)``) and :class:`MeasurementEffect` (``cause``, ``measurement``, ``parameters()``,
+``measure(name, f, H, columns)``); :data:`Effect` is either. Every effect is a frozen dataclass:
+hashable, so a diagnosis can key its records by the effect itself.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Protocol, Union, runtime_checkable
 
 import numpy as np
 
@@ -37,6 +43,42 @@ from elastomers.models import DampingScaled
 
 from .errors import SsstackError
 from .stack import Axis, Body, Spring, Stack
+
+
+
+@runtime_checkable
+class PhysicsEffect(Protocol):
+    """A cause that changes the stack's physics: :meth:`apply` returns a changed copy of the
+    stack (bodies, springs, parameters), written to a stack file as such."""
+
+    cause: str
+
+    def parameters(self) -> dict:
+        """The physical parameters (SI numbers), as reported in a finding."""
+
+    def apply(self, stack: Stack) -> Stack:
+        """The stack with the effect applied."""
+
+
+@runtime_checkable
+class MeasurementEffect(Protocol):
+    """A cause that changes what a measurement shows, not the stack: :meth:`measure` maps the
+    stack's TF ``H`` of the TF ``name`` at frequencies ``f`` to the measured one; ``columns`` holds
+    the direct-solve responses ``(sensor, excitation) -> (nf,)`` it may mix in (and
+    ``"_ground"``, the names of the ground excitations). Kept in ``Stack.measurement``."""
+
+    cause: str
+    measurement: bool
+
+    def parameters(self) -> dict:
+        """The physical parameters (SI numbers), as reported in a finding."""
+
+    def measure(self, name: str, f: np.ndarray, H: np.ndarray, columns: dict) -> np.ndarray:
+        """The measured TF ``name`` given the stack's ``H``."""
+
+
+Effect = Union[PhysicsEffect, MeasurementEffect]
+"""Any entry of the catalogue."""
 
 AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
 GROUND_ROT = {"x_g": "ry_g", "y_g": "rx_g", "z_g": "ry_g"}
@@ -370,11 +412,12 @@ CAUSES = {c.cause: c for c in (InternalResonance, StiffnessScale, DampingScale, 
                                SensorOffset, NoiseFloor, SupportResonance, BaseRocking, DriveCrossCoupling)}
 
 
-def is_measurement(effect) -> bool:
+def is_measurement(effect: Effect) -> bool:
+    """Whether ``effect`` is a :class:`MeasurementEffect` (changes the measurement, not the stack)."""
     return bool(getattr(effect, "measurement", False))
 
 
-def extend(stack: Stack, effect) -> Stack:
+def extend(stack: Stack, effect: Effect) -> Stack:
     """``stack`` with ``effect`` applied: physics changed, or the measurement effect recorded."""
     if is_measurement(effect):
         return replace(stack, measurement=tuple(stack.measurement) + (effect,))
@@ -383,7 +426,7 @@ def extend(stack: Stack, effect) -> Stack:
     return replace(out, notes=tuple(out.notes) + (note,))
 
 
-def effect_from_dict(d: dict):
+def effect_from_dict(d: dict) -> Effect:
     """An effect from a ``[[measurement]]`` or ``[[extension]]`` table (SI numbers)."""
     d = dict(d)
     cause = d.pop("cause", None)
@@ -399,7 +442,7 @@ def effect_from_dict(d: dict):
         raise SsstackError(f"{cause}: {exc}") from None
 
 
-def effect_to_dict(e) -> dict:
+def effect_to_dict(e: Effect) -> dict:
     out = {"cause": e.cause}
     for k in e.__dataclass_fields__:
         v = getattr(e, k)

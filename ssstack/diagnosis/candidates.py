@@ -1,0 +1,200 @@
+"""Candidates: causes from the catalogue (:mod:`ssstack.model.extensions`) that could make the
+features of a residual, each with its parameters (transformed: logs for positive quantities),
+bounds, starting point and the probes tried when screening."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from ..model import extensions as fx
+from ..model.stack import GroundMotion, Stack
+from .features import Features
+from .problem import Problem
+
+
+@dataclass(frozen=True, eq=False)
+class Candidate:
+    """A cause to try: ``make(x) -> effect`` over parameters ``x`` (transformed), from ``x0``."""
+
+    cause: str
+    make: Callable[[np.ndarray], fx.Effect]
+    x0: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    names: tuple                       # parameter names (after untransforming)
+    untransform: Callable[[np.ndarray], dict]   # x -> dict of physical parameter values
+    band: tuple = (0.0, np.inf)
+    tfs: tuple = ()
+    physics: bool = True
+    label: str = ""
+    logs: tuple = ()                   # which parameters are fitted as logs (relative errors)
+    probes: tuple = ()                 # starting points tried when screening (default: x0)
+
+    @property
+    def key(self) -> tuple:
+        """``(cause, label)``: what is tried once per round."""
+        return (self.cause, self.label)
+
+    @property
+    def banded(self) -> bool:
+        """Whether the candidate belongs to a band of frequencies (screened there first)."""
+        return bool(np.isfinite(self.band[1]) or self.band[0] > 0)
+
+
+def _log_param(lo, hi, x0):
+    x0 = float(np.clip(x0, lo * 1.0001, hi / 1.0001))
+    return np.log(x0), np.log(lo), np.log(hi)
+
+
+def _internal(stack, body, direction, f0, band):
+    b = stack.body(body)
+    x0, l0, u0 = _log_param(f0 * 0.7, f0 * 1.3, f0 * 0.97)
+    x1, l1, u1 = _log_param(1e-3, 0.1, 0.01)
+    x2, l2, u2 = _log_param(1e-3 * b.mass, 0.45 * b.mass, 0.03 * b.mass)
+
+    def make(x):
+        return fx.InternalResonance(body, float(np.exp(x[0])), float(np.exp(x[1])), float(np.exp(x[2])), direction)
+    probes = tuple(np.array([np.log(f0 * a), x1, np.log(mr * b.mass)]) for a in (0.93, 1.0) for mr in (0.01, 0.05))
+    return Candidate("internal_resonance", make, np.array([x0, x1, x2]), np.array([l0, l1, l2]),
+                     np.array([u0, u1, u2]), ("frequency_hz", "damping_ratio", "modal_mass_kg"),
+                     lambda x: dict(zip(("frequency_hz", "damping_ratio", "modal_mass_kg"), np.exp(x))), band,
+                     label=f"{body} {direction} {f0:.4g} Hz", logs=(True, True, True), probes=probes)
+
+
+def _support(exc, f0, band):
+    x0, l0, u0 = _log_param(f0 * 0.7, f0 * 1.3, f0)
+    x1, l1, u1 = _log_param(2e-3, 0.5, 0.05)
+
+    def make(x):
+        return fx.SupportResonance(float(np.exp(x[0])), float(np.exp(x[1])), exc)
+    return Candidate("support_resonance", make, np.array([x0, x1]), np.array([l0, l1]), np.array([u0, u1]),
+                     ("frequency_hz", "damping_ratio"),
+                     lambda x: dict(zip(("frequency_hz", "damping_ratio"), np.exp(x))), band, physics=False,
+                     label=exc or "ground", logs=(True, True))
+
+
+def _scalar(cause, make1, x0, lo, hi, band=(0.0, np.inf), tfs=(), physics=True, label="", log=True, name="factor",
+            probes=()):
+    if not log:
+        pr = tuple(np.array([v]) for v in probes)
+        return Candidate(cause, lambda x: make1(float(x[0])), np.array([float(x0)]), np.array([lo]), np.array([hi]),
+                         (name,), lambda x: {name: float(x[0])}, band, tfs, physics, label, (False,), pr)
+    a, l, u = _log_param(lo, hi, x0)
+    pr = tuple(np.array([np.log(v)]) for v in probes)
+    return Candidate(cause, lambda x: make1(float(np.exp(x[0]))), np.array([a]), np.array([l]), np.array([u]),
+                     (name,), lambda x: {name: float(np.exp(x[0]))}, band, tfs, physics, label, (True,), pr)
+
+
+def _offset(cause, make3, scale, band=(0.0, np.inf), label=""):
+    probes = tuple(sg * 0.01 * np.eye(3)[i] for i in range(3) for sg in (1, -1))
+    return Candidate(cause, lambda x: make3(tuple(float(v) for v in x)), np.zeros(3), -np.full(3, scale),
+                     np.full(3, scale), ("offset_m",), lambda x: {"offset_m": [float(v) for v in x]}, band,
+                     label=label, logs=(False, False, False), probes=probes)
+
+
+def _noise_floor(feats: Features):
+    """A plateau -> a noise floor on the TFs that show it."""
+    plats = feats.plateaus
+    if not plats:
+        return []
+    tfs = tuple(sorted({x.tf for x in plats}))
+    lvl = float(np.median([x.level for x in plats]))
+    return [_scalar("noise_floor", lambda L, tfs=tfs: fx.NoiseFloor(L, tfs), lvl, lvl / 30, lvl * 30,
+                    (min(x.start_hz for x in plats), np.inf), tfs, physics=False, name="level",
+                    label=",".join(tfs))]
+
+
+def _resonances(stack: Stack, feats: Features):
+    """Peaks and dips -> internal resonances of each body and support resonances, at the two
+    frequencies shown most widely (by how many TFs show a feature within 3%, then size)."""
+    pk = feats.peaks
+    grounds = [e.name for e in stack.excitations if isinstance(e, GroundMotion)]
+
+    def support_of(x):
+        return len({y.tf for y in pk if abs(np.log(y.f_hz / x.f_hz)) < 0.03})
+    freqs = []
+    for x in sorted(pk, key=lambda x: (-support_of(x), -abs(x.dev_db))):
+        if all(abs(np.log(x.f_hz / g)) > 0.05 for g in freqs):
+            freqs.append(x.f_hz)
+    out = []
+    for f0 in freqs[:2]:
+        band = (f0 / 1.15, f0 * 1.15)
+        shows = {x.tf for x in pk if abs(np.log(x.f_hz / f0)) < 0.05}
+        for b in stack.bodies:
+            if "~mode" in b.name:
+                continue
+            for d in ("x", "y", "z"):
+                out.append(_internal(stack, b.name, d, f0, band))
+        excs = sorted({n.split("/")[1] for n in shows} & set(grounds))
+        for e in excs + [""]:
+            out.append(_support(e, f0, band))
+    return out
+
+
+def _scales(feats: Features):
+    """Resonances shifted or of the wrong height -> stiffness and damping scales."""
+    res = feats.resonances
+    if res:
+        ratio = float(np.median([x.data_hz / x.model_hz for x in res]))
+        height = float(np.median([x.height_ratio for x in res]))
+    else:
+        ratio, height = 1.0, 1.0
+    out = []
+    for axes in ("xyz", "xy", "z"):
+        out.append(_scalar("stiffness_scale", lambda k, a=axes: fx.StiffnessScale(k, (), a),
+                           np.clip(ratio ** 2, 0.3, 3.0), 0.2, 5.0, label=axes,
+                           probes=(np.clip(ratio ** 2, 0.3, 3.0), 0.6, 0.8, 1.25, 1.6)))
+    out.append(_scalar("damping_scale", lambda k: fx.DampingScale(k), np.clip(1 / height, 0.2, 5.0), 0.1, 10.0,
+                       probes=(np.clip(1 / height, 0.2, 5.0), 0.5, 0.7, 1.5, 2.5)))
+    return out
+
+
+def _drive_errors(stack: Stack):
+    """Drive cross-coupling and base rocking of each translational ground excitation."""
+    out = []
+    trans = [e.name for e in stack.excitations if isinstance(e, GroundMotion) and e.dof in ("x", "y", "z")]
+    for e in trans:
+        for into in ("x_g", "y_g", "z_g"):
+            if into[:-2] != next(g.dof for g in stack.excitations if g.name == e):
+                out.append(_scalar("drive_cross_coupling", lambda k, e=e, i=into: fx.DriveCrossCoupling(e, i, k),
+                                   0.0, -0.5, 0.5, physics=False, log=False, label=f"{e}->{into}",
+                                   probes=(0.0, 0.03, -0.03, 0.15, -0.15)))
+        out.append(_scalar("base_rocking", lambda k, e=e: fx.BaseRocking(e, k), 0.0, -5.0, 5.0,
+                           physics=False, log=False, label=e, probes=(0.0, 0.2, -0.2, 1.0, -1.0)))
+    return out
+
+
+def _asymmetries(prob: Problem, stack: Stack):
+    """Pad non-uniformity, centre-of-mass offsets, sensor offsets."""
+    out = []
+    for s in stack.springs:
+        if "~mode" in s.name:
+            continue
+        out.append(_scalar("spring_nonuniformity", lambda k, n=s.name: fx.SpringNonuniformity(n, k),
+                           1.0, 0.2, 5.0, label=s.name, probes=(0.6, 1.6)))
+    for b in stack.bodies:
+        if "~mode" in b.name:
+            continue
+        out.append(_offset("cm_offset", lambda o, n=b.name: fx.CmOffset(n, o), 0.05, label=b.name))
+    for s in stack.sensors:
+        if s.kind == "point" and s.name in prob.sensors:
+            out.append(_offset("sensor_offset", lambda o, n=s.name: fx.SensorOffset(n, o), 0.05, label=s.name))
+    return out
+
+
+def candidates(prob: Problem, stack: Stack, feats: Features, tried) -> list:
+    """Candidates from the features, and the global ones (asymmetries and drive errors: always
+    tried, cheap, and features seldom show them alone), except those whose key is in ``tried``."""
+    cands = (_noise_floor(feats) + _resonances(stack, feats) + _scales(feats) + _drive_errors(stack)
+             + _asymmetries(prob, stack))
+    return [c for c in cands if c.key not in tried]
+
+
+def cand_str(c: Candidate, x) -> str:
+    """The candidate's physical parameters at ``x``, for the log."""
+    v = c.untransform(x)
+    return ", ".join(f"{k}={np.round(v[k], 5) if not isinstance(v[k], list) else [round(a, 5) for a in v[k]]}"
+                     for k in v)

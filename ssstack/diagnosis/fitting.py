@@ -1,0 +1,309 @@
+"""Screening and least-squares fits of candidates on the training residual (dB).
+
+A candidate whose effect cannot be built or solved (parameters out of the model's range, a
+singular solve, a residual that is not finite) raises one of :data:`FAILED`; those are the only
+errors a failed candidate is allowed to raise, and it is then skipped (or, inside a fit, its
+residual is made large).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Mapping, NamedTuple, Sequence
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from ..model import extensions as fx
+from ..model.errors import SsstackError
+from ..model.stack import Stack
+from .candidates import Candidate, cand_str
+from .problem import Problem, Residuals, columns, floor_levels, predict_on, residuals, stack_for
+
+FAILED = (SsstackError, ValueError, np.linalg.LinAlgError)
+"""What a candidate that fails raises: a stack or effect that is not valid (``SsstackError``,
+``StackError``), a singular solve (``LinAlgError``), a residual that is not finite or parameters
+out of bounds (``ValueError`` from NumPy or ``least_squares``)."""
+
+
+class FitResult(NamedTuple):
+    """Fitted parameters ``x`` (transformed), the Jacobian of the residual vector at ``x`` and
+    half its sum of squares ``cost`` (as ``scipy.optimize.least_squares`` gives them)."""
+
+    x: np.ndarray
+    jac: np.ndarray
+    cost: float
+
+
+class Fitted(NamedTuple):
+    """The candidate an effect was fitted as, and its parameters ``x`` (transformed)."""
+
+    cand: Candidate
+    x: np.ndarray
+
+
+class Scored(NamedTuple):
+    """A screened candidate: the change of the misfit it gives, ``cost``, at parameters ``x``."""
+
+    cost: float
+    cand: Candidate
+    x: np.ndarray
+
+
+def vec(res: Residuals) -> np.ndarray:
+    """The weighted residual vector (magnitude then phase of each TF) for least squares."""
+    if not res:
+        return np.zeros(0)
+    return np.concatenate([np.concatenate([np.sqrt(w) * r, np.sqrt(w) * p]) for r, w, p, _ in res.values()])
+
+
+def sum_sq(res: Residuals) -> float:
+    """The sum of squares of :func:`vec`."""
+    return float(np.sum(vec(res) ** 2))
+
+
+class Evaluator:
+    """Residuals of the current model (``base_stack`` extended by ``applied``) extended by one
+    candidate effect. The responses of the current model are solved once, when first needed by
+    a measurement effect (which changes the measurement, not the solve)."""
+
+    def __init__(self, prob: Problem, base_stack: Stack, applied: Sequence[fx.Effect], fmask=None, names=None):
+        self.prob, self.base, self.applied, self.fmask, self.names = prob, base_stack, applied, fmask, names
+        self.cols0 = None
+        self.base_floors = floor_levels(applied, prob.data.names)
+
+    def stack_with(self, eff: fx.Effect) -> Stack:
+        """The current model extended by ``eff``."""
+        return stack_for(self.base, list(self.applied) + [eff])
+
+    def residual(self, eff: fx.Effect, which: str = "train") -> dict:
+        """Residuals of the current model extended by ``eff`` at the ``which`` points."""
+        st = self.stack_with(eff)
+        if fx.is_measurement(eff):
+            if self.cols0 is None:
+                self.cols0 = columns(self.prob, stack_for(self.base, self.applied), self.fmask)
+            cols = self.cols0
+        else:
+            cols = columns(self.prob, st, self.fmask)
+        pred = predict_on(self.prob, st, cols, self.fmask)
+        # the points' weights come from the model being extended, not from the candidate (a
+        # candidate floor must not down-weight the points it is fitted to)
+        pred = pred._replace(floors=self.base_floors)
+        return residuals(self.prob, pred, which, self.fmask, self.names)
+
+
+def fit(prob: Problem, base: Stack, applied: Sequence[fx.Effect], cand: Candidate, fmask=None, names=None,
+        max_nfev: int = 40):
+    """Least-squares fit of ``cand`` (from ``cand.x0``) on the training residual at ``fmask``."""
+    ev = Evaluator(prob, base, applied, fmask, names)
+    n0 = len(vec(ev.residual(cand.make(cand.x0))))
+
+    def fun(x):
+        try:
+            return vec(ev.residual(cand.make(x)))
+        except FAILED:
+            return np.full(n0, 1e3)
+    return least_squares(fun, cand.x0, bounds=(cand.lower, cand.upper), x_scale="jac", max_nfev=max_nfev,
+                         diff_step=1e-3, method="trf")
+
+
+def stderr(sol, cand: Candidate, n_pts: int) -> dict:
+    """Standard errors of the physical parameters of ``cand`` from the Jacobian of ``sol``."""
+    J = sol.jac
+    dof = max(n_pts - len(sol.x), 1)
+    s2 = 2 * sol.cost / dof
+    try:
+        cov = np.linalg.pinv(J.T @ J) * s2
+    except np.linalg.LinAlgError:
+        return {}
+    sd = np.sqrt(np.maximum(np.diag(cov), 0))
+    vals = cand.untransform(sol.x)
+    out = {}
+    if cand.names == ("offset_m",):
+        return {"offset_m": [float(v) for v in sd]}
+    for k, name in enumerate(cand.names):
+        v = vals[name]
+        out[name] = float(abs(v) * sd[k]) if cand.logs[k] else float(sd[k])   # d(exp x) = exp(x) dx
+    return out
+
+
+# -- screening -------------------------------------------------------------------------------
+
+def _screen_mask(prob: Problem, cand: Candidate, fmask):
+    """The screening frequencies of ``cand``: its feature's band, all of it if few are screened."""
+    if not cand.banded:
+        return fmask
+    band = (prob.f >= cand.band[0]) & (prob.f <= cand.band[1])
+    m = fmask & band
+    return band if m.sum() < 8 else m
+
+
+def _base_cost(prob, stack, applied, m, cache: dict) -> float:
+    """The misfit of the current model at the mask ``m`` (a zero floor changes nothing)."""
+    key = m.tobytes()
+    if key not in cache:
+        cache[key] = sum_sq(Evaluator(prob, stack, applied, m).residual(fx.NoiseFloor(0.0), "train"))
+    return cache[key]
+
+
+def _probe_cost(prob, stack, applied, cand: Candidate, m):
+    """Physics candidates: the best of their probes (each costs a solve). ``None`` if all fail."""
+    ev = Evaluator(prob, stack, applied, m)
+    costs = []
+    for x in cand.probes:
+        try:
+            costs.append((sum_sq(ev.residual(cand.make(x))), x))
+        except FAILED:
+            pass
+    if not costs:
+        return None
+    return min(costs, key=lambda t: t[0])
+
+
+def _short_fit_cost(prob, stack, applied, cand: Candidate, m):
+    """Measurement effects (no solves): the best short fit from each probe."""
+    best_fit = None
+    for x in (cand.probes or (cand.x0,)):
+        sol = fit(prob, stack, applied, replace(cand, x0=np.clip(x, cand.lower, cand.upper)), m, max_nfev=20)
+        if best_fit is None or sol.cost < best_fit.cost:
+            best_fit = sol
+    return float(2 * best_fit.cost), best_fit.x
+
+
+def _screen_one(prob, stack, applied, cand: Candidate, fmask, cache):
+    """The misfit ``cand`` removes on its screening frequencies (sums over the same density of
+    points: comparable between bands), or ``None`` when it fails."""
+    m = _screen_mask(prob, cand, fmask)
+    try:
+        base = _base_cost(prob, stack, applied, m, cache)
+        if cand.physics and cand.probes:
+            got = _probe_cost(prob, stack, applied, cand, m)
+        else:
+            got = _short_fit_cost(prob, stack, applied, cand, m)
+    except FAILED:
+        return None
+    if got is None:
+        return None
+    return Scored(got[0] - base, cand, got[1])
+
+
+def _rescore(prob, stack, applied, scored, fmask, cache):
+    """Band-screened candidates judged again on every screening frequency (their effect
+    reaches beyond their band: a support resonance shapes all higher frequencies)."""
+    base = _base_cost(prob, stack, applied, fmask, cache)
+    ev_full = Evaluator(prob, stack, applied, fmask)
+    out = []
+    for s in scored:
+        if s.cand.banded:
+            try:
+                s = s._replace(cost=sum_sq(ev_full.residual(s.cand.make(s.x))) - base)
+            except FAILED:
+                continue
+        out.append(s)
+    return out
+
+
+def _unique(scored):
+    """The best-scored candidate of each key, best first."""
+    seen, uniq = set(), []
+    for s in sorted(scored, key=lambda s: s.cost):
+        if s.cand.key not in seen:
+            seen.add(s.cand.key)
+            uniq.append(s)
+    return uniq
+
+
+def screen(prob: Problem, stack: Stack, applied: Sequence[fx.Effect], cands, fmask,
+           verbose: bool = False) -> list:
+    """Screen ``cands`` on the subset ``fmask`` of frequencies (a short fit or the best probe
+    each): the :class:`Scored` candidates, the misfit they remove, best first, one per key."""
+    cache: dict = {}
+    scored = [s for s in (_screen_one(prob, stack, applied, c, fmask, cache) for c in cands) if s is not None]
+    if not scored:
+        return []
+    scored = _unique(_rescore(prob, stack, applied, scored, fmask, cache))
+    if verbose:
+        for s in scored[:8]:
+            print(f"    screen {s.cost:12.4g} {s.cand.cause} {s.cand.label} {cand_str(s.cand, s.x)}")
+    return scored
+
+
+def fit_candidate(prob: Problem, stack: Stack, applied: Sequence[fx.Effect], s: Scored, fit_mask):
+    """The full fit of a screened candidate: a mode first where it dominates (its band), a
+    support resonance then everywhere (it shapes all higher frequencies)."""
+    c = s.cand
+    c2 = replace(c, x0=np.clip(s.x, c.lower, c.upper))
+    m = fit_mask
+    if c.cause in ("internal_resonance", "support_resonance"):
+        m = (prob.f >= c.band[0]) & (prob.f <= c.band[1])
+    sol = fit(prob, stack, applied, c2, m, max_nfev=15)
+    if c.cause == "support_resonance":
+        sol = fit(prob, stack, applied, replace(c2, x0=np.clip(sol.x, c.lower, c.upper)), fit_mask, max_nfev=15)
+    return sol
+
+
+# -- joint refit -----------------------------------------------------------------------------
+
+class _Joint:
+    """The effects of the joint refit at the stacked parameters ``x``, and their residual."""
+
+    def __init__(self, prob, stack, applied, free, fmask):
+        self.prob, self.stack, self.applied, self.free, self.fmask = prob, stack, applied, free, fmask
+        self.slices, k = [], 0
+        for _, fitted in free:
+            self.slices.append(slice(k, k + len(fitted.x)))
+            k += len(fitted.x)
+        self.floors = Evaluator(prob, stack, applied).base_floors
+        self.n0 = len(self.residual(self.x0()))
+
+    def x0(self):
+        return np.concatenate([np.clip(f.x, f.cand.lower, f.cand.upper) for _, f in self.free])
+
+    def effects_at(self, x):
+        out = list(self.applied)
+        for (i, f), s_ in zip(self.free, self.slices):
+            out[i] = f.cand.make(x[s_])
+        return out
+
+    def residual(self, x):
+        st = stack_for(self.stack, self.effects_at(x))
+        pred = predict_on(self.prob, st, columns(self.prob, st, self.fmask), self.fmask)._replace(floors=self.floors)
+        return vec(residuals(self.prob, pred, "train", self.fmask))
+
+    def __call__(self, x):
+        try:
+            return self.residual(x)
+        except FAILED:
+            return np.full(self.n0, 1e3)
+
+
+def joint_refit(prob: Problem, stack: Stack, applied: list, findings: list, fits: Mapping, fmask, n_train: int,
+                verbose: bool = False):
+    """Refit the parameters of every finding together (a few least-squares iterations from
+    the sequential values); their standard errors then come from the joint Jacobian.
+
+    ``fits`` maps each fitted effect to its :class:`Fitted`; the refitted effects are added to it.
+    Returns the new ``(applied, findings)``.
+    """
+    # a noise floor keeps its own fit: its level was fitted before the floor down-weighted the
+    # points it dominates, and refitting it on those weights would let it drift
+    free = [(i, fits[e]) for i, e in enumerate(applied) if e in fits and not isinstance(e, fx.NoiseFloor)]
+    if len(free) < 2:
+        return applied, findings
+    joint = _Joint(prob, stack, applied, free, fmask)
+    x0 = joint.x0()
+    lo = np.concatenate([f.cand.lower for _, f in free])
+    hi = np.concatenate([f.cand.upper for _, f in free])
+    sol = least_squares(joint, x0, bounds=(lo, hi), x_scale="jac", max_nfev=10, diff_step=1e-3, method="trf")
+    if sol.cost >= 0.5 * float(np.sum(joint(x0) ** 2)):
+        return applied, findings
+    new = joint.effects_at(sol.x)
+    out_f = list(findings)
+    for (i, f), s_ in zip(free, joint.slices):
+        sub = FitResult(sol.x[s_], sol.jac[:, s_], sol.cost)
+        out_f[i] = replace(out_f[i], effect=new[i], parameters=dict(new[i].parameters()),
+                           uncertainties=stderr(sub, f.cand, n_train))
+        fits[new[i]] = Fitted(f.cand, sol.x[s_])
+    if verbose:
+        print("  joint refit:", [e.parameters() for e in new])
+    return new, out_f

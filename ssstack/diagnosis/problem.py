@@ -1,0 +1,188 @@
+"""The diagnosis problem: measured data, its split into training and held-out points, and the
+model's predictions and residuals on them.
+
+:func:`build_problem` makes the masks, weights and floors once; a :class:`Problem` is not changed
+afterwards (only its tally of direct solves counts up). A prediction is a :class:`Prediction`:
+the predicted TFs and the noise-floor levels that weight their points.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Iterable, Mapping, NamedTuple
+
+import numpy as np
+
+from ..io.measured import MeasuredData
+from ..model import extensions as fx
+from ..model.errors import SsstackError
+from ..model.stack import Stack
+from .compare import residual_db
+from .predict import predict, responses
+
+GROUND6 = ("x_g", "y_g", "z_g", "rx_g", "ry_g", "rz_g")
+
+
+class SolveCount:
+    """The number of direct solves made for a problem (reported with the diagnosis)."""
+
+    def __init__(self) -> None:
+        self.n = 0
+
+
+class Prediction(NamedTuple):
+    """What a measurement of a model shows: ``values`` (TF name -> predicted TF at the problem's
+    frequencies, or at those of a frequency mask) and ``floors`` (TF name -> the noise-floor
+    level that weights its points, see :func:`floor_levels`)."""
+
+    values: Mapping[str, np.ndarray]
+    floors: Mapping[str, float]
+
+
+class Residual(NamedTuple):
+    """The residual of one TF at the chosen points: log-magnitude ``db``, the fit weights
+    ``weight``, the phase in dB-equivalents ``phase`` and the data's own weights ``data_weight``."""
+
+    db: np.ndarray
+    weight: np.ndarray
+    phase: np.ndarray
+    data_weight: np.ndarray
+
+
+Residuals = Mapping[str, Residual]
+
+
+@dataclass(frozen=True, eq=False)
+class Problem:
+    """The data, the union of its frequencies and, per TF, the indices into that union, the
+    training and held-out masks, the data's weights and the level below which a magnitude is zero.
+    ``noise_db`` is the measurement noise (dB) that weights points near a noise floor."""
+
+    stack: Stack
+    data: MeasuredData
+    f: np.ndarray
+    sensors: tuple
+    idx: Mapping[str, np.ndarray]
+    train: Mapping[str, np.ndarray]
+    held: Mapping[str, np.ndarray]
+    w: Mapping[str, np.ndarray]
+    floor: Mapping[str, float]
+    noise_db: float = 0.1
+    counter: SolveCount = field(default_factory=SolveCount)
+
+    @property
+    def solves(self) -> int:
+        """Direct solves made so far."""
+        return self.counter.n
+
+
+def build_problem(stack: Stack, data: MeasuredData, holdout_every: int = 4) -> Problem:
+    """The problem of ``data`` against ``stack``: every ``holdout_every``-th frequency of each TF
+    held out (judging only), the others for training.
+
+    Raises
+    ------
+    SsstackError
+        If a TF has fewer than ``holdout_every`` frequencies.
+    """
+    for t in data.tfs:      # one held-out point and training points to estimate the noise from
+        if len(t.freq_hz) < holdout_every:
+            n = len(t.freq_hz)
+            raise SsstackError(f"{data.source}: TF '{t.name}' has {n} frequenc{'y' if n == 1 else 'ies'}; "
+                               f"the diagnosis needs at least {holdout_every} per TF (it holds out every "
+                               f"{holdout_every}th to judge by)")
+    f = data.all_frequencies()
+    idx, train, held, w, floor = {}, {}, {}, {}, {}
+    for t in data.tfs:
+        idx[t.name] = np.searchsorted(f, t.freq_hz)
+        k = np.arange(len(t.freq_hz))
+        held[t.name] = (k % holdout_every) == holdout_every // 2
+        train[t.name] = ~held[t.name]
+        w[t.name] = t.weights()
+    # magnitudes below 1e-10 of the largest measured TF of the same excitation are zero
+    # (a TF the model keeps zero by symmetry must not give +-300 dB)
+    for t in data.tfs:
+        big = max(float(np.max(np.abs(u.values))) for u in data.tfs if u.excitation == t.excitation)
+        floor[t.name] = 1e-10 * big
+    return Problem(stack, data, f, tuple(sorted({t.sensor for t in data.tfs})), idx, train, held, w, floor)
+
+
+def floor_levels(effects: Iterable[fx.Effect], names) -> dict:
+    """The noise-floor level of each TF in ``names`` under the measurement effects ``effects``:
+    the largest level of the :class:`~ssstack.model.extensions.NoiseFloor` effects that cover it.
+
+    One function for the three uses (the points' weights when predicting, the candidate
+    evaluator's fixed weights, and the points left out of peak detection): they all mean the
+    floor that the predicted measurement shows. ``NoiseFloor.measure`` applied in turn gives
+    ``max(|H|, L1, L2, ...)``, so several floors on one TF combine as their maximum (an
+    incoherent sum of powers, ``hypot``, is not what the prediction uses).
+    """
+    floors = {}
+    for e in effects:
+        if isinstance(e, fx.NoiseFloor):
+            for n in names:
+                if not e.tfs or n in e.tfs:
+                    floors[n] = max(floors.get(n, 0.0), float(e.level))
+    return floors
+
+
+def stack_for(base: Stack, effects: Iterable[fx.Effect]) -> Stack:
+    """``base`` extended by ``effects`` in turn."""
+    s = base
+    for e in effects:
+        s = fx.extend(s, e)
+    return s
+
+
+def columns(prob: Problem, stack: Stack, fmask=None) -> dict:
+    """Responses of the sensors to every excitation and ground DOF (one solve), at the problem's
+    frequencies or those of ``fmask``."""
+    f = prob.f if fmask is None else prob.f[fmask]
+    prob.counter.n += 1
+    return responses(stack, f, list(prob.sensors), GROUND6)
+
+
+def predict_on(prob: Problem, stack: Stack, cols: dict, fmask=None) -> Prediction:
+    """What a measurement of ``stack`` shows for the problem's TFs, from the responses ``cols``."""
+    f = prob.f if fmask is None else prob.f[fmask]
+    return Prediction(predict(stack, f, prob.data.names, columns=cols),
+                      floor_levels(stack.measurement, prob.data.names))
+
+
+def solve_predict(prob: Problem, stack: Stack, fmask=None) -> Prediction:
+    """:func:`predict_on` after a new solve of ``stack``."""
+    return predict_on(prob, stack, columns(prob, stack, fmask), fmask)
+
+
+def residuals(prob: Problem, pred: Prediction, which: str = "train", fmask=None, names=None) -> dict:
+    """Per TF: the :class:`Residual` at the chosen points (``which``: train/held/all). The data
+    weights are the measurement's own (coherence); the fit weights also down-weight points near
+    the model's noise floor."""
+    out = {}
+    pos = None if fmask is None else np.cumsum(fmask) - 1
+    for t in prob.data.tfs:
+        if names is not None and t.name not in names:
+            continue
+        sel = {"train": prob.train, "held": prob.held}.get(which)
+        m = np.ones(len(t.freq_hz), bool) if sel is None else sel[t.name].copy()
+        ii = prob.idx[t.name]
+        if fmask is not None:
+            m &= fmask[ii]
+            H = pred.values[t.name][pos[ii[m]]]
+        else:
+            H = pred.values[t.name][ii[m]]
+        fl = prob.floor[t.name]
+        w = wd = prob.w[t.name][m]
+        L = pred.floors.get(t.name, 0.0)
+        if L > 0:   # incoherent pickup of level L: a random relative error L/|H| (rms L/(sqrt2 |H|))
+            s0 = prob.noise_db ** 2
+            w = w * s0 / (s0 + 0.5 * (20 / np.log(10) * L / np.maximum(np.abs(H), 1e-300)) ** 2)
+        D = t.values[m]
+        rdb = residual_db(np.abs(H) + fl, np.abs(D) + fl)
+        # phase in dB-equivalents (20/ln 10 per radian: the imaginary part of the complex log
+        # residual on the same scale), where both magnitudes are resolved
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ph = np.angle(D / np.where(H == 0, 1e-300, H))
+        ph = np.where((np.abs(H) > 10 * fl) & (np.abs(D) > 10 * fl), ph * 20 / np.log(10), 0.0)
+        out[t.name] = Residual(rdb, w, ph, wd)
+    return out

@@ -1,0 +1,184 @@
+"""Choosing between candidates: the held-out error, the Bayesian information criterion, the
+acceptance of a fitted candidate, merging a finding into an earlier one of the same cause and
+target, and backward elimination of findings the later ones made unnecessary."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import NamedTuple, Sequence
+
+import numpy as np
+
+from ..model import extensions as fx
+from ..model.stack import Stack
+from .candidates import Candidate, cand_str
+from .compare import weighted_mean
+from .fitting import Evaluator, sum_sq
+from .problem import Prediction, Problem, Residuals, residuals, solve_predict, stack_for
+
+
+def mse(res: Residuals, phase: bool = True, weights: str = "fit") -> float:
+    """Weighted mean square (dB^2; phase in dB-equivalents when ``phase``) over the points of
+    ``res``, by :func:`ssstack.diagnosis.compare.weighted_mean`: normalised by the sum of the same weights
+    over the same points. ``weights="fit"`` (the choice between candidates, all judged on one
+    model's weights) or ``"data"`` (the reported errors: the data's own weights, the same
+    whatever the model, as in :func:`ssstack.diagnosis.compare.compare`)."""
+    if not res:
+        return float("nan")
+    x = np.concatenate([v.db * v.db + (v.phase * v.phase if phase else 0.0) for v in res.values()])
+    w = np.concatenate([v.weight if weights == "fit" else v.data_weight for v in res.values()])
+    return weighted_mean(x, w)
+
+
+def weight_sum(res: Residuals) -> float:
+    """Twice the sum of the fit weights of the points of ``res``: the weighted count of their
+    residuals (magnitude and phase), by which the weighted mean square is multiplied to give a
+    chi-square in noise units (with uniform weights, twice the number of points, as before)."""
+    return 2.0 * float(sum(np.sum(v.weight) for v in res.values()))
+
+
+def error_db(res: Residuals) -> float:
+    """The reported error: RMS dB of the magnitude residual with the data's weights."""
+    return float(np.sqrt(mse(res, phase=False, weights="data")))
+
+
+def per_tf(res: Residuals) -> dict:
+    """RMS of the log-magnitude residual (dB) per TF, with the data's weights (:func:`error_db`)."""
+    return {k: error_db({k: v}) for k, v in res.items()}
+
+
+def material(eff: fx.Effect) -> bool:
+    """Whether an effect is physically material, not only statistically significant: a 3%
+    stiffness or damping change, 1 mm of offset, 0.5% of cross-coupling are within what a
+    lumped model can claim (a real but different effect may otherwise be mimicked by them)."""
+    if isinstance(eff, (fx.StiffnessScale, fx.DampingScale, fx.SpringNonuniformity)):
+        return abs(np.log(eff.factor)) > 0.03
+    if isinstance(eff, (fx.CmOffset, fx.SensorOffset)):
+        return float(np.linalg.norm(eff.offset_m)) > 1e-3
+    if isinstance(eff, fx.DriveCrossCoupling):
+        return abs(eff.factor) > 0.005
+    if isinstance(eff, fx.BaseRocking):
+        return abs(eff.factor) > 0.01
+    return True
+
+
+class Baseline(NamedTuple):
+    """The current model's fit: mean squares on training and held-out points, and the weighted
+    count ``n_train`` of training residuals (for the BIC)."""
+
+    mse_train: float
+    mse_held: float
+    n_train: int
+
+
+class Judged(NamedTuple):
+    """A fitted candidate judged on held-out points: its held-out mean square ``mse_held``, the
+    candidate, the least-squares solution, the effect and its held-out and training residuals."""
+
+    mse_held: float
+    cand: Candidate
+    sol: object
+    effect: fx.Effect
+    held: dict
+    train: dict
+
+
+def judge(prob: Problem, stack: Stack, applied: Sequence[fx.Effect], cand: Candidate, sol, base: Baseline,
+          min_gain: float, verbose: bool = False):
+    """The :class:`Judged` candidate if it is accepted, else ``None``: it must lower the held-out
+    mean square by ``min_gain`` (relative), significantly against the noise (a held-out
+    chi-square drop above ``25 + 5 p`` for ``p`` parameters), lower the BIC by 10 and be
+    :func:`material`. Raises what a failed evaluation raises."""
+    eff = cand.make(sol.x)
+    ev = Evaluator(prob, stack, applied)
+    held = ev.residual(eff, "held")
+    train = ev.residual(eff, "train")
+    mh, mt = mse(held), mse(train)
+    n = base.n_train
+    bic_old = n * np.log(max(base.mse_train, 1e-300))
+    bic_new = n * np.log(max(mt, 1e-300)) + len(sol.x) * np.log(n)
+    gain = 1 - mh / base.mse_held if base.mse_held > 0 else 0.0
+    chi2 = (base.mse_held - mh) * weight_sum(held) / prob.noise_db ** 2   # held-out improvement in noise units
+    if verbose:
+        print(f"  {cand.cause:22s} {cand.label:24s} held {np.sqrt(base.mse_held):.3f} -> {np.sqrt(mh):.3f} dB, "
+              f"chi2 {chi2:.0f}, BIC {bic_new - bic_old:+.1f}, {cand_str(cand, sol.x)}")
+    if gain >= min_gain and chi2 > 25 + 5 * len(sol.x) and bic_new < bic_old - 10 and material(eff):
+        return Judged(mh, cand, sol, eff, held, train)
+    return None
+
+
+def tidy(prob: Problem, stack: Stack, applied: Sequence[fx.Effect], eff: fx.Effect) -> fx.Effect:
+    """Offset components the data cannot see (moving them leaves the fit unchanged, e.g. a
+    sensor offset along its own axis of symmetry) are set to zero rather than reported."""
+    if not isinstance(eff, (fx.CmOffset, fx.SensorOffset)):
+        return eff
+    ev = Evaluator(prob, stack, applied)
+    c0 = sum_sq(ev.residual(eff))
+    off = list(eff.offset_m)
+    for i in range(3):
+        if off[i] == 0.0:
+            continue
+        trial = off.copy()
+        trial[i] = 0.0
+        e2 = replace(eff, offset_m=tuple(trial))
+        if sum_sq(ev.residual(e2)) <= c0 * (1 + 1e-6) + 1e-9:
+            off = trial
+    return replace(eff, offset_m=tuple(off))
+
+
+def merge(old: fx.Effect, new: fx.Effect):
+    """One effect equal to ``old`` then ``new`` when both are the same cause on the same target
+    (else ``None``)."""
+    if type(old) is not type(new):
+        return None
+    if isinstance(new, (fx.StiffnessScale, fx.DampingScale)) and (old.axes, old.springs) == (new.axes, new.springs):
+        return replace(new, factor=old.factor * new.factor)
+    if isinstance(new, fx.SpringNonuniformity) and old.spring == new.spring:
+        return replace(new, factor=old.factor * new.factor)
+    if isinstance(new, fx.CmOffset) and old.body == new.body:
+        return replace(new, offset_m=tuple(np.add(old.offset_m, new.offset_m)))
+    if isinstance(new, fx.SensorOffset) and old.sensor == new.sensor:
+        return replace(new, offset_m=tuple(np.add(old.offset_m, new.offset_m)))
+    if isinstance(new, fx.BaseRocking) and (old.excitation, old.rot_axis()) == (new.excitation, new.rot_axis()):
+        return replace(new, factor=old.factor + new.factor)
+    if isinstance(new, fx.DriveCrossCoupling) and (old.excitation, old.into) == (new.excitation, new.into):
+        return replace(new, factor=old.factor + new.factor)
+    return None
+
+
+class Model(NamedTuple):
+    """The current model: the effects applied (in order), their findings, the extended stack and
+    its prediction."""
+
+    applied: list
+    findings: list
+    stack: Stack
+    pred: Prediction
+
+
+def model_of(prob: Problem, stack: Stack, applied: list, findings: list) -> Model:
+    """The :class:`Model` of ``stack`` extended by ``applied`` (one solve)."""
+    cur = stack_for(stack, applied)
+    return Model(applied, findings, cur, solve_predict(prob, cur))
+
+
+def prune(prob: Problem, stack: Stack, applied: list, findings: list, verbose: bool = False,
+          include_last: bool = False) -> Model:
+    """Backward elimination: drop an earlier finding that the later ones made unnecessary
+    (removing it does not raise the held-out error by a significant amount)."""
+    changed = True
+    while changed and len(applied) > 1:
+        changed = False
+        held = residuals(prob, solve_predict(prob, stack_for(stack, applied)), "held")
+        base, n_held = mse(held), weight_sum(held)
+        for i in range(len(applied) - (0 if include_last else 1)):
+            rest = applied[:i] + applied[i + 1:]
+            m = mse(residuals(prob, solve_predict(prob, stack_for(stack, rest)), "held"))
+            if (m - base) * n_held / prob.noise_db ** 2 < 25 + 5 * 3:
+                if verbose:
+                    print(f"  dropped {applied[i].cause} {applied[i].parameters()}: not needed any more")
+                applied = rest
+                findings = findings[:i] + findings[i + 1:]
+                changed = True
+                break
+    return model_of(prob, stack, applied, findings)
