@@ -48,9 +48,13 @@ from .compare import Comparison, compare
 from .features import features, noise_db
 from .fitting import FAILED, Fitted, fit_candidate, joint_refit, screen, stderr
 from .problem import Problem, build_problem, residuals, solve_predict
-from .problem import floor_levels  # noqa: F401  (re-exported: its public home before the split)
+from .problem import floor_levels
 from .selection import (Baseline, Judged, Model, error_db, judge, material, merge, model_of, mse, per_tf,
                         prune, tidy)
+
+
+__all__ = ["Compared", "Diagnosis", "Finding", "diagnose", "diagnose_and_compare",
+           "floor_levels"]   # floor_levels: re-exported from its home before the split
 
 
 # -- result --------------------------------------------------------------------------------
