@@ -147,7 +147,11 @@ def test_realized_mit_stack_matches_within_the_fit_error_per_stage():
         o, i = sys_.outputs.index(t.sensor), sys_.inputs.index(t.excitation)
         assert np.max(np.abs(H[:, o, i] - exact[:, o, i]) / np.abs(exact[:, o, i])) < 1e-9
         assert np.max(np.abs(H[:, o, i] - R.tf(name)) / np.abs(R.tf(name))) <= 4 * 1.1 * err_fit
-    assert err_fit < 0.1
+    # the fits are judged where they matter (issue #16): at the modes, and by the realization's
+    # own check against the direct solve of the table stack (relative to each TF's peak)
+    ver = realize(st).verification
+    assert ver.ok and ver.max_error < 0.05
+    assert all(ft.modal_storage_error < 0.08 and ft.modal_loss_error < 0.08 for ft in fits)
 
 
 def test_fit_stiffness_cli_json(tmp_path):

@@ -243,4 +243,5 @@ def test_done_when_mit_stack_a_reduced_model_is_within_the_printed_bound(tmp_pat
     f = np.concatenate([[0.0], np.logspace(-2, 4, 600)])
     err = np.linalg.svd(full.freqresp(f) - red.freqresp(f, method="dense"), compute_uv=False)[:, 0]
     assert err.max() <= data["bound"] and err.max() <= data["achieved_error"] * (1 + 1e-9)
-    assert data["order"] < 40 and data["full_order"] == 1092
+    # the model reduced is the one `ssstack ss` writes (its order follows the fits over the stack's band)
+    assert data["order"] < 40 and data["full_order"] == full.order

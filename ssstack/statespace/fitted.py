@@ -215,8 +215,12 @@ def _target(axis: Axis, band: StackBand):
     per-point weights and a description."""
     m = axis.stiffness
     lo, hi = band.fmin_hz, band.fmax_hz
+    if isinstance(m, FrequencyTable) and lo < max(m.freq_hz) < hi:
+        # above its last row a table is held constant: a flat complex stiffness, which no
+        # causal model follows; the realization check reports what that costs up there
+        hi = float(max(m.freq_hz))
     n = max(int(np.ceil(PER_DECADE * np.log10(hi / lo))) + 1, 8)
-    parts = [np.geomspace(lo, hi, n), np.asarray(band.modal_hz, float)]
+    parts = [np.geomspace(lo, hi, n), np.asarray([x for x in band.modal_hz if x <= hi], float)]
     if isinstance(m, FrequencyTable):
         # the rows and a dense grid of the interpolated table: the stiffness the direct
         # solve uses between rows too
@@ -304,6 +308,7 @@ def _fit_one(f, K, w, band: StackBand, *, order, tol, method, max_order, flat):
     (and DC sane, passive, stable); else the best such fit, marked not met."""
     target = MODAL_TARGET if tol is None else float(tol)
     fm = np.asarray(band.modal_hz, float)
+    fm = fm[fm <= f[-1]]                    # a table's fit band may end at its last row
     Km = K[np.searchsorted(f, fm)]          # the modal frequencies are fit points
     # a flat loss: storage and loss each relative to itself; data (tables): both relative to |K|
     weights = (np.array([w / np.maximum(np.abs(K.real), 1e-300), w / _loss_scale(K)]) if flat
@@ -425,6 +430,7 @@ def _spring_fit(axis: Axis, sb: StackBand, *, order, tol, method, max_order) -> 
     res = FitResult(j.model, j.model.order, "vector-fitting" if method == "vf" else "maxwell", "both", f, K,
                     *errs, j.model.stable, j.report.passive, j.report, j.cost)
     fm = np.asarray(sb.modal_hz, float)
+    fm = fm[fm <= f[-1]]
     floor = causality_floor(fm, Km) if len(fm) and flat else 0.0
     notes = []
     score = j.score()
