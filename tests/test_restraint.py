@@ -68,11 +68,13 @@ def _write(tmp_path, name):
 def test_cli_refuses_a_bad_stack_in_one_line(tmp_path, capsys, name, command):
     if name == "heavy" and command == ["modes"]:
         pytest.skip("modes has no frequency grid: tested below")
-    rc = main([command[0], str(_write(tmp_path, name)), *command[1:]])
+    path = _write(tmp_path, name)
+    rc = main([command[0], str(path), *command[1:]])
     out, err = capsys.readouterr()
     assert rc == 2 and out == ""
     lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith(f"ssstack: error: stack '{name}': ")
+    # one line naming the stack file (issue #16, item 7) and the stack
+    assert len(lines) == 1 and lines[0].startswith(f"ssstack: error: {path}: stack '{name}': "), lines
     import re
     assert re.search(BAD[name][2], lines[0]), lines[0]
 
@@ -133,13 +135,14 @@ def test_a_nonfinite_response_is_an_error_not_output(tmp_path, capsys, monkeypat
     assert np.all(np.isfinite(frequency_response(heavy, [1e-3, 1e-2]).values))
     import ssstack.frequency.solve as solve
 
-    real = solve.solve_dofs
+    real = solve.solve_dofs_batch          # the one direct solve (single stacks are a batch of one)
 
-    def poisoned(asm, f, method="auto"):
-        X = real(asm, f, method)
-        X[1] = np.nan
+    def poisoned(asms, f, method="auto"):
+        X = [x.copy() for x in real(asms, f, method)]
+        for x in X:
+            x[1] = np.nan
         return X
-    monkeypatch.setattr(solve, "solve_dofs", poisoned)
+    monkeypatch.setattr(solve, "solve_dofs_batch", poisoned)
     f = [1.0, 2.0, 3.0]
     with pytest.raises(NonFiniteError, match=r"stack 'sdof'?.*non-finite responses at 2 Hz|non-finite responses at 2 Hz"):
         frequency_response(example("single-stage-viton"), f)
