@@ -215,9 +215,11 @@ def _target(axis: Axis, band: StackBand):
     per-point weights and a description."""
     m = axis.stiffness
     lo, hi = band.fmin_hz, band.fmax_hz
-    if isinstance(m, FrequencyTable) and lo < max(m.freq_hz) < hi:
-        # above its last row a table is held constant: a flat complex stiffness, which no
-        # causal model follows; the realization check reports what that costs up there
+    if isinstance(m, FrequencyTable) and max(m.freq_hz) > lo:
+        # a table is fitted up to its last row, whatever the stack's band: its data are
+        # there to be followed (an analysis above the stack's modes sees them); above the last
+        # row it is held constant, a flat complex stiffness no causal model follows (the
+        # realization check reports what that costs)
         hi = float(max(m.freq_hz))
     n = max(int(np.ceil(PER_DECADE * np.log10(hi / lo))) + 1, 8)
     parts = [np.geomspace(lo, hi, n), np.asarray([x for x in band.modal_hz if x <= hi], float)]
