@@ -74,7 +74,22 @@ class FitResult:
                 "crossings_hz": list(self.passivity.crossings_hz)}
 
 
-def _errors(model, f, K):
+def fit_errors(model, f, K):
+    """The errors of ``model`` against complex stiffness data ``K`` at frequencies ``f``.
+
+    Parameters
+    ----------
+    model : StiffnessModel
+        The fitted model.
+    f, K : numpy.ndarray
+        Frequencies (Hz) and the data there.
+
+    Returns
+    -------
+    tuple
+        ``(max, rms, max storage, max loss, bands)``: relative errors ``|H - K| / |K|``
+        (storage and loss parts per ``|K|``) and, per decade, ``(lo_hz, hi_hz, rms, max)``.
+    """
     H = model.at(f)
     e = np.abs(H - K) / np.abs(K)
     er = np.abs(H.real - K.real) / np.abs(K)
@@ -165,7 +180,7 @@ def fit_stiffness(f_hz, K, *, order: int | None = None, tol: float | None = None
             model = maxwell_fit(f, K, n, weights=weights)
             rep = check(model)
             cost = 0.0
-        errs = _errors(model, f, K)
+        errs = fit_errors(model, f, K)
         res = FitResult(model, model.order, "vector-fitting" if method == "vf" else "maxwell", trust, f, K,
                         *errs, model.stable, rep.passive, rep, cost)
         if best is None or (res.passive and (not best.passive or res.max_rel_error < best.max_rel_error)):

@@ -27,7 +27,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from elastomers.fitting import FitResult, _errors, fit_stiffness
+from elastomers.fitting import FitResult, fit_errors, fit_stiffness
 from elastomers.maxwell import maxwell_fit
 from elastomers.models import Constant, FourPole, FrequencyTable
 from elastomers.passivity import check, enforce
@@ -421,7 +421,7 @@ def _spring_fit(axis: Axis, sb: StackBand, *, order, tol, method, max_order) -> 
     flat = isinstance(axis.stiffness, Constant)
     j, target, dc_tol, Km = _fit_one(f, K, w, sb, order=order, tol=tol, method=method, max_order=max_order,
                                      flat=flat)
-    errs = _errors(j.model, f, K)
+    errs = fit_errors(j.model, f, K)
     res = FitResult(j.model, j.model.order, "vector-fitting" if method == "vf" else "maxwell", "both", f, K,
                     *errs, j.model.stable, j.report.passive, j.report, j.cost)
     fm = np.asarray(sb.modal_hz, float)
