@@ -16,6 +16,7 @@ ground reference point) enters as the force ``G(\omega) g`` with the same split.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -41,6 +42,7 @@ class Assembly:
     exc_names, sensor_names, dof_names : names
     exc_ground : index of each excitation into the 6 ground DOFs, or -1 for a point load
     exc_load : index of each excitation into F's columns, or -1
+    axes : tuple of AxisRows, every spring axis's rows ``(v, h)`` (springs in order, axes x, y, z)
     """
 
     M: np.ndarray
@@ -59,6 +61,7 @@ class Assembly:
     dof_names: tuple
     exc_ground: np.ndarray
     exc_load: np.ndarray
+    axes: tuple = ()
 
     @property
     def n(self) -> int:
@@ -148,41 +151,98 @@ def spring_rows(stack: Stack, spring, offsets: dict | None = None):
     return rows
 
 
-def assemble(stack: Stack) -> Assembly:
-    """Assemble the mass, stiffness, damping, excitation and sensor matrices of ``stack``."""
-    n = stack.n_dofs
-    index = {b.name: i for i, b in enumerate(stack.bodies)}
+class AxisRows(NamedTuple):
+    """One spring axis of an assembly: its elongation is ``v @ q + h @ g`` (read-only arrays)."""
+
+    spring: object
+    index: int
+    axis: object
+    v: np.ndarray
+    h: np.ndarray
+
+
+def axis_rows(stack: Stack) -> tuple[AxisRows, ...]:
+    """The rows of every spring axis of ``stack``, springs in order, axes x, y, z."""
     offsets = dof_offsets(stack)
-    M = np.zeros((n, n))
-    for i, b in enumerate(stack.bodies):
-        M[6 * i:6 * i + 6, 6 * i:6 * i + 6] = b.mass_matrix
-    C = np.zeros((n, n))
-    Gc = np.zeros((n, 6))
+    out = []
+    for spring in stack.springs:
+        for j, (axis, (v, h)) in enumerate(zip(spring.axes, spring_rows(stack, spring, offsets))):
+            v.setflags(write=False)
+            h.setflags(write=False)
+            out.append(AxisRows(spring, j, axis, v, h))
+    return tuple(out)
+
+
+def axis_sum(axes, weights, n: int, dtype=float):
+    """``(sum_a w_a v_a v_a^T, -sum_a w_a v_a h_a^T)`` over spring axes, in order, zero weights skipped.
+
+    Parameters
+    ----------
+    axes : sequence of AxisRows
+    weights : sequence of numbers, one per axis
+    n : int
+        Number of DOFs.
+    dtype : numpy dtype of the sums
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray)
+        The (n, n) stiffness-like matrix and the (n, 6) ground-force columns.
+    """
+    K = np.zeros((n, n), dtype=dtype)
+    G = np.zeros((n, 6), dtype=dtype)
+    for row, w in zip(axes, weights):
+        if w:
+            K += w * np.outer(row.v, row.v)
+            G -= w * np.outer(row.v, row.h)
+    return K, G
+
+
+class _SpringMatrices(NamedTuple):
+    C: np.ndarray
+    Gc: np.ndarray
+    K0: np.ndarray
+    G0: np.ndarray
+    Km: dict
+    Gm: dict
+
+
+def _spring_matrices(axes, n: int) -> _SpringMatrices:
+    """Viscous, constant and per-model stiffness matrices (and their ground columns)."""
+    C, Gc = axis_sum(axes, [row.axis.damping for row in axes], n)
     K0 = np.zeros((n, n), dtype=complex)
     G0 = np.zeros((n, 6), dtype=complex)
     Km: dict = {}
     Gm: dict = {}
-    for spring in stack.springs:
-        for axis, (v, h) in zip(spring.axes, spring_rows(stack, spring, offsets)):
-            vv = np.outer(v, v)
-            vh = -np.outer(v, h)
-            if axis.damping:
-                C += axis.damping * vv
-                Gc += axis.damping * vh
-            factor = 1 + 1j * axis.loss_factor
-            model = axis.stiffness
-            if model.is_constant:
-                k = model.dc() * factor
-                if k != 0:
-                    K0 += k * vv
-                    G0 += k * vh
-            else:
-                if model not in Km:
-                    Km[model] = np.zeros((n, n), dtype=complex)
-                    Gm[model] = np.zeros((n, 6), dtype=complex)
-                Km[model] += factor * vv
-                Gm[model] += factor * vh
-    models = tuple(Km)
+    for row in axes:
+        vv = np.outer(row.v, row.v)
+        vh = -np.outer(row.v, row.h)
+        factor = 1 + 1j * row.axis.loss_factor
+        model = row.axis.stiffness
+        if model.is_constant:
+            k = model.dc() * factor
+            if k != 0:
+                K0 += k * vv
+                G0 += k * vh
+        else:
+            if model not in Km:
+                Km[model] = np.zeros((n, n), dtype=complex)
+                Gm[model] = np.zeros((n, 6), dtype=complex)
+            Km[model] += factor * vv
+            Gm[model] += factor * vh
+    return _SpringMatrices(C, Gc, K0, G0, Km, Gm)
+
+
+class _Loads(NamedTuple):
+    F: np.ndarray
+    exc_ground: np.ndarray
+    exc_load: np.ndarray
+
+
+def _loads(stack: Stack) -> _Loads:
+    """Point-load columns and the index of each excitation into ground DOFs or loads."""
+    n = stack.n_dofs
+    index = {b.name: i for i, b in enumerate(stack.bodies)}
     exc_ground, exc_load, F_cols = [], [], []
     for e in stack.excitations:
         if isinstance(e, GroundMotion):
@@ -201,7 +261,13 @@ def assemble(stack: Stack) -> Assembly:
             exc_load.append(len(F_cols))
             F_cols.append(col)
     F = np.array(F_cols).T if F_cols else np.zeros((n, 0))
-    S = np.zeros((len(stack.sensors), n))
+    return _Loads(F, np.array(exc_ground, dtype=int), np.array(exc_load, dtype=int))
+
+
+def _sensors(stack: Stack) -> tuple[np.ndarray, np.ndarray]:
+    """The displacement-level sensor matrix ``S`` and each sensor's time-derivative order."""
+    index = {b.name: i for i, b in enumerate(stack.bodies)}
+    S = np.zeros((len(stack.sensors), stack.n_dofs))
     power = np.zeros(len(stack.sensors), dtype=int)
     for k, s in enumerate(stack.sensors):
         i = index[s.body]
@@ -212,14 +278,34 @@ def assemble(stack: Stack) -> Assembly:
         else:
             S[k, 6 * i + 3:6 * i + 6] = d
         power[k] = ("displacement", "velocity", "acceleration").index(s.quantity)
-    arrays = dict(M=M, C=C, K0=K0, G0=G0, Gc=Gc, F=F, S=S, sensor_power=power,
-                  exc_ground=np.array(exc_ground, dtype=int), exc_load=np.array(exc_load, dtype=int))
-    for a in arrays.values():
+    return S, power
+
+
+def assemble(stack: Stack) -> Assembly:
+    """Assemble the mass, stiffness, damping, excitation and sensor matrices of ``stack``.
+
+    Parameters
+    ----------
+    stack : Stack
+
+    Returns
+    -------
+    Assembly
+    """
+    n = stack.n_dofs
+    M = np.zeros((n, n))
+    for i, b in enumerate(stack.bodies):
+        M[6 * i:6 * i + 6, 6 * i:6 * i + 6] = b.mass_matrix
+    axes = axis_rows(stack)
+    sm = _spring_matrices(axes, n)
+    models = tuple(sm.Km)
+    loads = _loads(stack)
+    S, power = _sensors(stack)
+    arrays = dict(M=M, C=sm.C, K0=sm.K0, G0=sm.G0, Gc=sm.Gc, F=loads.F, S=S, sensor_power=power,
+                  exc_ground=loads.exc_ground, exc_load=loads.exc_load)
+    for a in (*arrays.values(), *sm.Km.values(), *sm.Gm.values()):
         a.setflags(write=False)
-    for d in (Km, Gm):
-        for a in d.values():
-            a.setflags(write=False)
-    return Assembly(Km=tuple(Km[m] for m in models), Gm=tuple(Gm[m] for m in models), models=models,
+    return Assembly(Km=tuple(sm.Km[m] for m in models), Gm=tuple(sm.Gm[m] for m in models), models=models,
                     exc_names=tuple(e.name for e in stack.excitations),
                     sensor_names=tuple(s.name for s in stack.sensors),
-                    dof_names=stack.dof_names, **arrays)
+                    dof_names=stack.dof_names, axes=axes, **arrays)
