@@ -32,6 +32,8 @@ feedthrough, that physics gives them.
 from __future__ import annotations
 
 import warnings
+from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -39,10 +41,10 @@ from elastomers.models import Constant, FourPole
 from elastomers.rational import RationalStiffness
 from reduction.descriptor import DescriptorSystem
 
-from ..frequency.assembly import assemble, dof_offsets, spring_rows
+from ..frequency.assembly import Assembly, AxisRows, assemble, axis_sum
 from ..model.errors import StackError
 from ..model.geometry import DOF_NAMES
-from ..model.stack import GroundMotion, PointLoad, Stack
+from ..model.stack import Stack
 
 
 class NotRealizableError(StackError):
@@ -236,153 +238,277 @@ def verify(sys_: DescriptorSystem, stack: Stack, band, tolerance: float):
                         bool(e <= tolerance))
 
 
-def _realize_exact(stack: Stack) -> DescriptorSystem:
-    """The exact realization of a stack of constant, viscous, four-pole and rational springs."""
-    asm = assemble(stack)
-    offsets = dof_offsets(stack)
-    n = stack.n_dofs
-    nm = 6 * len(stack.bodies)
-    K = np.zeros((n, n))
-    C = np.zeros((n, n))
-    G = np.zeros((n, 6))
-    Gc = np.zeros((n, 6))
-    # internal states: each block has E (diag), A, the coupling from the DOFs (rows
-    # Bq z' <- Bq q + Bg g) and the force it puts back on the DOFs (columns Fz)
-    zE, zA, zBq, zBg, zF, znames, first, second = [], [], [], [], [], [], [], []
-    for spring in stack.springs:
-        rows = spring_rows(stack, spring, offsets)
-        for j, (axis, (v, h)) in enumerate(zip(spring.axes, rows)):
-            kind, model = _classify(stack, spring, j, axis)
-            tag = f"{spring.name}.{'xyz'[j]}"
-            if kind == "constant":
-                k = model
-            elif kind == "four-pole":
-                k = model.k1 + model.k2
-            else:
-                k = model.d
-            if k:
-                K += k * np.outer(v, v)
-                G -= k * np.outer(v, h)
-            damping = axis.damping + (model.e if kind == "rational" else 0.0)
-            if damping:
-                C += damping * np.outer(v, v)
-                Gc -= damping * np.outer(v, h)
-                if np.any(h) and np.any(v[nm:]):
-                    raise NotRealizableError(
-                        f"spring '{spring.name}': a viscous damper from ground to a massless node needs the "
-                        "ground velocity as input; model it as a four-pole spring")
-            if kind == "four-pole":
-                # dashpot elongation zeta: c zeta' = k2 (delta - zeta); force k2 (delta - zeta)
-                first.append(len(znames))
-                znames.append(f"{tag}.maxwell")
-                zE.append(np.array([model.c]))
-                zA.append(np.array([[-model.k2]]))
-                zBq.append(model.k2 * v[None, :])
-                zBg.append(model.k2 * h[None, :])
-                zF.append(model.k2 * v[:, None])
-            elif kind == "rational" and model.order:
-                Ak, bk, ck = model.realization()
-                base = len(znames)
-                k_ = 0
-                while k_ < len(bk):
-                    pair = k_ + 1 < len(bk) and Ak[k_, k_ + 1] != 0
-                    first.append(base + k_)
-                    if pair:
-                        second.append(base + k_ + 1)
-                        znames += [f"{tag}.pole{k_}.re", f"{tag}.pole{k_}.im"]
-                        k_ += 2
-                    else:
-                        znames.append(f"{tag}.pole{k_}")
-                        k_ += 1
-                zE.append(np.ones(len(bk)))
-                zA.append(Ak)
-                zBq.append(np.outer(bk, v))
-                zBg.append(np.outer(bk, h))
-                zF.append(-np.outer(v, ck))
-    nb = len(znames)
+@dataclass(frozen=True)
+class InternalBlock:
+    """The internal states ``z`` of one spring axis: ``E z' = A z + Bq q + Bg g``, the force ``F z`` on the DOFs.
+
+    Attributes
+    ----------
+    names : state names
+    E : (nz,) diagonal of the descriptor matrix
+    A : (nz, nz)
+    Bq, Bg : (nz, n) and (nz, 6), the coupling from the DOFs and the ground
+    F : (n, nz)
+    first, second : local indices of the states the fast frequency response eliminates in its
+        first stage (Maxwell states, real poles, the first of a complex pair) and second stage
+        (the second of a pair)
+    """
+
+    names: tuple
+    E: np.ndarray
+    A: np.ndarray
+    Bq: np.ndarray
+    Bg: np.ndarray
+    F: np.ndarray
+    first: tuple
+    second: tuple = ()
+
+
+@dataclass(frozen=True)
+class AxisBranch:
+    """How one spring axis is realized: its real stiffness ``k(s -> oo)`` (without the viscous
+    term) and viscous coefficient on the mechanical matrices, and its internal states (or None)."""
+
+    stiffness: float
+    damping: float
+    block: InternalBlock | None
+
+
+def _maxwell_block(tag: str, model: FourPole, row: AxisRows) -> InternalBlock:
+    """The dashpot elongation zeta of a four-pole spring: ``c zeta' = k2 (delta - zeta)``, force ``k2 (delta - zeta)``."""
+    k2 = model.k2
+    return InternalBlock((f"{tag}.maxwell",), np.array([model.c]), np.array([[-k2]]), k2 * row.v[None, :],
+                         k2 * row.h[None, :], k2 * row.v[:, None], (0,))
+
+
+def _rational_block(tag: str, model: RationalStiffness, row: AxisRows) -> InternalBlock:
+    """The pole states of a rational stiffness (a complex pair as its real and imaginary parts)."""
+    Ak, bk, ck = model.realization()
+    names, first, second = [], [], []
+    k = 0
+    while k < len(bk):
+        first.append(k)
+        if k + 1 < len(bk) and Ak[k, k + 1] != 0:
+            second.append(k + 1)
+            names += [f"{tag}.pole{k}.re", f"{tag}.pole{k}.im"]
+            k += 2
+        else:
+            names.append(f"{tag}.pole{k}")
+            k += 1
+    return InternalBlock(tuple(names), np.ones(len(bk)), Ak, np.outer(bk, row.v), np.outer(bk, row.h),
+                         -np.outer(row.v, ck), tuple(first), tuple(second))
+
+
+def _axis_branch(stack: Stack, row: AxisRows, nm: int) -> AxisBranch:
+    """Classify one spring axis (:func:`_classify`) and build its branch."""
+    kind, model = _classify(stack, row.spring, row.index, row.axis)
+    tag = f"{row.spring.name}.{'xyz'[row.index]}"
+    if kind == "constant":
+        k, block = model, None
+    elif kind == "four-pole":
+        k, block = model.k1 + model.k2, _maxwell_block(tag, model, row)
+    else:
+        k, block = model.d, (_rational_block(tag, model, row) if model.order else None)
+    damping = row.axis.damping + (model.e if kind == "rational" else 0.0)
+    if damping and np.any(row.h) and np.any(row.v[nm:]):
+        raise NotRealizableError(
+            f"spring '{row.spring.name}': a viscous damper from ground to a massless node needs the "
+            "ground velocity as input; model it as a four-pole spring")
+    return AxisBranch(k, damping, block)
+
+
+class _Mechanics(NamedTuple):
+    """The real mechanical matrices of a realization: ``K``, ``C`` and their ground columns ``G``, ``Gc``."""
+
+    K: np.ndarray
+    C: np.ndarray
+    G: np.ndarray
+    Gc: np.ndarray
+
+
+def _mechanics(asm: Assembly, branches) -> _Mechanics:
+    n = asm.n
+    K, G = axis_sum(asm.axes, [b.stiffness for b in branches], n)
+    C, Gc = axis_sum(asm.axes, [b.damping for b in branches], n)
+    return _Mechanics(K, C, G, Gc)
+
+
+class _Internal(NamedTuple):
+    """All internal states: the blocks of :class:`InternalBlock` stacked, ``first``/``second`` into ``z``."""
+
+    names: tuple
+    E: np.ndarray
+    A: np.ndarray
+    Bq: np.ndarray
+    Bg: np.ndarray
+    F: np.ndarray
+    first: tuple
+    second: tuple
+
+
+def _stack_internal(blocks, n: int) -> _Internal:
     from scipy.linalg import block_diag
-    Ez = np.concatenate(zE) if zE else np.zeros(0)
-    Az = block_diag(*zA) if zA else np.zeros((0, 0))
-    Bqz = np.vstack(zBq) if zBq else np.zeros((0, n))
-    Bgz = np.vstack(zBg) if zBg else np.zeros((0, 6))
-    Fz = np.hstack(zF) if zF else np.zeros((n, 0))
-    N = n + nm + nb
-    iq, iv, iz = slice(0, n), slice(n, n + nm), slice(n + nm, N)
+
+    blocks = [b for b in blocks if b is not None]
+    if not blocks:
+        return _Internal((), np.zeros(0), np.zeros((0, 0)), np.zeros((0, n)), np.zeros((0, 6)), np.zeros((n, 0)),
+                         (), ())
+    names, first, second = [], [], []
+    for b in blocks:
+        base = len(names)
+        first += [base + i for i in b.first]
+        second += [base + i for i in b.second]
+        names += b.names
+    return _Internal(tuple(names), np.concatenate([b.E for b in blocks]), block_diag(*[b.A for b in blocks]),
+                     np.vstack([b.Bq for b in blocks]), np.vstack([b.Bg for b in blocks]),
+                     np.hstack([b.F for b in blocks]), tuple(first), tuple(second))
+
+
+class _Layout(NamedTuple):
+    """The state vector ``(q, v, z)``: ``n`` DOFs, ``nm`` body velocities, ``nb`` internal states."""
+
+    n: int
+    nm: int
+    nb: int
+
+    @property
+    def N(self) -> int:
+        return self.n + self.nm + self.nb
+
+    @property
+    def iq(self) -> slice:
+        return slice(0, self.n)
+
+    @property
+    def iv(self) -> slice:
+        return slice(self.n, self.n + self.nm)
+
+    @property
+    def iz(self) -> slice:
+        return slice(self.n + self.nm, self.N)
+
+
+def _body_inverse_mass(M: np.ndarray, n_bodies: int) -> np.ndarray:
+    nm = 6 * n_bodies
+    Minv = np.zeros((nm, nm))
+    for i in range(n_bodies):
+        Minv[6 * i:6 * i + 6, 6 * i:6 * i + 6] = np.linalg.inv(M[6 * i:6 * i + 6, 6 * i:6 * i + 6])
+    return Minv
+
+
+def _state_matrices(M, mech: _Mechanics, z: _Internal, lay: _Layout, Minv):
+    """``E`` and ``A``: body kinematics, node balance, body dynamics, internal states."""
+    n, nm, N = lay.n, lay.nm, lay.N
+    iq, iv, iz = lay.iq, lay.iv, lay.iz
     E = np.zeros((N, N))
     A = np.zeros((N, N))
-    M = asm.M
-    Minv = np.zeros((nm, nm))
-    for i in range(len(stack.bodies)):
-        Minv[6 * i:6 * i + 6, 6 * i:6 * i + 6] = np.linalg.inv(M[6 * i:6 * i + 6, 6 * i:6 * i + 6])
     # body kinematics: q_b' = v_b - Minv C_b q + Minv Gc_b g
     E[:nm, :nm] = np.eye(nm)
-    A[:nm, iq] = -Minv @ C[:nm]
+    A[:nm, iq] = -Minv @ mech.C[:nm]
     A[:nm, iv] = np.eye(nm)
     # node balance: C_n q' = -K_n q + F_z z + G_n g
-    E[nm:n, iq] = C[nm:]
-    A[nm:n, iq] = -K[nm:]
-    A[nm:n, iz] = Fz[nm:]
+    E[nm:n, iq] = mech.C[nm:]
+    A[nm:n, iq] = -mech.K[nm:]
+    A[nm:n, iz] = z.F[nm:]
     # dynamics: M_b v_b' = -K_b q + V_b K2 zeta + G_b g + F_b u
     E[iv, iv] = M[:nm, :nm]
-    A[iv, iq] = -K[:nm]
-    A[iv, iz] = Fz[:nm]
+    A[iv, iq] = -mech.K[:nm]
+    A[iv, iz] = z.F[:nm]
     # internal states: E_z z' = A_z z + B_q q + B_g g
-    E[iz, iz] = np.diag(Ez)
-    A[iz, iq] = Bqz
-    A[iz, iz] = Az
-    # inputs
-    ne = len(stack.excitations)
-    B = np.zeros((N, ne))
-    Bg = np.zeros((n, ne))      # force per input on the DOFs (G or F)
-    Bgc = np.zeros((n, ne))     # ground-damper part
-    for col, e in enumerate(stack.excitations):
-        if isinstance(e, GroundMotion):
-            d = DOF_NAMES.index(e.dof)
-            Bg[:, col] = G[:, d]
-            Bgc[:, col] = Gc[:, d]
-            B[iz, col] = Bgz[:, d]
-        elif isinstance(e, PointLoad):
-            Bg[:, col] = asm.F[:, asm.exc_load[col]]
+    E[iz, iz] = np.diag(z.E)
+    A[iz, iq] = z.Bq
+    A[iz, iz] = z.A
+    return E, A
+
+
+class _Inputs(NamedTuple):
+    """``B`` and, per input, the force on the DOFs ``Bg`` (G or F) and its ground-damper part ``Bgc``."""
+
+    B: np.ndarray
+    Bg: np.ndarray
+    Bgc: np.ndarray
+
+
+def _inputs(asm: Assembly, mech: _Mechanics, z: _Internal, lay: _Layout, Minv) -> _Inputs:
+    n, nm, ne = lay.n, lay.nm, len(asm.exc_names)
+    B = np.zeros((lay.N, ne))
+    Bg = np.zeros((n, ne))
+    Bgc = np.zeros((n, ne))
+    for col in range(ne):
+        d, load = int(asm.exc_ground[col]), int(asm.exc_load[col])
+        if d >= 0:
+            Bg[:, col] = mech.G[:, d]
+            Bgc[:, col] = mech.Gc[:, d]
+            B[lay.iz, col] = z.Bg[:, d]
+        elif load >= 0:
+            Bg[:, col] = asm.F[:, load]
     B[:nm, :] = Minv @ Bgc[:nm]
     B[nm:n, :] = Bg[nm:]
-    B[iv, :] = Bg[:nm]
-    # outputs
-    ns = len(stack.sensors)
-    Cout = np.zeros((ns, N))
-    D = np.zeros((ns, ne))
+    B[lay.iv, :] = Bg[:nm]
+    return _Inputs(B, Bg, Bgc)
+
+
+def _acceleration_output(sensor, S, mech: _Mechanics, z: _Internal, u: _Inputs, lay: _Layout, Minv):
+    """The output row and feedthrough of an acceleration sensor (``S``: its body-DOF row)."""
+    nm, C, Gc = lay.nm, mech.C, mech.Gc
+    SM = S @ Minv
+    scale = np.abs(SM).max() * max(np.abs(C).max(), np.abs(Gc).max(), 1e-300)
+    if np.abs(SM @ Gc[:nm]).max(initial=0) > 1e-14 * scale or np.abs(SM @ C[:nm, nm:]).max(initial=0) > 1e-14 * scale:
+        raise NotRealizableError(
+            f"sensor '{sensor.name}': the acceleration of a body held by viscous dampers to ground or to a "
+            "massless node is improper per unit ground displacement; use displacement or velocity")
+    # a = v_b' - Minv C_bb q_b'  (no ground or node dampers on the sensed body)
+    Cbb = C[:nm, :nm]
+    row = np.zeros(lay.N)
+    row[lay.iq] = SM @ (-mech.K[:nm] + Cbb @ Minv @ C[:nm])
+    row[lay.iv] = -SM @ Cbb
+    row[lay.iz] = SM @ z.F[:nm]
+    return row, SM @ (u.Bg[:nm] - Cbb @ Minv @ u.Bgc[:nm])
+
+
+def _outputs(stack: Stack, asm: Assembly, mech: _Mechanics, z: _Internal, u: _Inputs, lay: _Layout, Minv):
+    """``C`` and ``D`` of the sensors: displacements, velocities (ground-damper feedthrough), accelerations."""
+    nm = lay.nm
+    Cout = np.zeros((len(stack.sensors), lay.N))
+    D = np.zeros((len(stack.sensors), u.B.shape[1]))
     for k, sensor in enumerate(stack.sensors):
         S = asm.S[k, :nm]
         power = int(asm.sensor_power[k])
         if power == 0:
             Cout[k, :nm] = S
-            continue
-        SM = S @ Minv
-        if power == 1:      # q_b' = v_b - Minv C_b q + Minv Gc_b g
-            Cout[k, iq] = -SM @ C[:nm]
-            Cout[k, iv] = S
-            D[k] = SM @ Bgc[:nm]
-            continue
-        scale = np.abs(SM).max() * max(np.abs(C).max(), np.abs(Gc).max(), 1e-300)
-        if np.abs(SM @ Gc[:nm]).max(initial=0) > 1e-14 * scale or np.abs(SM @ C[:nm, nm:]).max(initial=0) > 1e-14 * scale:
-            raise NotRealizableError(
-                f"sensor '{sensor.name}': the acceleration of a body held by viscous dampers to ground or to a "
-                "massless node is improper per unit ground displacement; use displacement or velocity")
-        # a = v_b' - Minv C_bb q_b'  (no ground or node dampers on the sensed body)
-        Cbb = C[:nm, :nm]
-        Cout[k, iq] = SM @ (-K[:nm] + Cbb @ Minv @ C[:nm])
-        Cout[k, iv] = -SM @ Cbb
-        Cout[k, iz] = SM @ Fz[:nm]
-        D[k] = SM @ (Bg[:nm] - Cbb @ Minv @ Bgc[:nm])
-    body_dofs = stack.dof_names
-    states = list(body_dofs) + [f"{b.name}.v{d}" for b in stack.bodies for d in DOF_NAMES] + znames
-    # fast frequency responses: eliminate the Maxwell states (from their own
-    # equations), then the velocities (from the kinematic equations, pivot -1),
-    # leaving the banded second-order system in the displacements
-    z1 = tuple(n + nm + i for i in first)
-    z2 = tuple(n + nm + i for i in second)
-    plan = ((z1, z1), (z2, z2), (tuple(range(nm)), tuple(range(n, n + nm))))
-    return DescriptorSystem(E, A, B, Cout, D, states, [e.name for e in stack.excitations],
-                            [s.name for s in stack.sensors], plan)
+        elif power == 1:      # q_b' = v_b - Minv C_b q + Minv Gc_b g
+            SM = S @ Minv
+            Cout[k, lay.iq] = -SM @ mech.C[:nm]
+            Cout[k, lay.iv] = S
+            D[k] = SM @ u.Bgc[:nm]
+        else:
+            Cout[k], D[k] = _acceleration_output(sensor, S, mech, z, u, lay, Minv)
+    return Cout, D
+
+
+def _plan(z: _Internal, lay: _Layout) -> tuple:
+    """The fast frequency response's elimination: the internal states (from their own equations), then
+    the velocities (from the kinematic equations, pivot -1), leaving the banded second-order system."""
+    base = lay.n + lay.nm
+    z1 = tuple(base + i for i in z.first)
+    z2 = tuple(base + i for i in z.second)
+    return (z1, z1), (z2, z2), (tuple(range(lay.nm)), tuple(range(lay.n, base)))
+
+
+def _realize_exact(stack: Stack) -> DescriptorSystem:
+    """The exact realization of a stack of constant, viscous, four-pole and rational springs."""
+    asm = assemble(stack)
+    lay0 = _Layout(stack.n_dofs, 6 * len(stack.bodies), 0)
+    branches = [_axis_branch(stack, row, lay0.nm) for row in asm.axes]
+    mech = _mechanics(asm, branches)
+    z = _stack_internal([b.block for b in branches], lay0.n)
+    lay = lay0._replace(nb=len(z.names))
+    Minv = _body_inverse_mass(asm.M, len(stack.bodies))
+    E, A = _state_matrices(asm.M, mech, z, lay, Minv)
+    u = _inputs(asm, mech, z, lay, Minv)
+    Cout, D = _outputs(stack, asm, mech, z, u, lay, Minv)
+    states = list(stack.dof_names) + [f"{b.name}.v{d}" for b in stack.bodies for d in DOF_NAMES] + list(z.names)
+    return DescriptorSystem(E, A, u.B, Cout, D, states, list(asm.exc_names), list(asm.sensor_names), _plan(z, lay))
 
 
 def state_space_frf(sys_: DescriptorSystem, f_hz, title: str = "", method: str = "auto"):
