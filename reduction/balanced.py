@@ -41,12 +41,14 @@ The state coordinates are scaled (LAPACK balancing) before the Gramians.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import partial
+from typing import NamedTuple
 
 import numpy as np
 import scipy.linalg
 
 from .descriptor import DescriptorSystem
-from .norms import _Modal, hinf_norm
+from .norms import ModalForm, hinf_norm
 
 
 class ReductionError(ValueError):
@@ -301,6 +303,96 @@ def error_system(full: DescriptorSystem, reduced: DescriptorSystem) -> Descripto
                             full.D - reduced.D, None, full.inputs, full.outputs)
 
 
+class _Prepared(NamedTuple):
+    """The proper part in scaled standard form, its eigen- and Schur decompositions."""
+
+    std: DescriptorSystem
+    poly: DescriptorSystem | None
+    gone: tuple
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    lam: np.ndarray
+    V: np.ndarray
+    Wm: np.ndarray | None
+    condV: float
+    modal: ModalForm | None     # of the full proper part, when the eigenvectors are well conditioned
+    T: np.ndarray
+    Zs: np.ndarray
+
+
+def _prepare(sys_: DescriptorSystem) -> _Prepared:
+    std, poly, gone = _proper(sys_)
+    A, B, C = _scaled(np.linalg.solve(std.E, std.A), np.linalg.solve(std.E, std.B), np.array(std.C))
+    D = np.array(std.D)
+    lam, V = np.linalg.eig(A)
+    _check_stable(lam)
+    condV = np.linalg.cond(V)
+    modal_ok = condV < 1e8
+    Wm = np.linalg.inv(V) if modal_ok else None
+    full_modal = ModalForm(parts=(lam, C @ V, Wm @ B, D)) if modal_ok else None
+    T, Zs = scipy.linalg.schur(A, output="real")
+    return _Prepared(std, poly, gone, A, B, C, D, lam, V, Wm, condV, full_modal, T, Zs)
+
+
+def _reduce(p: _Prepared, order, tol, norm, method: str, band):
+    """The reduced model by the Gramians of the variant that applies: ``(red, hsv, r, proj, variant)``."""
+    A, B, C, D = p.A, p.B, p.C, p.D
+    if band is None:
+        LP, LQ = _hammarling(p.T, p.Zs, B, "T"), _hammarling(p.T, p.Zs, C, "N")
+        return (*_project(A, B, C, D, LP, LQ, order, tol, norm, method, p.std), "square-root")
+    if p.modal is None:
+        raise ReductionError(f"frequency-limited truncation needs diagonalizable A (eigenvector condition {p.condV:.2g})")
+    bw = (2 * np.pi * band[0], 2 * np.pi * band[1])
+    # observability: the same integral for the dual system (A^T, C^T), eigenvectors W^T
+    LP, LQ = _band_factor(p.lam, p.V, p.Wm, B, bw), _band_factor(p.lam, p.Wm.T, p.V.T, C.T, bw)
+    red, hsv, r, proj = _project(A, B, C, D, LP, LQ, order, tol, norm, method, p.std)
+    if np.all(np.linalg.eigvals(red.A).real < 0):
+        return red, hsv, r, proj, "gawronski-juang"
+    LP, LQ = _band_factors_stable(A, p.T, p.Zs, p.lam, p.V, p.Wm, B, C, bw)
+    return (*_project(A, B, C, D, LP, LQ, order, tol, norm, method, p.std), "gugercin-antoulas")
+
+
+class _Errors(NamedTuple):
+    achieved: float
+    band_error: float
+    floor: float
+
+
+def _achieved(p: _Prepared, red: DescriptorSystem, hsv, r: int, proj, norm, band) -> _Errors:
+    """The achieved error ``||G - G_r||_inf`` (and over the band), and its round-off floor."""
+    lam_r, V_r = np.linalg.eig(red.A)
+    if not np.all(lam_r.real < 0):
+        raise ReductionError(f"the reduced model of order {r} is unstable (pole at "
+                             f"{lam_r[np.argmax(lam_r.real)]:.4g} rad/s)")
+    exact = partial(_error_response, p.std, red)
+    modal = None
+    if p.modal is not None and np.linalg.cond(V_r) < 1e8:
+        modal = p.modal.combined(ModalForm(parts=(lam_r, red.C @ V_r, np.linalg.solve(V_r, red.B), red.D)))
+    err_sys = error_system(p.std, red)
+    achieved, f_peak = hinf_norm(err_sys, modal=modal, exact=exact)
+    n, D = p.A.shape[0], p.D
+    g_low = norm if norm is not None else max(hsv[0] if len(hsv) else 0.0, np.linalg.norm(D, 2) if D.size else 0.0)
+    floor = _roundoff_floor(red, f_peak, *_projection_rounding(p.A, p.B, p.C, proj), n * _EPS * g_low)
+    band_err = hinf_norm(err_sys, modal=modal, exact=exact, band=band)[0] if band is not None else achieved
+    return _Errors(float(achieved), float(band_err), floor)
+
+
+def _error_response(full: DescriptorSystem, reduced: DescriptorSystem, f_hz):
+    """``G(f) - G_r(f)``, each by its own exact solve."""
+    return full.freqresp(f_hz) - reduced.freqresp(f_hz)
+
+
+def _with_polynomial(red: DescriptorSystem, poly: DescriptorSystem | None) -> DescriptorSystem:
+    """The reduced proper part and the polynomial part, kept exactly, as one system."""
+    if poly is None:
+        return red
+    return DescriptorSystem(scipy.linalg.block_diag(red.E, poly.E), scipy.linalg.block_diag(red.A, poly.A),
+                            np.vstack([red.B, poly.B]), np.hstack([red.C, poly.C]), red.D,
+                            list(red.states) + list(poly.states), red.inputs, red.outputs)
+
+
 def balanced_truncation(sys_: DescriptorSystem, order: int | None = None, tol: float | None = None,
                         method: str = "truncate", band=None) -> ReductionResult:
     """Reduce ``sys_`` by square-root balanced truncation.
@@ -327,64 +419,23 @@ def balanced_truncation(sys_: DescriptorSystem, order: int | None = None, tol: f
         band = (float(band[0]), float(band[1]))
         if not 0 < band[0] < band[1] < np.inf:
             raise ValueError(f"band must be 0 < fmin < fmax, got {band}")
-    std, poly, gone = _proper(sys_)
-    A, B, C = _scaled(np.linalg.solve(std.E, std.A), np.linalg.solve(std.E, std.B), np.array(std.C))
-    D = np.array(std.D)
-    lam, V = np.linalg.eig(A)
-    _check_stable(lam)
-    condV = np.linalg.cond(V)
-    modal_ok = condV < 1e8
-    Wm = np.linalg.inv(V) if modal_ok else None
-    full_modal = _Modal(parts=(lam, C @ V, Wm @ B, D)) if modal_ok else None
-    T, Zs = scipy.linalg.schur(A, output="real")
+    p = _prepare(sys_)
     if order is None and tol is None:
         raise ValueError("give an order or a tolerance")
-    norm = hinf_norm(std, modal=full_modal, band=band)[0] if order is None else None
-    variant = "square-root"
-    if band is None:
-        LP, LQ = _hammarling(T, Zs, B, "T"), _hammarling(T, Zs, C, "N")
-        red, hsv, r, proj = _project(A, B, C, D, LP, LQ, order, tol, norm, method, std)
-    else:
-        if not modal_ok:
-            raise ReductionError(f"frequency-limited truncation needs diagonalizable A (eigenvector condition {condV:.2g})")
-        bw = (2 * np.pi * band[0], 2 * np.pi * band[1])
-        # observability: the same integral for the dual system (A^T, C^T), eigenvectors W^T
-        LP, LQ = _band_factor(lam, V, Wm, B, bw), _band_factor(lam, Wm.T, V.T, C.T, bw)
-        red, hsv, r, proj = _project(A, B, C, D, LP, LQ, order, tol, norm, method, std)
-        variant = "gawronski-juang"
-        if not np.all(np.linalg.eigvals(red.A).real < 0):
-            LP, LQ = _band_factors_stable(A, T, Zs, lam, V, Wm, B, C, bw)
-            red, hsv, r, proj = _project(A, B, C, D, LP, LQ, order, tol, norm, method, std)
-            variant = "gugercin-antoulas"
-    lam_r, V_r = np.linalg.eig(red.A)
-    if not np.all(lam_r.real < 0):
-        raise ReductionError(f"the reduced model of order {r} is unstable (pole at "
-                             f"{lam_r[np.argmax(lam_r.real)]:.4g} rad/s)")
+    norm = hinf_norm(p.std, modal=p.modal, band=band)[0] if order is None else None
+    red, hsv, r, proj, variant = _reduce(p, order, tol, norm, method, band)
+    err = _achieved(p, red, hsv, r, proj, norm, band)
     bound = float(2 * hsv[r:].sum())
-    exact = lambda f: std.freqresp(f) - red.freqresp(f)  # noqa: E731
-    modal = None
-    if modal_ok and np.linalg.cond(V_r) < 1e8:
-        modal = full_modal.combined(_Modal(parts=(lam_r, red.C @ V_r, np.linalg.solve(V_r, red.B), red.D)))
-    err_sys = error_system(std, red)
-    achieved, f_peak = hinf_norm(err_sys, modal=modal, exact=exact)
-    n = A.shape[0]
-    g_low = norm if norm is not None else max(hsv[0] if len(hsv) else 0.0, np.linalg.norm(D, 2) if D.size else 0.0)
-    floor = _roundoff_floor(red, f_peak, *_projection_rounding(A, B, C, proj), n * _EPS * g_low)
-    band_err = hinf_norm(err_sys, modal=modal, exact=exact, band=band)[0] if band is not None else achieved
-    if poly is not None:        # the polynomial part is kept exactly
-        red = DescriptorSystem(scipy.linalg.block_diag(red.E, poly.E), scipy.linalg.block_diag(red.A, poly.A),
-                               np.vstack([red.B, poly.B]), np.hstack([red.C, poly.C]), red.D,
-                               list(red.states) + list(poly.states), red.inputs, red.outputs)
     unc = float("nan")                  # not computed for a band: no claim to qualify
     if band is None:
-        unc = float(2 * np.abs(_hsv_perturbed(A, B, C)[r:] - hsv[r:]).sum())
-        reason = _bound_reason(bound, float(achieved), floor, unc)
+        unc = float(2 * np.abs(_hsv_perturbed(p.A, p.B, p.C)[r:] - hsv[r:]).sum())
+        reason = _bound_reason(bound, err.achieved, err.floor, unc)
     else:
         reason = ("frequency-limited truncation: 2 x the discarded band Hankel singular values "
                   "is not a bound on the error")
-    return ReductionResult(red, hsv, r, sys_.order, bound, float(achieved), method, gone, band,
-                           float(band_err), not reason, 0 if poly is None else poly.order, variant,
-                           reason, floor, unc)
+    return ReductionResult(_with_polynomial(red, p.poly), hsv, r, sys_.order, bound, err.achieved, method, p.gone,
+                           band, err.band_error, not reason, 0 if p.poly is None else p.poly.order, variant,
+                           reason, err.floor, unc)
 
 
 _EPS = np.finfo(float).eps

@@ -23,9 +23,23 @@ from scipy.optimize import minimize_scalar
 from .descriptor import DescriptorSystem
 
 
-class _Modal:
+class ModalForm:
     """``G(i w)`` from one eigendecomposition of ``E^-1 A``: cheap at many frequencies.
-    Used to locate peaks; values are then taken from the exact solve."""
+    Used to locate peaks; values are then taken from the exact solve.
+
+    Parameters
+    ----------
+    sys_ : DescriptorSystem, optional
+        A system with invertible ``E``, decomposed here.
+    parts : (lam, CV, WB, D), optional
+        Or the form given: ``G(s) = CV diag(1 / (s - lam)) WB + D``.
+
+    Attributes
+    ----------
+    lam, CV, WB, D : the modal parts (``CV``, ``WB``, ``D`` only when ``ok``)
+    ok : bool
+        Whether the eigenvectors are well conditioned (condition below 1e8), so the form can be used.
+    """
 
     def __init__(self, sys_=None, *, parts=None):
         if parts is not None:                       # (lam, CV, WB, D) given
@@ -41,12 +55,13 @@ class _Modal:
             self.WB = np.linalg.solve(V, np.linalg.solve(sys_.E, sys_.B))
             self.D = sys_.D
 
-    def combined(self, other: "_Modal", sign: float = -1.0) -> "_Modal":
+    def combined(self, other: "ModalForm", sign: float = -1.0) -> "ModalForm":
         """The modal form of ``self + sign * other`` (e.g. an error system ``G - G_r``)."""
-        return _Modal(parts=(np.concatenate([self.lam, other.lam]), np.hstack([self.CV, sign * other.CV]),
-                             np.vstack([self.WB, other.WB]), self.D + sign * other.D))
+        return ModalForm(parts=(np.concatenate([self.lam, other.lam]), np.hstack([self.CV, sign * other.CV]),
+                                np.vstack([self.WB, other.WB]), self.D + sign * other.D))
 
     def smax(self, w):
+        """``sigma_max(G(i w))`` at angular frequencies ``w`` (rad/s)."""
         w = np.atleast_1d(np.asarray(w, float))
         H = np.einsum("pk,fk,km->fpm", self.CV, 1.0 / (1j * w[:, None] - self.lam[None, :]), self.WB) + self.D
         return np.linalg.svd(H, compute_uv=False)[:, 0]
@@ -65,7 +80,7 @@ def hinf_norm(sys_: DescriptorSystem, *, candidates: int = 6, rtol: float = 1e-1
     band : (fmin, fmax), optional
         Take the supremum over this band (Hz) only.
     modal, exact : optional
-        A precomputed modal form (``_Modal``) and an exact evaluator ``f_hz -> G`` (used by
+        A precomputed modal form (:class:`ModalForm`) and an exact evaluator ``f_hz -> G`` (used by
         balanced truncation for its error system, whose parts are already known).
     grid : array_like, optional
         Frequencies (Hz) to locate the peaks on, instead of a grid built from the poles.
@@ -109,7 +124,7 @@ class _Evaluators(NamedTuple):
 
 def _evaluators(sys_, modal, exact) -> _Evaluators:
     if modal is None:
-        modal = _Modal(sys_) if sys_.e_invertible and sys_.order else None
+        modal = ModalForm(sys_) if sys_.e_invertible and sys_.order else None
     exact = sys_.freqresp if exact is None else exact
     use_modal = modal is not None and modal.ok
     ev = _Evaluators(modal, use_modal, exact, None)

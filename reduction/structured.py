@@ -24,6 +24,7 @@ round-off (with iterative refinement on the reduced system).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 from scipy import sparse
@@ -56,93 +57,80 @@ def _merge(terms):
     return list(out.values())
 
 
-def structured_solve(E, A, B, s, plan, *, labels=None):
-    """``(sE - A)^-1 B`` at every ``s`` by eliminating the stages of ``plan``.
+def _stage_indices(row_index, col_index, stage_rows, stage_cols):
+    """The local positions ``(R, J)`` of a stage's rows and states among those left."""
+    stage_rows, stage_cols = np.asarray(stage_rows, dtype=int), np.asarray(stage_cols, dtype=int)
+    pos_r = {g: k for k, g in enumerate(row_index)}
+    pos_c = {g: k for k, g in enumerate(col_index)}
+    try:
+        R = np.array([pos_r[g] for g in stage_rows], dtype=int)
+        J = np.array([pos_c[g] for g in stage_cols], dtype=int)
+    except KeyError:
+        raise ValueError("elimination plan: a stage names a row or state that is not there") from None
+    if len(R) != len(J) or len(set(R)) != len(R) or len(set(J)) != len(J):
+        raise ValueError("elimination plan: a stage needs as many distinct rows as states")
+    return R, J
 
-    Parameters
-    ----------
-    E, A, B : arrays
-    s : (nf,) complex
-    plan : sequence of (rows, states) pairs of index sequences
-        Stage by stage, the states to eliminate and the equations (rows) that
-        give them: ``Z[rows, states]`` must be diagonal (row ``rows[k]`` pivots on
-        state ``states[k]``) once the earlier stages are gone, with a pivot that
-        does not vanish on the frequency grid.
 
-    Returns
-    -------
-    (nf, n, m) complex array
-    """
-    s = np.asarray(s, dtype=complex)
-    nf = len(s)
-    n = E.shape[0]
-    terms = _merge([(sparse.csr_matrix(E), s.copy()), (sparse.csr_matrix(A), -np.ones(nf, dtype=complex))])
-    rhs = [(np.asarray(B, dtype=float), np.ones(nf, dtype=complex))]
-    row_index = np.arange(n)
-    col_index = np.arange(n)
-    stages: list[_Stage] = []
-    for stage_rows, stage_cols in plan:
-        stage_rows, stage_cols = np.asarray(stage_rows, dtype=int), np.asarray(stage_cols, dtype=int)
-        pos_r = {g: k for k, g in enumerate(row_index)}
-        pos_c = {g: k for k, g in enumerate(col_index)}
-        try:
-            R = np.array([pos_r[g] for g in stage_rows], dtype=int)
-            J = np.array([pos_c[g] for g in stage_cols], dtype=int)
-        except KeyError:
-            raise ValueError("elimination plan: a stage names a row or state that is not there") from None
-        if len(R) != len(J) or len(set(R)) != len(R) or len(set(J)) != len(J):
-            raise ValueError("elimination plan: a stage needs as many distinct rows as states")
-        piv = []
-        for M, _ in terms:
-            sub = M[R][:, J].toarray()
-            dg = np.diag(sub).copy()
-            np.fill_diagonal(sub, 0.0)
-            if np.any(sub):
-                raise ValueError("elimination plan: a stage's pivots are coupled to each other")
-            piv.append(dg)
-        diag = np.array(piv)                                            # (T, |J|)
-        coef = np.array([c for _, c in terms])                          # (T, nf)
-        d = diag.T @ coef                                               # (|J|, nf)
-        if not np.all(np.abs(d) > 0):
-            raise np.linalg.LinAlgError("elimination plan: a pivot vanishes on the frequency grid")
-        kr = np.setdiff1d(np.arange(len(row_index)), R)
-        kc = np.setdiff1d(np.arange(len(col_index)), J)
-        keys: dict = {}
-        for k in range(len(J)):
-            keys.setdefault(diag[:, k].tobytes(), []).append(k)
-        ZrJ = [(M[kr][:, J], c) for M, c in terms]
-        ZJr = [(M[R][:, kc], c) for M, c in terms]
-        new = [(M[kr][:, kc], c) for M, c in terms]
-        new_rhs = [(Rm[kr], c) for Rm, c in rhs]
-        for group in keys.values():
-            g = np.asarray(group)
-            inv_d = 1.0 / d[g[0]]
-            for Mt, ct in ZrJ:
-                Mt_g = Mt[:, g]
-                if Mt_g.nnz == 0:
-                    continue
-                for Mu, cu in ZJr:
-                    prod = (Mt_g @ Mu[g]).tocsr()
-                    if prod.nnz:
-                        new.append((-prod, ct * cu * inv_d))
-                for Rm, cr in rhs:
-                    prod = Mt_g @ Rm[R[g]]
-                    if np.any(prod):
-                        new_rhs.append((-np.asarray(prod), ct * cr * inv_d))
-        stages.append(_Stage(R, J, kr, kc, d, ZJr, [(Rm[R], c) for Rm, c in rhs]))
-        terms = _merge(new)
-        rhs = _merge_dense(new_rhs)
-        row_index, col_index = row_index[kr], col_index[kc]
-    mats = [M.toarray() for M, _ in terms]
-    coeffs = np.array([c for _, c in terms])
+def _stage_pivots(terms, R, J):
+    """Each term's diagonal on ``Z[R, J]`` (T, |J|) and the pivots ``d`` (|J|, nf)."""
+    piv = []
+    for M, _ in terms:
+        sub = M[R][:, J].toarray()
+        dg = np.diag(sub).copy()
+        np.fill_diagonal(sub, 0.0)
+        if np.any(sub):
+            raise ValueError("elimination plan: a stage's pivots are coupled to each other")
+        piv.append(dg)
+    diag = np.array(piv)                                            # (T, |J|)
+    coef = np.array([c for _, c in terms])                          # (T, nf)
+    d = diag.T @ coef                                               # (|J|, nf)
+    if not np.all(np.abs(d) > 0):
+        raise np.linalg.LinAlgError("elimination plan: a pivot vanishes on the frequency grid")
+    return diag, d
 
-    def rhs_chunk(a, b):
-        out = np.zeros((b - a, len(row_index), B.shape[1]), dtype=complex)
-        for R, c in rhs:
-            out += c[a:b, None, None] * R
-        return out
 
-    X = solve_sum(mats, coeffs, rhs_chunk, labels=labels)           # (nf, kept, m)
+def _eliminate(terms, rhs, R, J, n_rows: int, n_cols: int):
+    """Eliminate one stage by its Schur complement: ``(stage, terms, rhs)`` of what is left."""
+    diag, d = _stage_pivots(terms, R, J)
+    kr = np.setdiff1d(np.arange(n_rows), R)
+    kc = np.setdiff1d(np.arange(n_cols), J)
+    keys: dict = {}
+    for k in range(len(J)):
+        keys.setdefault(diag[:, k].tobytes(), []).append(k)
+    ZrJ = [(M[kr][:, J], c) for M, c in terms]
+    ZJr = [(M[R][:, kc], c) for M, c in terms]
+    new = [(M[kr][:, kc], c) for M, c in terms]
+    new_rhs = [(Rm[kr], c) for Rm, c in rhs]
+    for group in keys.values():
+        g = np.asarray(group)
+        inv_d = 1.0 / d[g[0]]
+        for Mt, ct in ZrJ:
+            Mt_g = Mt[:, g]
+            if Mt_g.nnz == 0:
+                continue
+            for Mu, cu in ZJr:
+                prod = (Mt_g @ Mu[g]).tocsr()
+                if prod.nnz:
+                    new.append((-prod, ct * cu * inv_d))
+            for Rm, cr in rhs:
+                prod = Mt_g @ Rm[R[g]]
+                if np.any(prod):
+                    new_rhs.append((-np.asarray(prod), ct * cr * inv_d))
+    stage = _Stage(R, J, kr, kc, d, ZJr, [(Rm[R], c) for Rm, c in rhs])
+    return stage, _merge(new), _merge_dense(new_rhs)
+
+
+def _rhs_sum(rhs, n_rows: int, m: int, a: int, b: int):
+    """The right-hand side ``sum_t c_t R_t`` at frequencies ``a:b``, shape (b - a, n_rows, m)."""
+    out = np.zeros((b - a, n_rows, m), dtype=complex)
+    for R, c in rhs:
+        out += c[a:b, None, None] * R
+    return out
+
+
+def _back_substitute(X, stages, nf: int):
+    """Recover the eliminated states stage by stage, the last first."""
     for st in reversed(stages):
         m = X.shape[2]
         full = np.empty((nf, len(st.cols) + len(st.keep_cols), m), dtype=complex)
@@ -157,6 +145,44 @@ def structured_solve(E, A, B, s, plan, *, labels=None):
         full[:, st.cols] = (acc / st.d[:, :, None]).transpose(1, 0, 2)
         X = full
     return X
+
+
+def structured_solve(E, A, B, s, plan, *, labels=None):
+    """``(sE - A)^-1 B`` at every ``s`` by eliminating the stages of ``plan``.
+
+    Parameters
+    ----------
+    E, A, B : arrays
+    s : (nf,) complex
+    plan : sequence of (rows, states) pairs of index sequences
+        Stage by stage, the states to eliminate and the equations (rows) that
+        give them: ``Z[rows, states]`` must be diagonal (row ``rows[k]`` pivots on
+        state ``states[k]``) once the earlier stages are gone, with a pivot that
+        does not vanish on the frequency grid.
+    labels : optional
+        (nf,) names of the frequency points in the error messages of :func:`reduction.linsolve.solve_sum`.
+
+    Returns
+    -------
+    (nf, n, m) complex array
+    """
+    s = np.asarray(s, dtype=complex)
+    nf = len(s)
+    n = E.shape[0]
+    terms = _merge([(sparse.csr_matrix(E), s.copy()), (sparse.csr_matrix(A), -np.ones(nf, dtype=complex))])
+    rhs = [(np.asarray(B, dtype=float), np.ones(nf, dtype=complex))]
+    row_index = np.arange(n)
+    col_index = np.arange(n)
+    stages: list[_Stage] = []
+    for stage_rows, stage_cols in plan:
+        R, J = _stage_indices(row_index, col_index, stage_rows, stage_cols)
+        stage, terms, rhs = _eliminate(terms, rhs, R, J, len(row_index), len(col_index))
+        stages.append(stage)
+        row_index, col_index = row_index[stage.keep_rows], col_index[stage.keep_cols]
+    mats = [M.toarray() for M, _ in terms]
+    coeffs = np.array([c for _, c in terms])
+    X = solve_sum(mats, coeffs, partial(_rhs_sum, rhs, len(row_index), B.shape[1]), labels=labels)
+    return _back_substitute(X, stages, nf)
 
 
 def _merge_dense(terms):
