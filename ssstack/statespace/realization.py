@@ -45,7 +45,7 @@ from ..frequency.assembly import Assembly, AxisRows, assemble, axis_sum
 from ..model.errors import StackError
 from ..model.geometry import DOF_NAMES
 from ..model.stack import Stack
-from .check import EXACT_TOLERANCE, check_grid, default_tolerance, verify  # re-exported: the check's public names
+from .check import EXACT_TOLERANCE, check_grid, default_tolerance, verify  # noqa: F401 (re-exported)
 
 
 class NotRealizableError(StackError):
@@ -153,7 +153,8 @@ def realize_with_fits(stack: Stack, *, fit: bool = True, check: bool = True, ban
 
 @dataclass(frozen=True)
 class InternalBlock:
-    """The internal states ``z`` of one spring axis: ``E z' = A z + Bq q + Bg g``, the force ``F z`` on the DOFs.
+    """The internal states ``z`` of one spring axis (or of all, stacked): ``E z' = A z + Bq q + Bg g``,
+    the force ``F z`` on the DOFs.
 
     Attributes
     ----------
@@ -246,25 +247,12 @@ def _mechanics(asm: Assembly, branches) -> _Mechanics:
     return _Mechanics(K, C, G, Gc)
 
 
-class _Internal(NamedTuple):
-    """All internal states: the blocks of :class:`InternalBlock` stacked, ``first``/``second`` into ``z``."""
-
-    names: tuple
-    E: np.ndarray
-    A: np.ndarray
-    Bq: np.ndarray
-    Bg: np.ndarray
-    F: np.ndarray
-    first: tuple
-    second: tuple
-
-
-def _stack_internal(blocks, n: int) -> _Internal:
+def _stack_internal(blocks, n: int) -> InternalBlock:
     from scipy.linalg import block_diag
 
     blocks = [b for b in blocks if b is not None]
     if not blocks:
-        return _Internal((), np.zeros(0), np.zeros((0, 0)), np.zeros((0, n)), np.zeros((0, 6)), np.zeros((n, 0)),
+        return InternalBlock((), np.zeros(0), np.zeros((0, 0)), np.zeros((0, n)), np.zeros((0, 6)), np.zeros((n, 0)),
                          (), ())
     names, first, second = [], [], []
     for b in blocks:
@@ -272,7 +260,7 @@ def _stack_internal(blocks, n: int) -> _Internal:
         first += [base + i for i in b.first]
         second += [base + i for i in b.second]
         names += b.names
-    return _Internal(tuple(names), np.concatenate([b.E for b in blocks]), block_diag(*[b.A for b in blocks]),
+    return InternalBlock(tuple(names), np.concatenate([b.E for b in blocks]), block_diag(*[b.A for b in blocks]),
                      np.vstack([b.Bq for b in blocks]), np.vstack([b.Bg for b in blocks]),
                      np.hstack([b.F for b in blocks]), tuple(first), tuple(second))
 
@@ -309,7 +297,7 @@ def _body_inverse_mass(M: np.ndarray, n_bodies: int) -> np.ndarray:
     return Minv
 
 
-def _state_matrices(M, mech: _Mechanics, z: _Internal, lay: _Layout, Minv):
+def _state_matrices(M, mech: _Mechanics, z: InternalBlock, lay: _Layout, Minv):
     """``E`` and ``A``: body kinematics, node balance, body dynamics, internal states."""
     n, nm, N = lay.n, lay.nm, lay.N
     iq, iv, iz = lay.iq, lay.iv, lay.iz
@@ -342,7 +330,7 @@ class _Inputs(NamedTuple):
     Bgc: np.ndarray
 
 
-def _inputs(asm: Assembly, mech: _Mechanics, z: _Internal, lay: _Layout, Minv) -> _Inputs:
+def _inputs(asm: Assembly, mech: _Mechanics, z: InternalBlock, lay: _Layout, Minv) -> _Inputs:
     n, nm, ne = lay.n, lay.nm, len(asm.exc_names)
     B = np.zeros((lay.N, ne))
     Bg = np.zeros((n, ne))
@@ -361,7 +349,7 @@ def _inputs(asm: Assembly, mech: _Mechanics, z: _Internal, lay: _Layout, Minv) -
     return _Inputs(B, Bg, Bgc)
 
 
-def _acceleration_output(sensor, S, mech: _Mechanics, z: _Internal, u: _Inputs, lay: _Layout, Minv):
+def _acceleration_output(sensor, S, mech: _Mechanics, z: InternalBlock, u: _Inputs, lay: _Layout, Minv):
     """The output row and feedthrough of an acceleration sensor (``S``: its body-DOF row)."""
     nm, C, Gc = lay.nm, mech.C, mech.Gc
     SM = S @ Minv
@@ -379,7 +367,7 @@ def _acceleration_output(sensor, S, mech: _Mechanics, z: _Internal, u: _Inputs, 
     return row, SM @ (u.Bg[:nm] - Cbb @ Minv @ u.Bgc[:nm])
 
 
-def _outputs(stack: Stack, asm: Assembly, mech: _Mechanics, z: _Internal, u: _Inputs, lay: _Layout, Minv):
+def _outputs(stack: Stack, asm: Assembly, mech: _Mechanics, z: InternalBlock, u: _Inputs, lay: _Layout, Minv):
     """``C`` and ``D`` of the sensors: displacements, velocities (ground-damper feedthrough), accelerations."""
     nm = lay.nm
     Cout = np.zeros((len(stack.sensors), lay.N))
@@ -399,7 +387,7 @@ def _outputs(stack: Stack, asm: Assembly, mech: _Mechanics, z: _Internal, u: _In
     return Cout, D
 
 
-def _plan(z: _Internal, lay: _Layout) -> tuple:
+def _plan(z: InternalBlock, lay: _Layout) -> tuple:
     """The fast frequency response's elimination: the internal states (from their own equations), then
     the velocities (from the kinematic equations, pivot -1), leaving the banded second-order system."""
     base = lay.n + lay.nm
