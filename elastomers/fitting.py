@@ -116,6 +116,18 @@ def max_fit_order(n_freq: int) -> int:
     return max(n_freq - 1, 0)
 
 
+def in_band(f_hz, values, fmin=None, fmax=None):
+    """The frequencies ``f_hz`` (Hz) and complex ``values`` within ``[fmin, fmax]`` (either open)."""
+    f = np.asarray(f_hz, float)
+    v = np.asarray(values, complex)
+    sel = np.ones(len(f), bool)
+    if fmin is not None:
+        sel &= f >= fmin
+    if fmax is not None:
+        sel &= f <= fmax
+    return f[sel], v[sel]
+
+
 def fit_stiffness(f_hz, K, *, order: int | None = None, tol: float | None = None, method: str = "vf",
                   trust: str = "both", fmin: float | None = None, fmax: float | None = None,
                   max_order: int = 12) -> FitResult:
@@ -140,14 +152,7 @@ def fit_stiffness(f_hz, K, *, order: int | None = None, tol: float | None = None
     fmin, fmax : float, optional
         Fit band.
     """
-    f = np.asarray(f_hz, float)
-    K = np.asarray(K, complex)
-    sel = np.ones(len(f), bool)
-    if fmin is not None:
-        sel &= f >= fmin
-    if fmax is not None:
-        sel &= f <= fmax
-    f, K = f[sel], K[sel]
+    f, K = in_band(f_hz, K, fmin, fmax)
     if len(f) < 2:
         raise ValueError("need at least two frequency points in the fit band")
     if trust not in TRUST_WEIGHTS:

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
+from .fitting import in_band
 from .maxwell import maxwell_fit
 from .models import FourPole
 
@@ -32,16 +33,10 @@ class FourPoleFit:
 
 
 def _band(f, T, fmin, fmax):
-    f = np.asarray(f, float)
-    T = np.asarray(T, complex)
-    sel = np.ones(len(f), bool)
-    if fmin is not None:
-        sel &= f >= fmin
-    if fmax is not None:
-        sel &= f <= fmax
-    if sel.sum() < 4:
+    f, T = in_band(f, T, fmin, fmax)
+    if len(f) < 4:
         raise ValueError("need at least 4 points in the fit band")
-    return f[sel], T[sel]
+    return f, T
 
 
 def fit_four_pole(f_hz, T, mass: float, *, fmin=None, fmax=None, guess=None) -> FourPoleFit:
