@@ -149,6 +149,7 @@ def test_realized_mit_stack_matches_within_the_fit_error_per_stage():
         assert np.max(np.abs(H[:, o, i] - R.tf(name)) / np.abs(R.tf(name))) <= 4 * 1.1 * err_fit
     # the fits are judged where they matter (issue #16): at the modes, and by the realization's
     # own check against the direct solve of the table stack (relative to each TF's peak)
+    assert err_fit < 0.1
     ver = realize(st).verification
     assert ver.ok and ver.max_error < 0.05
     assert all(ft.modal_storage_error < 0.08 and ft.modal_loss_error < 0.08 for ft in fits)

@@ -423,7 +423,37 @@ def fit_springs(stack: Stack, *, order: int | None = None, tol: float | None = N
     return replace(stack, springs=tuple(springs)), fits
 
 
+def _table_fit(axis: Axis, sb: StackBand, *, tol, method, max_order) -> SpringFit:
+    """A table (data, not a law) fitted as measured data are: the lowest order reaching
+    ``tol`` (5 % by default) relative to ``|K|`` over the table's own range — from its last row
+    down to two decades below its first non-zero row (where it interpolates to the 0 Hz row),
+    or the stack's band where that reaches lower — at the rows and 80 log-spaced points; its
+    errors at the stack's modal frequencies are reported beside."""
+    m = axis.stiffness
+    rows = np.asarray(m.freq_hz, float)
+    lo = min(sb.fmin_hz, float(rows[rows > 0][0]) / 100)
+    hi = float(rows[-1]) if rows[-1] > lo else sb.fmax_hz
+    f = np.concatenate([rows[(rows >= lo) & (rows <= hi)], np.geomspace(lo, hi, 80), [0.0] if rows[0] == 0 else []])
+    f = np.unique(f)
+    K = m.at(f) * (1 + 1j * axis.loss_factor)
+    res = fit_stiffness(f, K, tol=BAND_TARGET if tol is None else float(tol), method=method, max_order=max_order)
+    fm = np.asarray([x for x in sb.modal_hz if lo <= x <= hi], float)
+    Km, Kf = m.at(fm) * (1 + 1j * axis.loss_factor), res.model.at(fm)
+    storage = float(np.max(np.abs(Kf.real - Km.real) / np.abs(Km.real), initial=0.0))
+    loss = float(np.max(np.abs(Kf.imag - Km.imag) / np.maximum(np.abs(Km.imag), 1e-300), initial=0.0))
+    dc, ref = float(np.real(res.model.at(np.zeros(1))[0])), float(K[0].real)
+    target = BAND_TARGET if tol is None else float(tol)
+    met = res.max_rel_error <= target and res.passive and res.stable
+    notes = () if met else (f"max error {res.max_rel_error:.1%} over the table's range {lo:.3g}-{hi:.3g} Hz "
+                            f"(target {target:.0%})",)
+    what = f"table ({len(m.freq_hz)} rows)" + (f" x (1 + {axis.loss_factor:g} i)" if axis.loss_factor else "")
+    return SpringFit((), what, res, storage, loss, target, bool(met), dc, ref, abs(dc - ref) / abs(ref),
+                     float("nan"), 0.0, (lo, hi), notes)
+
+
 def _spring_fit(axis: Axis, sb: StackBand, *, order, tol, method, max_order) -> SpringFit:
+    if isinstance(axis.stiffness, FrequencyTable) and not order:
+        return _table_fit(axis, sb, tol=tol, method=method, max_order=max_order)
     f, K, w, what = _target(axis, sb)
     flat = isinstance(axis.stiffness, Constant)
     j, target, dc_tol, Km = _fit_one(f, K, w, sb, order=order, tol=tol, method=method, max_order=max_order,
