@@ -227,6 +227,11 @@ def compare_direct(stack):
     Hd = frequency_response(stack, f).values
     Hs = sys_.freqresp(f)
     tol, what = allowed_vs_direct(stack, sys_)
+    v = getattr(sys_, "verification", None)
+    if v is not None and not is_exact(stack):
+        # a fitted realization claims its error over its check band only (the fits' band)
+        inside = (f >= v.fmin_hz) & (f <= v.fmax_hz)
+        f, Hd, Hs = f[inside], Hd[inside], Hs[inside]
     err = tf_errors(Hs, Hd, stack, f)
     note(f"{what}: worst {worst(err, sys_)} (allowed {tol:.3g})")
     assert err.max() <= tol, f"{what} realization vs direct solve: {worst(err, sys_)} > {tol:.3g}"

@@ -47,12 +47,17 @@ GRID_MAX_MODES = 25
 GRID_PER_MODE = 8
 
 
-def check_grid(band) -> np.ndarray:
+#: realizations up to this order add their poles' frequencies to the check grid (one
+#: eigenvalue problem; the realization's own peaks are where a fit's error shows most)
+GRID_POLES_MAX_ORDER = 800
+
+
+def check_grid(band, extra=()) -> np.ndarray:
     """Frequencies to check a realization at: ``GRID_LOG_POINTS`` log-spaced over the band
     and, around each of up to ``GRID_MAX_MODES`` modes (the lightest damped first),
     ``GRID_PER_MODE`` points within 3 half-power bandwidths ``2 zeta f`` (0.1 % of f for an
     undamped mode; the modal frequency itself is left out, where an undamped direct solve
-    is singular)."""
+    is singular), and the frequencies ``extra`` (e.g. the realization's poles) in the band."""
     lo, hi = band.fmin_hz, band.fmax_hz
     f = [np.geomspace(lo, hi, GRID_LOG_POINTS)]
     modes = sorted(zip(band.damping, band.modal_hz))[:GRID_MAX_MODES]
@@ -60,6 +65,7 @@ def check_grid(band) -> np.ndarray:
     for z, fm in modes:
         bw = fm * max(2 * z, 1e-3)
         f.append(fm + bw * t)
+    f.append(np.asarray(extra, float))
     f = np.concatenate(f)
     return np.unique(f[(f >= lo) & (f <= hi)])
 
@@ -79,7 +85,12 @@ def verify(sys_: DescriptorSystem, stack: Stack, band, tolerance: float):
 
     from ..frequency.solve import frequency_response
 
-    f = check_grid(band)
+    extra = ()
+    if sys_.order <= GRID_POLES_MAX_ORDER:
+        p = sys_.poles()
+        p = p[np.isfinite(p) & (np.abs(p.imag) > 0)]
+        extra = np.abs(p.imag) / (2 * np.pi)
+    f = check_grid(band, extra)
     ref = frequency_response(stack, f).values
     try:
         H = sys_.freqresp(f)
