@@ -88,7 +88,8 @@ def verify(sys_: DescriptorSystem, stack: Stack, band, tolerance: float):
     extra = ()
     if sys_.order <= GRID_POLES_MAX_ORDER:
         p = sys_.poles()
-        p = p[np.isfinite(p) & (np.abs(p.imag) > 0)]
+        # damped poles only: at an undamped pole's frequency the direct solve is singular
+        p = p[np.isfinite(p) & (np.abs(p.imag) > 0) & (-p.real > 1e-6 * np.abs(p))]
         extra = np.abs(p.imag) / (2 * np.pi)
     f = check_grid(band, extra)
     ref = frequency_response(stack, f).values
