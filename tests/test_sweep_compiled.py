@@ -189,3 +189,18 @@ def test_what_the_compiled_path_cannot_express_is_rebuilt_with_one_warning():
         a = sweep("40m-cubes", spec)
     b = sweep("40m-cubes", spec, path="rebuild")
     pd.testing.assert_frame_equal(a, b, check_exact=True)
+
+
+def test_the_kernel_and_lapack_engines_give_the_same_table(monkeypatch):
+    """The compiled path's responses by the bordered-elimination kernel (numba) and by numpy's
+    LAPACK solve, on the same variants: the same to round-off."""
+    from reduction.bordered import kernel
+    import ssstack.studies.batch as batch
+    if kernel() is None:
+        pytest.skip("numba is not installed")
+    spec = dataclasses.replace(read_spec("pad-tolerance"), samples=20)
+    a = sweep("40m-cubes", spec)
+    monkeypatch.setattr(batch, "ENGINE", "lapack")
+    b = sweep("40m-cubes", spec)
+    assert a.attrs["path"] == b.attrs["path"] == "compiled"
+    _agree(a, b)

@@ -24,6 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from reduction.bordered import TermSum, split_terms, transfer
+
 from ..model.geometry import skew
 from ..model.stack import GROUND
 from .assembly import Assembly, axis_sum, dof_offsets
@@ -163,9 +165,19 @@ class ParametricAssembly:
                 sel = self.term == t
                 w = (self.wk * fk)[:, sel]
             Vs, Hs = V[:, sel], H[:, sel]
-            terms.append(K + np.einsum("va,vai,vaj->vij", w, Vs, Vs))
-            grounds.append(G - np.einsum("va,vai,vaj->vij", w, Vs, Hs))
+            terms.append(K + _weighted_gram(w, Vs, Vs))
+            grounds.append(G - _weighted_gram(w, Vs, Hs))
         return VariantMatrices(self.asm, np.broadcast_to(M, (nv, self.n, self.n)), terms, grounds)
+
+
+def _weighted_gram(w, V, U):
+    """``sum_a w[:, a] V[:, a, i] U[:, a, j]`` per variant, by batched matrix products (real
+    and imaginary parts of ``w`` apart: the rows are real)."""
+    WV = np.swapaxes(V * w.real[:, :, None], 1, 2)
+    out = WV @ U
+    if np.iscomplexobj(w) and np.any(w.imag):
+        out = out + 1j * (np.swapaxes(V * w.imag[:, :, None], 1, 2) @ U)
+    return out
 
 
 def _scaled_mass(M, block, translation_only: bool, factor, nv):
@@ -208,32 +220,6 @@ def _shift_rows(stack, u: PointShift, pos: dict):
                 dv[j, o:o + 6] += d
     idx = [pos[3 * u.spring + j] for j in range(3)]
     return np.array(idx), dv, dh
-
-
-class _TermSum:
-    """``sum_t c[:, t] mats[t]`` over the terms ``used`` for blocks of variants: (nf, nv_block)
-    + the matrices' shape, as two real matrix products (real and imaginary parts: the
-    complex product without zgemm's threads, which stall on a busy machine). The stacked
-    matrices are made once, each block is two products on a view of them."""
-
-    def __init__(self, c, mats, used):
-        self.shape = mats[0].shape[1:]
-        A = np.stack([np.asarray(m).reshape(m.shape[0], -1) for m in mats])      # (T, nv, k)
-        cu = c[:, used]
-        if np.any(A.imag):
-            self.A = np.concatenate([A.real, A.imag])
-            self.cr = np.concatenate([cu.real, -cu.imag], axis=1)
-            self.ci = np.concatenate([cu.imag, cu.real], axis=1)
-        else:
-            self.A = np.ascontiguousarray(A.real)
-            self.cr, self.ci = np.ascontiguousarray(cu.real), np.ascontiguousarray(cu.imag)
-
-    def block(self, a: int, b: int) -> np.ndarray:
-        A = self.A[:, a:b].reshape(self.A.shape[0], -1)
-        out = np.empty((self.cr.shape[0], A.shape[1]), dtype=complex)
-        out.real = self.cr @ A
-        out.imag = self.ci @ A
-        return out.reshape((self.cr.shape[0], b - a) + self.shape)
 
 
 @dataclass(frozen=True, eq=False)
@@ -288,89 +274,67 @@ class VariantMatrices:
             return False
         return True
 
-    def _stiffness_sum(self, f: np.ndarray, c) -> _TermSum:
-        nv, n = self.M.shape[0], self.M.shape[1]
+    def _stiffness_terms(self, f: np.ndarray, c):
+        """The real terms of ``Z`` and their complex coefficients (:func:`reduction.bordered.split_terms`)."""
         w = 2 * np.pi * f
-        c = np.concatenate([-(w * w)[:, None], c], axis=1)
-        mats = [self.M] + list(self.terms)
-        used = [t for t in range(len(mats)) if np.any(mats[t])]
-        return _TermSum(c, [np.broadcast_to(mats[t], (nv, n, n)) for t in used], used)
+        return split_terms([self.M] + list(self.terms), [-(w * w)] + [c[:, t] for t in range(c.shape[1])])
 
-    def _ground_sum(self, c, gd) -> _TermSum | None:
-        used = [t for t, G in enumerate(self.grounds) if np.any(G[:, :, gd])]
-        return _TermSum(c, [self.grounds[t][:, :, gd] for t in used], used) if used else None
+    def _excitation_terms(self, c, columns):
+        """The real terms of the right-hand sides of the excitations ``columns`` (indices): the
+        ground-force columns of ground motions, a point load's ``F`` column (coefficient 1)."""
+        asm, nv = self.asm, self.M.shape[0]
+        cols = np.asarray(columns, dtype=int)
+        ground, load = asm.exc_ground[cols], asm.exc_load[cols]
+        mats, coefs = [], []
+        if np.any(ground >= 0):
+            ig = np.nonzero(ground >= 0)[0]
+            for t, G in enumerate(self.grounds):
+                R = np.zeros((nv, self.M.shape[1], len(cols)), dtype=G.dtype)
+                R[..., ig] = G[:, :, ground[ig]]
+                mats.append(R)
+                coefs.append(c[:, t])
+        if np.any(load >= 0):
+            il = np.nonzero(load >= 0)[0]
+            R = np.zeros((1, self.M.shape[1], len(cols)))
+            R[0][:, il] = asm.F[:, load[il]]
+            mats.append(np.broadcast_to(R, (nv,) + R.shape[1:]))
+            coefs.append(np.ones(c.shape[0], dtype=complex))
+        return split_terms(mats, coefs)
 
     def dynamic_stiffness(self, f: np.ndarray) -> np.ndarray:
         """``Z = -w^2 M + i w C + K_0 + sum_m k_m K_m``, shape (nf, nv, n, n) (frequency first)."""
         f = np.asarray(f, dtype=float)
-        return self._stiffness_sum(f, self.coefficients(f)).block(0, self.M.shape[0])
+        return TermSum(*self._stiffness_terms(f, self.coefficients(f))).block(0, self.M.shape[0])
 
     def excitation(self, f: np.ndarray, columns) -> np.ndarray:
         """Right-hand sides of the excitations ``columns`` (indices), shape (nf, nv, n, k)."""
         f = np.asarray(f, dtype=float)
-        return _Excitation(self, f, self.coefficients(f), columns).block(0, self.M.shape[0])
+        mats, coefs = self._excitation_terms(self.coefficients(f), columns)
+        if not mats:
+            return np.zeros((len(f), self.M.shape[0], self.M.shape[1], len(columns)), dtype=complex)
+        return TermSum(mats, coefs).block(0, self.M.shape[0])
 
     def take(self, sel) -> "VariantMatrices":
         """The variants ``sel`` (a slice or indices)."""
         return VariantMatrices(self.asm, self.M[sel], [t[sel] for t in self.terms], [g[sel] for g in self.grounds])
 
-    def responses(self, f, excitations, sensors, refine: int = 1, block_bytes: int = 2 * 2**20) -> np.ndarray:
+    def responses(self, f, excitations, sensors, refine: int = 1, engine: str = "auto", threads: int = 1,
+                  block_bytes: int | None = None) -> np.ndarray:
         """Sensor responses ``H[v, k, i, j]`` of sensors ``sensors`` (indices) to excitations
-        ``excitations`` (indices) at ``f``: batched LAPACK solves over every variant and
-        frequency (and ``refine`` steps of iterative refinement, as the direct solve), in
-        blocks of variants whose dynamic stiffness stays within ``block_bytes`` (in cache).
-        With fewer sensors than excitations (and no refinement) the symmetric ``Z`` is solved
-        for the sensors' rows instead, ``S Z^-1 R = (Z^-1 S^T)^T R``: one right-hand side per
-        sensor."""
+        ``excitations`` (indices) at ``f``, for every variant and frequency, by
+        :func:`reduction.bordered.transfer`: ``S Z^-1 R`` as the Schur complement of ``Z`` in
+        ``[[Z, R], [S, 0]]`` (a compiled kernel when numba is installed and ``refine == 0``),
+        otherwise batched LAPACK solves with ``refine`` steps of iterative refinement, as the
+        direct solve (and, with fewer sensors than excitations, for the sensors' rows of the
+        symmetric ``Z``)."""
         f = np.asarray(f, dtype=float)
-        nv, n = self.M.shape[0], self.M.shape[1]
         js = np.asarray(sensors, dtype=int)
-        S = self.asm.S[js]
-        Y = np.empty((nv, len(f), len(js), len(excitations)), dtype=complex)
-        step = max(1, block_bytes // (16 * n * n * max(1, len(f))))
         c = self.coefficients(f)
-        Zs = self._stiffness_sum(f, c)
-        Rs = _Excitation(self, f, c, excitations)
-        adjoint = len(js) < len(excitations) and refine == 0
-        St = np.ascontiguousarray(S.T, dtype=complex)
-        for a in range(0, nv, step):
-            b = min(nv, a + step)
-            Z = Zs.block(a, b)
-            R = Rs.block(a, b)
-            if adjoint:       # Z is symmetric (M, C and K are sums of w v v^T): S Z^-1 R = (Z^-1 S^T)^T R
-                W = np.linalg.solve(Z, np.broadcast_to(St, Z.shape[:2] + St.shape))
-                Y[a:b] = np.einsum("fvns,fvne->vfse", W, R)
-                continue
-            X = np.linalg.solve(Z, R)
-            for _ in range(refine):
-                X += np.linalg.solve(Z, R - Z @ X)
-            Y[a:b] = np.einsum("sn,fvne->vfse", S, X)
+        mats, coefs = self._stiffness_terms(f, c)
+        rhs, rcoefs = self._excitation_terms(c, excitations)
+        Y = transfer(mats, coefs, rhs, rcoefs, self.asm.S[js], symmetric=True, refine=refine, engine=engine,
+                     threads=threads, block_bytes=block_bytes)
         power = self.asm.sensor_power[js]
         if np.any(power):
             Y *= (2j * np.pi * f)[None, :, None, None] ** power[None, None, :, None]
         return Y
-
-
-class _Excitation:
-    """The right-hand sides of some excitations for blocks of variants: ground motion through
-    the ground-force columns (a :class:`_TermSum`), point loads from ``F``."""
-
-    def __init__(self, vm: VariantMatrices, f, c, columns):
-        asm = vm.asm
-        cols = np.asarray(columns, dtype=int)
-        self.n, self.nf, self.k = vm.M.shape[1], len(f), len(cols)
-        ground = asm.exc_ground[cols]
-        self.ig = np.nonzero(ground >= 0)[0]
-        self.ground = vm._ground_sum(c, ground[self.ig]) if len(self.ig) else None
-        self.il = np.nonzero(asm.exc_load[cols] >= 0)[0]
-        self.F = asm.F[:, asm.exc_load[cols][self.il]]
-
-    def block(self, a: int, b: int) -> np.ndarray:
-        if self.ground is not None and len(self.ig) == self.k:
-            return self.ground.block(a, b)
-        R = np.zeros((self.nf, b - a, self.n, self.k), dtype=complex)
-        if self.ground is not None:
-            R[..., self.ig] = self.ground.block(a, b)
-        if len(self.il):
-            R[..., self.il] = self.F
-        return R

@@ -26,6 +26,11 @@ BATCH = 256
 #: already accurate to round-off, and each chunk's first variant is checked against the
 #: refined rebuild. Refining would double the cost of a sweep.
 REFINE = 0
+#: The responses' engine (:func:`reduction.bordered.transfer`): ``"auto"`` takes the compiled
+#: bordered-elimination kernel when numba is installed, numpy's LAPACK solve otherwise.
+ENGINE = "auto"
+#: Threads over a batch's variants in the kernel (it releases the GIL); 1: single-threaded.
+THREADS = 1
 
 
 def _noise_band(m, f):
@@ -86,7 +91,7 @@ class _Batch:
         if len(plan.freqs) and plan.exc:
             ie = [asm.exc_names.index(e) for e in plan.exc]
             js = [asm.sensor_names.index(s) for s in plan.sens]
-            self.H = vm.responses(plan.freqs, ie, js, refine=REFINE, block_bytes=2**20)
+            self.H = vm.responses(plan.freqs, ie, js, refine=REFINE, engine=ENGINE, threads=THREADS)
         self.modes = variant_modes(vm, [b.name for b in plan.stack.bodies]) if plan.modes else None
 
     def block(self, H, outputs, inputs):
