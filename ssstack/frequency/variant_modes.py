@@ -116,7 +116,9 @@ def variant_modes(vm, body_names) -> VariantModes:
 
 def _labels(energy, body_names):
     """Each mode's label (:func:`label_mode`) as an index into the distinct labels: the
-    dominant motions are found for all modes at once, a label string made once per kind."""
+    dominant motions are found for all modes at once; the motion part of a label is made once
+    per pair of dominant DOFs, the body part (``" (top 87%)"``) once per body and percentage,
+    and the distinct labels are their concatenations (no call per variant)."""
     by_dof = energy.sum(axis=2)
     order = np.argsort(by_dof, axis=-1)[..., ::-1]
     e1 = np.take_along_axis(by_dof, order[..., :1], axis=-1)[..., 0]
@@ -124,10 +126,20 @@ def _labels(energy, body_names):
     two = (e2 >= 0.2 * e1) & (e2 > 0.1)
     share = energy.sum(axis=3)
     body = np.argmax(share, axis=2)
-    pct = np.rint(np.take_along_axis(share, body[..., None], axis=2)[..., 0] * 100) if len(body_names) > 1 else 0 * e1
-    code = np.stack([order[..., 0], np.where(two, order[..., 1], -1), body, pct.astype(int)], axis=-1)
-    flat = code.reshape(-1, 4)
-    kinds, first, inverse = np.unique(flat, axis=0, return_index=True, return_inverse=True)
+    top_share = np.take_along_axis(share, body[..., None], axis=2)[..., 0]
+    pct = np.rint(top_share * 100) if len(body_names) > 1 else 0 * e1
+    motion = np.stack([order[..., 0], np.where(two, order[..., 1], -1)], axis=-1).reshape(-1, 2)
+    kinds_m, first_m, inv_m = np.unique(motion, axis=0, return_index=True, return_inverse=True)
     en = energy.reshape(-1, *energy.shape[2:])
-    names = tuple(label_mode(en[i], body_names) for i in first)
-    return inverse.reshape(code.shape[:2]), names
+    motions = [label_mode(en[i], body_names[:1]) for i in first_m]
+    if len(body_names) > 1:
+        where = np.stack([body, pct.astype(int)], axis=-1).reshape(-1, 2)
+        kinds_b, first_b, inv_b = np.unique(where, axis=0, return_index=True, return_inverse=True)
+        flat_share = top_share.reshape(-1)
+        suffixes = [f" ({body_names[b]} {flat_share[i]:.0%})" for (b, _), i in zip(kinds_b, first_b)]
+    else:
+        inv_b, suffixes = np.zeros(len(motion), dtype=int), [""]
+    code = inv_m.reshape(-1) * len(suffixes) + inv_b.reshape(-1)
+    kinds, inverse = np.unique(code, return_inverse=True)
+    names = tuple(motions[k // len(suffixes)] + suffixes[k % len(suffixes)] for k in kinds)
+    return inverse.reshape(order.shape[:2]), names

@@ -64,11 +64,15 @@ def _new_numbers(c: Column, x) -> np.ndarray:
     if c.how == "scale":
         return c.old * np.asarray(x, dtype=float)
     per_unit = units.from_si(1.0, c.unit) if c.unit else 1.0
-    vals = np.asarray(x, dtype=object)
-    if all(isinstance(v, (int, float, np.floating)) for v in vals.ravel()):
-        si = np.asarray(x, dtype=float)
-    else:
-        si = np.array([units.quantity(v, None, f"parameter '{c.key}'", _error) for v in vals.ravel()], float)
+    vals = np.asarray(x, dtype=object).ravel()
+    kinds = np.array([type(v) for v in vals], dtype=object) if vals.size else vals
+    if all(issubclass(t, (int, float, np.floating, np.integer)) for t in set(kinds)):
+        si = vals.astype(float)
+    else:                                   # quantity strings: each distinct one parsed once
+        text = np.array([repr(v) for v in vals])
+        keys, first, inverse = np.unique(text, return_index=True, return_inverse=True)
+        parsed = np.array([units.quantity(vals[i], None, f"parameter '{c.key}'", _error) for i in first], float)
+        si = parsed[inverse]
     return c.old + si * per_unit if c.how == "offset" else si * per_unit
 
 
@@ -87,11 +91,13 @@ class CompiledSweep:
     def values(self, params, chunk) -> np.ndarray:
         """(n_variants, n_updates) values of the updates for the variants ``chunk``."""
         out = np.empty((len(chunk), len(self.columns)))
+        given = {}
+        for k in {c.param for c in self.columns}:
+            x = np.array([v[params[k].name] for v in chunk], dtype=object)
+            given[k] = (x, np.equal(x, None))
         for j, c in enumerate(self.columns):
-            name = params[c.param].name
-            x = [v[name] for v in chunk]
-            none = np.array([xi is None for xi in x])
-            col = c.values([(1.0 if c.how == "scale" else 0.0) if xi is None else xi for xi in x])
+            x, none = given[c.param]
+            col = c.values(np.where(none, 1.0 if c.how == "scale" else 0.0, x))
             col[none] = 1.0 if c.kind == "factor" else 0.0
             out[:, j] = col
         return out

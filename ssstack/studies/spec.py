@@ -154,12 +154,12 @@ def variants(spec: Spec) -> list:
     fixed = {p.name: p.fixed for p in spec.parameters if not p.grid and p.distribution not in _RANDOM}
     rng = np.random.default_rng(spec.seed)
     out = []
+    names = [p.name for p in grids] + [p.name for p in rand] + list(fixed)
     for combo in itertools.product(*[p.grid for p in grids]) if grids else [()]:
         n = spec.samples if rand else 1
         draws = _draws(rand, n, rng)
-        for k in range(max(n, 1)):
-            v = {p.name: g for p, g in zip(grids, combo)}
-            v.update({p.name: float(draws[p.name][k]) for p in rand})
-            v.update(fixed)
-            out.append(v)
+        n = max(n, 1)
+        cols = [[g] * n for g in combo] + [draws[p.name].tolist() for p in rand] + [[x] * n for x in fixed.values()]
+        rows = zip(*cols) if cols else [()] * n
+        out.extend(dict(zip(names, row)) for row in rows)
     return out
