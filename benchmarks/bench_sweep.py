@@ -1,8 +1,9 @@
 """Sweeps: variants per second of 40m-cubes at 200 frequencies, in one run (issue #23).
 
 * in process, compiled (each parameter compiled once into an update of the assembled
-  matrices; a chunk built as nominal + updates and solved in one batched LAPACK call), and the
-  rebuild path (every variant's stack file rebuilt, assembled and solved; batched solve);
+  matrices; a chunk built as nominal + updates, its responses ``S Z^-1 R`` by bordered
+  elimination in the numba kernel of ``reduction.bordered``, or batched LAPACK solves without
+  numba), and the rebuild path (every variant's stack file rebuilt, assembled and solved);
 * a naive loop of single-variant direct solves (file data changed, stack read, solved);
 * on a local Dask cluster with 1 and 2 workers (started here), compiled.
 
@@ -14,7 +15,9 @@ with 10^5 variants, in process.
 Run: ``python benchmarks/bench_sweep.py [N ...] [--dask-max N] [--pad N]`` (default 1000 10000
 100000; Dask up to ``--dask-max`` variants, default all; ``--pad`` variants of pad-tolerance,
 default the largest N). The naive loop and the rebuild are timed on up to 1000 variants (their
-rate does not depend on N); rows up to 1000 variants are medians of 3 repeats.
+rate does not depend on N); rows up to 1000 variants are medians of 3 repeats. Then compiled/naive
+side by side (alternating slices), single-threaded (the headline) and with the kernel on 2
+threads in process (``ssstack.studies.batch.THREADS``).
 """
 
 from __future__ import annotations
@@ -32,6 +35,8 @@ import numpy as np
 from ssstack.frequency.solve import frequency_response
 from ssstack.io.examples import example_path
 from ssstack.io.stackfile import stack_from_dict
+from reduction.bordered import kernel, l2_cache_bytes, tile_width
+from ssstack.studies import batch
 from ssstack.studies.sweep import Parameter, Spec, apply_change, read_spec, sweep, variants
 
 F = np.geomspace(1, 100, 200)
@@ -71,19 +76,25 @@ def timed(fn, repeats=1):
     return r, statistics.median(ts)
 
 
-def paired(small, pairs=5):
+def paired(small, pairs=5, threads=1):
     """compiled/naive measured side by side: ``pairs`` alternations of the naive loop on 100
-    variants and the compiled sweep on 2000, the median (and range) of the pairs' ratios (the
-    machine's load changes by the minute; a ratio of back-to-back slices does not)."""
+    variants and the compiled sweep on 2000 (its kernel on ``threads`` threads), the median (and
+    range) of the pairs' ratios (the machine's load changes by the minute; a ratio of
+    back-to-back slices does not)."""
     few = dataclasses.replace(small, samples=100)
     many = dataclasses.replace(small, samples=2000)
     ratios = []
     for _ in range(pairs):
         _, tn = timed(lambda: naive(few))
-        _, tc = timed(lambda: sweep("40m-cubes", many))
+        batch.THREADS = threads
+        try:
+            _, tc = timed(lambda: sweep("40m-cubes", many))
+        finally:
+            batch.THREADS = 1
         ratios.append((2000 / tc) / (100 / tn))
-    print(f"compiled/naive side by side ({pairs} pairs of 100 naive, 2000 compiled variants): median "
-          f"{statistics.median(ratios):.1f}x (range {min(ratios):.1f}-{max(ratios):.1f})", flush=True)
+    print(f"compiled ({threads} thread{'s' if threads > 1 else ''})/naive side by side ({pairs} pairs of 100 naive, "
+          f"2000 compiled variants): median {statistics.median(ratios):.1f}x (range {min(ratios):.1f}-"
+          f"{max(ratios):.1f})", flush=True)
 
 
 def main():
@@ -111,7 +122,9 @@ def main():
         rate_r = len(ref) / t_r
         assert np.allclose(rb["xz_worst"].to_numpy(), ref, rtol=1e-12)
         assert np.allclose(sweep("40m-cubes", small)["xz_worst"].to_numpy(), ref, rtol=1e-12)
-        print("40m-cubes, 200 frequencies, 24 parameters; variants/s")
+        engine = (f"numba kernel, tiles of {tile_width(len(F), 19, 19)} frequencies (L2 {l2_cache_bytes() // 1024} KiB)"
+                  if kernel() is not None else "numpy LAPACK solve (numba not installed)")
+        print(f"40m-cubes, 200 frequencies, 24 parameters; variants/s; compiled responses by the {engine}, 1 thread")
         print(f"{'variants':>9} {'compiled':>9} {'rebuild':>8} {'naive':>7} {'compiled/naive':>14} "
               f"{'dask 1 w':>8} {'dask 2 w':>8} {'2w/1w':>6}")
         for n in ns:
@@ -129,6 +142,8 @@ def main():
         print(f"(naive and rebuild timed on {len(ref)} variants and equal to the compiled table to 1e-12; the Dask tables "
               "equal the in-process one exactly)")
         paired(small)
+        if kernel() is not None:
+            paired(small, threads=2)
         pt = dataclasses.replace(read_spec("pad-tolerance"), samples=args.pad or max(ns))
         tab, t_p = timed(lambda: sweep("40m-cubes", pt))
         print(f"pad-tolerance, {len(tab)} variants ({len(pt.parameters)} parameters, {len(pt.metrics)} metrics), "

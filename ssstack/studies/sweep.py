@@ -71,10 +71,12 @@ class SweepFallback(UserWarning):
 def chunk_size(spec: Spec, n_variants: int, compiled: bool) -> int:
     """Variants per chunk: the spec's ``chunk``, or (``chunk = 0``, the default) an eighth of
     the variants (so that a few workers share them evenly), at most 2000 for the compiled path
-    (about a second of work) and 50 for the rebuild."""
+    (about a second of work) and 50 for the rebuild; at least 250 for the compiled path (its
+    check rebuilds one variant per chunk, the work of some 20 compiled ones)."""
     if spec.chunk > 0:
         return spec.chunk
-    return max(1, min(2000 if compiled else 50, -(-n_variants // 8)))
+    eighth = -(-n_variants // 8)
+    return max(1, min(2000, max(250, eighth)) if compiled else min(50, eighth))
 
 
 def sweep(stack_name: str, spec: Spec, *, workers: int = 0, scheduler: str | None = None, progress: bool = False,
