@@ -204,3 +204,63 @@ def test_the_kernel_and_lapack_engines_give_the_same_table(monkeypatch):
     b = sweep("40m-cubes", spec)
     assert a.attrs["path"] == b.attrs["path"] == "compiled"
     _agree(a, b)
+
+
+def test_a_measurement_effect_is_swept_and_a_measured_metric_sees_it(tmp_path):
+    """`measurement[0].frequency_hz` of a support resonance: the measured |x_cm/x_g| at 30 Hz is
+    the stack's times the support's transmissibility |(1 + 2i z r) / (1 - r^2 + 2i z r)| (r = 30 Hz
+    / f_s), the closed form; the stack's own TF does not move; the compiled path says once why
+    it rebuilds."""
+    text = example_path("40m-cubes").read_text()
+    text += '\n[[measurement]]\ncause = "support_resonance"\nfrequency_hz = 30.0\ndamping_ratio = 0.05\n'
+    p = tmp_path / "supported.toml"
+    p.write_text(text)
+    grid = (25.0, 30.0, 36.0)
+    spec = dataclasses.replace(read_spec("pad-tolerance"), samples=0, metrics=(
+        {"name": "measured", "kind": "tf_magnitude", "tf": "x_cm/x_g", "at_hz": 30.0, "measured": True},
+        {"name": "stack", "kind": "tf_magnitude", "tf": "x_cm/x_g", "at_hz": 30.0}),
+        parameters=(Parameter("measurement[0].frequency_hz", "set", grid=grid, name="f_support"),))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        t = sweep(str(p), spec)
+    assert len([w for w in caught if issubclass(w.category, SweepFallback)]) == 1
+    r, z = 30.0 / np.array(grid), 0.05
+    support = np.abs((1 + 2j * z * r) / (1 - r * r + 2j * z * r))
+    np.testing.assert_allclose(t["measured"] / t["stack"], support, rtol=1e-12)
+    assert np.ptp(t["stack"]) == 0 and t["measured"].idxmax() == 1
+
+
+FLEX_BAR = """[stack]
+name = "flexible-bar"
+[spring_type.soft]
+kx = "1e4 N/m"
+ky = "1e4 N/m"
+kz = "1e4 N/m"
+[[body]]
+name = "bar"
+density = "7850 kg/m^3"
+shape = { type = "box", size = "[0.6, 0.05, 0.04] m", center = "[0, 0, 0.5] m" }
+flexible = { E = "200 GPa", nu = 0.3, damping_ratio = 0.01, fmax = "3 kHz", mesh = { size = "2 cm", divisions = 1 } }
+""" + "".join(f'[[spring]]\nname = "s{i}"\ntype = "soft"\nbetween = ["ground", "bar"]\nat = "[{x}, {y}, 0.48] m"\n'
+              for i, (x, y) in enumerate([(-0.25, -0.02), (0.25, -0.02), (0.25, 0.02), (-0.25, 0.02)]))
+
+
+def test_flexible_body_material_and_geometry_are_swept(tmp_path):
+    """`body[bar].flexible.E` and the shape's `size[2]` (its thickness: a list index in a shape
+    key): the free modes scale as sqrt(E) on the same mesh (the closed form of a linear FE
+    model); the first mode, bending across the thickness, rises with it (Euler-Bernoulli: f ~ h;
+    less on this short, coarsely meshed bar); rebuilt, with one warning."""
+    p = tmp_path / "bar.toml"
+    p.write_text(FLEX_BAR)
+    spec = dataclasses.replace(read_spec("flexible-rule"), parameters=(
+        Parameter("body[bar].flexible.E", "scale", grid=(1.0, 4.0), name="E_scale"),
+        Parameter("body[bar].shape.size[2]", "scale", grid=(1.0, 1.5), name="thickness_scale")),
+        metrics=({"name": "f1", "kind": "body_mode", "body": "bar"},))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        t = sweep(str(p), spec)
+    assert len([w for w in caught if issubclass(w.category, SweepFallback)]) == 1 and t.attrs["path"] == "rebuilt"
+    f = t.set_index(["E_scale", "thickness_scale"])["f1"]
+    np.testing.assert_allclose(f[4.0, 1.0] / f[1.0, 1.0], 2.0, rtol=1e-9)
+    np.testing.assert_allclose(f[4.0, 1.5] / f[1.0, 1.5], 2.0, rtol=1e-9)
+    assert 1.15 < f[1.0, 1.5] / f[1.0, 1.0] < 1.5

@@ -205,6 +205,8 @@ def compile_sweep(base_data: dict, params: tuple, metrics: tuple) -> CompiledSwe
     for m in metrics:
         if m["kind"] == "hinf":
             raise Refused(f"metric '{m['name']}' (hinf) refines its peak by further solves of each variant")
+        if m.get("measured", False):
+            raise Refused(f"metric '{m['name']}' is measured (the stack's [[measurement]] effects applied)")
         if m["kind"] not in _BATCHED_METRICS:
             raise Refused(f"metric '{m['name']}' ({m['kind']}) is not computed by the batch")
     data = copy.deepcopy(base_data)

@@ -12,6 +12,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..diagnosis.predict import predict
 from ..frequency.assembly import assemble
 from ..frequency.modes import modes
 from ..frequency.noise import noise_budget
@@ -55,7 +56,12 @@ def _assembly(stack, cache):
 
 
 def _m_tf(stack, m, f, cache):
-    frf = frequency_response(stack, [float(m["at_hz"])], assembly=_assembly(stack, cache))
+    at = [float(m["at_hz"])]
+    if m.get("measured", False):        # as a measurement shows it: the [[measurement]] effects applied
+        t = stack.resolve_tf(m["tf"])
+        name = f"{t.sensor}/{t.excitation}"
+        return float(np.abs(predict(stack, np.array(at), [name])[name][0]))
+    frf = frequency_response(stack, at, assembly=_assembly(stack, cache))
     return float(np.abs(frf.tf(m["tf"])[0]))
 
 

@@ -27,7 +27,8 @@ Cartesian product of all grids) or a distribution (``normal`` with ``sd``, relat
 scale or absolute for an offset; ``uniform`` with ``low`` and ``high``).
 
 Metrics: ``mode_frequency`` (``label`` contained in the mode's label, or ``starts_with`` its
-dominant motion, e.g. ``"z"``; ``nth`` of those, default 0; or ``index``), ``tf_magnitude`` (``tf``, ``at_hz``),
+dominant motion, e.g. ``"z"``; ``nth`` of those, default 0; or ``index``), ``tf_magnitude`` (``tf``, ``at_hz``;
+``measured = true``: as a measurement shows it, the stack's ``[[measurement]]`` effects applied),
 ``worst_case`` (sigma_max of ``inputs`` -> ``outputs`` over ``band``), ``hinf`` (the
 H-infinity norm of that block by the direct solve on the sweep's grid, refined at its peak),
 ``noise_rms`` (``sensor``, ``ground``, ``fmin``).
