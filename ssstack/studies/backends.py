@@ -62,7 +62,7 @@ def run_in_pool(job: Job, chunks: list, progress: _Progress, workers: int) -> li
         futs = [ex.submit(evaluate_chunk_checked, *job[:4], c, job.path) for c in chunks]
         for fu in futs:
             results.append(fu.result())
-            progress.update(len(results[-1].rows))
+            progress.update(results[-1].n_variants)
     return results
 
 
@@ -75,14 +75,14 @@ def run_on_dask(job: Job, chunks: list, progress: _Progress, scheduler: str) -> 
         for f in as_completed(fut):
             i = fut.index(f)
             done[i] = f.result()
-            progress.update(len(done[i].rows))
+            progress.update(done[i].n_variants)
     return [done[i] for i in range(len(chunks))]
 
 
 def run_chunks(job: Job, chunks: list, *, workers: int = 0, scheduler: str | None = None,
                progress: bool = False) -> list:
     """The results of every chunk, in order: a list of
-    :class:`~ssstack.studies.metrics.ChunkResult` (its ``rows``: a list of dicts per variant).
+    :class:`~ssstack.studies.metrics.ChunkResult` (its ``columns``: a float array per metric).
 
     Parameters
     ----------

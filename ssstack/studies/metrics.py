@@ -137,13 +137,26 @@ def compiled_sweep(base_data: dict, params: tuple, metrics: tuple, f: np.ndarray
 
 
 class ChunkResult(NamedTuple):
-    """A chunk's metrics (a list of dicts, one per variant), how they were computed
-    (``"compiled"`` or ``"rebuilt"``) and, for the compiled path, the largest relative
+    """A chunk's metrics (``columns``: {name: (n_variants,) float array}), how they were
+    computed (``"compiled"`` or ``"rebuilt"``) and, for the compiled path, the largest relative
     difference of a metric from the rebuild on the chunk's first variant."""
 
-    rows: list
+    columns: dict
     path: str
     check: float
+
+    @property
+    def rows(self) -> list:
+        """The metrics as a list of dicts, one per variant."""
+        return [dict(zip(self.columns, map(float, vals))) for vals in zip(*self.columns.values())]
+
+    @property
+    def n_variants(self) -> int:
+        return len(next(iter(self.columns.values()))) if self.columns else 0
+
+
+def _columns(rows: list, metrics: tuple) -> dict:
+    return {m["name"]: np.array([r[m["name"]] for r in rows], dtype=float) for m in metrics}
 
 
 def _relative(a: dict, b: dict) -> float:
@@ -158,17 +171,19 @@ def evaluate_chunk_checked(base_data: dict, params: tuple, metrics: tuple, f: np
     against its rebuild (a chunk of one variant is rebuilt: its check would be the rebuild);
     ``"rebuild"`` rebuilds every variant from its file data."""
     comp = compiled_sweep(base_data, params, metrics, f) if path == "auto" and len(chunk) > 1 else "not asked"
+    def rebuilt(check=float("nan")):
+        return ChunkResult(_columns(rebuild_chunk(base_data, params, metrics, f, chunk), metrics), "rebuilt", check)
+
     if isinstance(comp, str):
-        return ChunkResult(rebuild_chunk(base_data, params, metrics, f, chunk), "rebuilt", float("nan"))
+        return rebuilt()
     cols = evaluate_compiled(comp[0], comp[1], params, chunk)
     if cols is None:
-        return ChunkResult(rebuild_chunk(base_data, params, metrics, f, chunk), "rebuilt", float("nan"))
-    rows = [dict(zip(cols, map(float, vals))) for vals in zip(*cols.values())]
+        return rebuilt()
     ref = rebuild_chunk(base_data, params, metrics, f, chunk[:1])[0]
-    check = _relative(rows[0], ref)
+    check = _relative({k: float(v[0]) for k, v in cols.items()}, ref)
     if not check <= CHECK_RTOL:
-        return ChunkResult(rebuild_chunk(base_data, params, metrics, f, chunk), "rebuilt", check)
-    return ChunkResult(rows, "compiled", check)
+        return rebuilt(check)
+    return ChunkResult(cols, "compiled", check)
 
 
 def evaluate_chunk(base_data: dict, params: tuple, metrics: tuple, f: np.ndarray, chunk: list,

@@ -53,6 +53,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from ..frequency.solve import frequency_responses as batched_frf
 from .backends import Job, run_chunks
 from .keypaths import apply_change, stack_data
@@ -124,8 +126,10 @@ def sweep(stack_name: str, spec: Spec, *, workers: int = 0, scheduler: str | Non
     chunks = [vs[i:i + size] for i in range(0, len(vs), size)]
     job = Job(base, spec.parameters, spec.metrics, spec.freq_hz, path)
     results = run_chunks(job, chunks, workers=workers, scheduler=scheduler, progress=progress)
-    rows = [r for chunk in results for r in chunk.rows]
-    table = pd.DataFrame([{**{k: v[k] for k in v}, **r} for v, r in zip(vs, rows)])
+    names = list(dict.fromkeys(k for v in vs[:1] for k in v))
+    table = pd.DataFrame({**{k: [v[k] for v in vs] for k in names},
+                          **{m["name"]: np.concatenate([r.columns[m["name"]] for r in results]) if results
+                             else np.zeros(0) for m in spec.metrics}})
     table.attrs["stack"] = stack_name
     paths = {r.path for r in results}
     table.attrs["path"] = paths.pop() if len(paths) == 1 else "mixed"
