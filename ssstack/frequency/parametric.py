@@ -13,9 +13,10 @@ compiled once into its effect on the assembled matrices (:func:`ssstack.frequenc
 
 :meth:`ParametricAssembly.matrices` builds a batch of variants as nominal + updates in one
 vectorised step (arrays over ``(variant, ...)``), :meth:`VariantMatrices.responses` their
-sensor responses by one batched LAPACK solve over ``(variant, frequency)``. The result is
-the direct solve of each variant's assembled matrices (the same sums, in another order:
-the same to round-off).
+sensor responses ``S Z^-1 R`` over ``(variant, frequency)`` by :func:`reduction.bordered.transfer`
+(bordered elimination in a compiled kernel, or batched LAPACK solves). The result is the
+direct solve of each variant's assembled matrices (the same sums and the same elimination
+with partial pivoting, in another order: the same to round-off).
 """
 
 from __future__ import annotations
