@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 
 import numpy as np
 import scipy.linalg
 
 from . import interconnect
 from .linsolve import choose, solve_sum
-from .structured import structured_solve
+from .structured import Elimination
 
 
 def e_condition(E) -> float:
@@ -235,11 +236,16 @@ class DescriptorSystem:
             X = np.empty((len(f), rows, self.B.shape[1]), dtype=complex)
             step = max(64, int(2**22 // max(self.order * max(self.B.shape[1], 1), 1)))
             for a in range(0, len(f), step):
-                X[a:a + step] = structured_solve(self.E, self.A, self.B, s[a:a + step], self.plan,
-                                                 labels=f[a:a + step], C=C)
+                X[a:a + step] = self._elimination.solve(s[a:a + step], labels=f[a:a + step], C=C)
             return X
         X = solve_sum([self.E, self.A], np.array([s, -np.ones_like(s)]), self.B, method, labels=f)
         return X if C is None else np.einsum("pn,fnm->fpm", C, X)
+
+    @cached_property
+    def _elimination(self) -> Elimination:
+        """The stages of :attr:`plan` eliminated once (independent of the frequencies; the
+        matrices are read-only, so it stays valid) and reused by every structured response."""
+        return Elimination(self.E, self.A, self.B, self.plan)
 
     def poles(self) -> np.ndarray:
         """Finite generalized eigenvalues of (A, E), rad/s, sorted by magnitude."""

@@ -32,29 +32,73 @@ from scipy import sparse
 from .linsolve import solve_sum
 
 
+class _Coefs:
+    """The coefficient functions of ``s`` of an elimination, independent of the frequencies: each
+    is a monomial, a sorted tuple of ``(atom, power)`` (atom 0 is ``s``; atom ``k > 0`` is
+    ``1 / pivot_k(s)``, a stage's pivot, ``sum_t value_t mono_t(s)``); constant factors live in the
+    matrices. Evaluated at the frequencies of each solve."""
+
+    def __init__(self):
+        self.pivots: list = []              # atom k > 0: [(value, mono), ...]
+
+    @staticmethod
+    def mul(*monos):
+        powers: dict = {}
+        for mono in monos:
+            for atom, k in mono:
+                powers[atom] = powers.get(atom, 0) + k
+        return tuple(sorted((a, k) for a, k in powers.items() if k))
+
+    def inverse(self, expr):
+        """``(scalar, mono)`` with ``scalar * mono(s) = 1 / sum_t value_t mono_t(s)``."""
+        expr = [(v, mono) for v, mono in expr if v != 0]
+        if not expr:
+            raise np.linalg.LinAlgError("elimination plan: a pivot vanishes on the frequency grid")
+        if len(expr) == 1:
+            v, mono = expr[0]
+            return 1.0 / v, tuple((a, -k) for a, k in mono)
+        self.pivots.append(expr)
+        return 1.0, ((len(self.pivots), 1),)
+
+    def evaluate(self, s, monos):
+        """``(len(monos), nf)`` values at ``s``."""
+        atoms = [np.asarray(s, dtype=complex)]
+        for expr in self.pivots:
+            d = sum(v * self._value(atoms, mono, len(s)) for v, mono in expr)
+            if not np.all(np.abs(d) > 0):
+                raise np.linalg.LinAlgError("elimination plan: a pivot vanishes on the frequency grid")
+            atoms.append(1.0 / d)
+        out = np.array([self._value(atoms, mono, len(s)) for mono in monos]).reshape(len(monos), len(s))
+        if not np.all(np.isfinite(out)):
+            raise np.linalg.LinAlgError("elimination plan: a pivot vanishes on the frequency grid")
+        return out
+
+    @staticmethod
+    def _value(atoms, mono, nf):
+        v = np.ones(nf, dtype=complex)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            for a, k in mono:
+                v = v * atoms[a] ** k
+        return v
+
+
 @dataclass
 class _Stage:
-    rows: np.ndarray        # pivot rows (local indices at this stage)
+    rows: np.ndarray        # pivot rows (local indices at this stage), grouped by pivot
     cols: np.ndarray        # eliminated states, paired with ``rows``
     keep_rows: np.ndarray
     keep_cols: np.ndarray
-    d: np.ndarray           # (|J|, nf) pivots Z[rows[k], cols[k]]
-    ZJr: list               # [(sparse |J| x |keep_cols|, coeff (nf,))]
-    bJ: list                # [(dense |J| x m, coeff (nf,))]
+    groups: list            # [(start, end, scalar, mono)]: 1 / pivot of states start:end
+    ZJr: list               # [(sparse |J| x |keep_cols|, mono)]
+    bJ: list                # [(dense |J| x m, mono)]
 
 
 def _merge(terms):
-    """Add up terms whose coefficient arrays are identical; drop empty ones."""
+    """Add up terms of the same monomial; drop empty ones."""
     out: dict = {}
     for M, c in terms:
-        if M.nnz == 0 if sparse.issparse(M) else not np.any(M):
-            continue
-        key = c.tobytes()
-        if key in out:
-            out[key] = (out[key][0] + M, c)
-        else:
-            out[key] = (M, c)
-    return list(out.values())
+        out[c] = out[c] + M if c in out else M
+    return [(M, c) for c, M in out.items() if (M.nnz if sparse.issparse(M) else np.any(M))]
 
 
 def _stage_indices(row_index, col_index, stage_rows, stage_cols):
@@ -73,7 +117,7 @@ def _stage_indices(row_index, col_index, stage_rows, stage_cols):
 
 
 def _stage_pivots(terms, R, J):
-    """Each term's diagonal on ``Z[R, J]`` (T, |J|) and the pivots ``d`` (|J|, nf)."""
+    """Each term's diagonal on ``Z[R, J]``: (T, |J|)."""
     piv = []
     for M, _ in terms:
         sub = M[R][:, J].tocoo()
@@ -83,24 +127,19 @@ def _stage_pivots(terms, R, J):
         on = sub.row == sub.col
         np.add.at(dg, sub.row[on], sub.data[on])
         piv.append(dg)
-    diag = np.array(piv)                                            # (T, |J|)
-    coef = np.array([c for _, c in terms])                          # (T, nf)
-    d = diag.T @ coef                                               # (|J|, nf)
-    if not np.all(np.abs(d) > 0):
-        raise np.linalg.LinAlgError("elimination plan: a pivot vanishes on the frequency grid")
-    return diag, d
+    return np.array(piv).reshape(len(terms), len(J))
 
 
-def _eliminate(terms, rhs, R, J, n_rows: int, n_cols: int):
+def _eliminate(coefs: _Coefs, terms, rhs, R, J, n_rows: int, n_cols: int):
     """Eliminate one stage by its Schur complement: ``(stage, terms, rhs)`` of what is left.
 
     The stage's states are ordered by their pivot (states with the same diagonal together), so
     that each group is a contiguous block of columns of ``Z[kr, J]`` (CSC) and of rows of
     ``Z[R, kc]`` (CSR): sliced without fancy indexing."""
-    diag, d = _stage_pivots(terms, R, J)
+    diag = _stage_pivots(terms, R, J)
     _, group_of = np.unique(diag.T, axis=0, return_inverse=True)
     order = np.argsort(group_of.ravel(), kind="stable")
-    R, J, d = R[order], J[order], d[order]
+    R, J, diag = R[order], J[order], diag[:, order]
     bounds = np.flatnonzero(np.diff(group_of.ravel()[order])) + 1
     starts, ends = np.concatenate([[0], bounds]), np.concatenate([bounds, [len(J)]])
     kr = np.setdiff1d(np.arange(n_rows), R)
@@ -110,8 +149,10 @@ def _eliminate(terms, rhs, R, J, n_rows: int, n_cols: int):
     new = [(M[kr][:, kc], c) for M, c in terms]
     new_rhs = [(Rm[kr], c) for Rm, c in rhs]
     rhs_R = [(Rm[R], c) for Rm, c in rhs]
+    groups = []
     for a, b in zip(starts, ends):
-        inv_d = 1.0 / d[a]
+        g, gm = coefs.inverse([(diag[t, a], c) for t, (_, c) in enumerate(terms)])
+        groups.append((a, b, g, gm))
         for Mt, ct in ZrJ:
             Mt_g = Mt[:, a:b]
             if Mt_g.nnz == 0:
@@ -119,13 +160,82 @@ def _eliminate(terms, rhs, R, J, n_rows: int, n_cols: int):
             for Mu, cu in ZJr:
                 prod = (Mt_g @ Mu[a:b]).tocsr()
                 if prod.nnz:
-                    new.append((-prod, ct * cu * inv_d))
+                    new.append((-g * prod, coefs.mul(ct, cu, gm)))
             for Rm, cr in rhs_R:
                 prod = Mt_g @ Rm[a:b]
                 if np.any(prod):
-                    new_rhs.append((-np.asarray(prod), ct * cr * inv_d))
-    stage = _Stage(R, J, kr, kc, d, ZJr, rhs_R)
-    return stage, _merge(new), _merge_dense(new_rhs)
+                    new_rhs.append((-g * np.asarray(prod), coefs.mul(ct, cr, gm)))
+    stage = _Stage(R, J, kr, kc, groups, ZJr, rhs_R)
+    return stage, _merge(new), _merge(new_rhs)
+
+
+class Elimination:
+    """The stages of an elimination plan carried out once, for any frequencies: the reduced
+    system's matrices and right-hand sides with their coefficient functions of ``s``, and what
+    the back substitution needs (:func:`structured_solve` at each call of :meth:`solve`).
+
+    Parameters
+    ----------
+    E, A, B : arrays
+    plan : sequence of (rows, states) pairs of index sequences
+        Stage by stage, the states to eliminate and the equations (rows) that give them:
+        ``Z[rows, states]`` must be diagonal (row ``rows[k]`` pivots on state ``states[k]``) once
+        the earlier stages are gone.
+    """
+
+    def __init__(self, E, A, B, plan):
+        n = np.shape(E)[0]
+        self.n, self.m = n, np.shape(B)[1]
+        self.coefs = _Coefs()
+        terms = _merge([(sparse.csr_matrix(E), ((0, 1),)), (-sparse.csr_matrix(A), ())])
+        rhs = [(np.asarray(B, dtype=float), ())]
+        row_index, col_index = np.arange(n), np.arange(n)
+        self.stages: list[_Stage] = []
+        for stage_rows, stage_cols in plan:
+            R, J = _stage_indices(row_index, col_index, stage_rows, stage_cols)
+            stage, terms, rhs = _eliminate(self.coefs, terms, rhs, R, J, len(row_index), len(col_index))
+            self.stages.append(stage)
+            row_index, col_index = row_index[stage.keep_rows], col_index[stage.keep_cols]
+        self.mats = [M.toarray() for M, _ in terms]
+        self.monos = [c for _, c in terms]
+        self.rhs = rhs
+        self.kept = col_index
+
+    def solve(self, s, *, labels=None, C=None):
+        """``(sE - A)^-1 B`` (or ``C (sE - A)^-1 B``) at every ``s``; see :func:`structured_solve`."""
+        s = np.asarray(s, dtype=complex)
+        nf = len(s)
+        coeffs = self.coefs.evaluate(s, self.monos)
+        rhs = [(Rm, v) for (Rm, _), v in zip(self.rhs, self.coefs.evaluate(s, [c for _, c in self.rhs]))]
+        X = solve_sum(self.mats, coeffs, partial(_rhs_sum, rhs, len(self.kept), self.m), labels=labels)
+        if C is None:
+            return self._back_substitute(X, s)
+        C = np.asarray(C, dtype=float)
+        outside = np.ones(self.n, dtype=bool)
+        outside[self.kept] = False
+        if not np.any(C[:, outside]):          # C reads only the states left: no back substitution
+            return C[:, self.kept] @ X
+        return C @ self._back_substitute(X, s)
+
+    def _back_substitute(self, X, s):
+        """Recover the eliminated states stage by stage, the last first."""
+        nf, m = len(s), X.shape[2]
+        for st in reversed(self.stages):
+            full = np.empty((nf, len(st.cols) + len(st.keep_cols), m), dtype=complex)
+            full[:, st.keep_cols] = X
+            xr = X.transpose(1, 0, 2).reshape(len(st.keep_cols), -1)
+            acc = np.zeros((len(st.cols), nf, m), dtype=complex)
+            for (Rm, _), c in zip(st.bJ, self.coefs.evaluate(s, [c for _, c in st.bJ])):
+                acc += c[None, :, None] * Rm[:, None, :]
+            for (M, _), c in zip(st.ZJr, self.coefs.evaluate(s, [c for _, c in st.ZJr])):
+                if M.nnz:
+                    acc -= c[None, :, None] * (M @ xr).reshape(len(st.cols), nf, m)
+            inv = self.coefs.evaluate(s, [gm for *_, gm in st.groups])
+            for (a, b, g, _), v in zip(st.groups, inv):
+                acc[a:b] *= g * v[None, :, None]
+            full[:, st.cols] = acc.transpose(1, 0, 2)
+            X = full
+        return X
 
 
 def _rhs_sum(rhs, n_rows: int, m: int, a: int, b: int):
@@ -136,26 +246,9 @@ def _rhs_sum(rhs, n_rows: int, m: int, a: int, b: int):
     return out
 
 
-def _back_substitute(X, stages, nf: int):
-    """Recover the eliminated states stage by stage, the last first."""
-    for st in reversed(stages):
-        m = X.shape[2]
-        full = np.empty((nf, len(st.cols) + len(st.keep_cols), m), dtype=complex)
-        full[:, st.keep_cols] = X
-        xr = X.transpose(1, 0, 2).reshape(len(st.keep_cols), -1)
-        acc = np.zeros((len(st.cols), nf, m), dtype=complex)
-        for Rm, c in st.bJ:
-            acc += c[None, :, None] * Rm[:, None, :]
-        for M, c in st.ZJr:
-            if M.nnz:
-                acc -= c[None, :, None] * (M @ xr).reshape(len(st.cols), nf, m)
-        full[:, st.cols] = (acc / st.d[:, :, None]).transpose(1, 0, 2)
-        X = full
-    return X
-
-
 def structured_solve(E, A, B, s, plan, *, labels=None, C=None):
-    """``(sE - A)^-1 B`` (or ``C (sE - A)^-1 B``) at every ``s`` by eliminating the stages of ``plan``.
+    """``(sE - A)^-1 B`` (or ``C (sE - A)^-1 B``) at every ``s`` by eliminating the stages of ``plan``
+    (:class:`Elimination`; keep one to solve again at other frequencies without redoing the stages).
 
     Parameters
     ----------
@@ -176,37 +269,4 @@ def structured_solve(E, A, B, s, plan, *, labels=None, C=None):
     -------
     (nf, n, m) complex array, or (nf, p, m) with ``C``
     """
-    s = np.asarray(s, dtype=complex)
-    nf = len(s)
-    n = E.shape[0]
-    terms = _merge([(sparse.csr_matrix(E), s.copy()), (sparse.csr_matrix(A), -np.ones(nf, dtype=complex))])
-    rhs = [(np.asarray(B, dtype=float), np.ones(nf, dtype=complex))]
-    row_index = np.arange(n)
-    col_index = np.arange(n)
-    stages: list[_Stage] = []
-    for stage_rows, stage_cols in plan:
-        R, J = _stage_indices(row_index, col_index, stage_rows, stage_cols)
-        stage, terms, rhs = _eliminate(terms, rhs, R, J, len(row_index), len(col_index))
-        stages.append(stage)
-        row_index, col_index = row_index[stage.keep_rows], col_index[stage.keep_cols]
-    mats = [M.toarray() for M, _ in terms]
-    coeffs = np.array([c for _, c in terms])
-    X = solve_sum(mats, coeffs, partial(_rhs_sum, rhs, len(row_index), B.shape[1]), labels=labels)
-    if C is None:
-        return _back_substitute(X, stages, nf)
-    C = np.asarray(C, dtype=float)
-    outside = np.ones(n, dtype=bool)
-    outside[col_index] = False
-    if not np.any(C[:, outside]):          # C reads only the states left: no back substitution
-        return C[:, col_index] @ X
-    return C @ _back_substitute(X, stages, nf)
-
-
-def _merge_dense(terms):
-    out: dict = {}
-    for R, c in terms:
-        if not np.any(R):
-            continue
-        key = c.tobytes()
-        out[key] = (out[key][0] + R, c) if key in out else (np.asarray(R, dtype=float), c)
-    return list(out.values())
+    return Elimination(E, A, B, plan).solve(s, labels=labels, C=C)
