@@ -48,9 +48,10 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse
 import scipy.sparse.linalg
+from scipy.linalg.lapack import dgebal
 
 from .descriptor import DescriptorSystem
-from .linsolve import solve_sum
+from .gramians import RealModal, modal_factors, modal_route, real_modal
 from .norms import ModalForm, hinf_norm
 from .rounding import (bound_reason, bound_uncertainty, hammarling, hsv_perturbed, projection_rounding,
                        roundoff_floor, schur_form)
@@ -285,7 +286,7 @@ def error_system(full: DescriptorSystem, reduced: DescriptorSystem) -> Descripto
 
 
 class _Prepared(NamedTuple):
-    """The proper part in scaled standard form and its real Schur form ``A = Zs T Zs^T``."""
+    """The proper part in scaled standard form and its eigendecomposition (real and complex)."""
 
     std: DescriptorSystem
     poly: DescriptorSystem | None
@@ -294,9 +295,7 @@ class _Prepared(NamedTuple):
     B: np.ndarray
     C: np.ndarray
     D: np.ndarray
-    lam: np.ndarray             # eigenvalues, from the Schur form
-    T: np.ndarray
-    Zs: np.ndarray
+    rm: RealModal
 
 
 class _Modal(NamedTuple):
@@ -314,9 +313,9 @@ def _prepare(sys_: DescriptorSystem) -> _Prepared:
     std, poly, gone = _proper(sys_)
     EA, EB = _solve_e(np.asarray(std.E), np.asarray(std.A), np.asarray(std.B))
     A, B, C = _scaled(EA, EB, np.array(std.C))
-    T, Zs, lam = schur_form(A)
-    _check_stable(lam)
-    return _Prepared(std, poly, gone, A, B, C, np.array(std.D), lam, T, Zs)
+    rm = real_modal(A)
+    _check_stable(rm.lam)
+    return _Prepared(std, poly, gone, A, B, C, np.array(std.D), rm)
 
 
 def _solve_e(E, A, B):
@@ -333,16 +332,14 @@ def _solve_e(E, A, B):
 
 
 def _modal(p: _Prepared) -> _Modal:
-    """The modal form of the full proper part (computed once, only when the error check or a
-    band needs it: the reduction itself works on the Schur form)."""
-    lam, V = np.linalg.eig(p.A)
-    try:
-        Wm = np.linalg.inv(V)
-    except np.linalg.LinAlgError:
-        return _Modal(lam, V, None, np.inf, None)
-    cond = float(np.abs(V).sum(axis=0).max() * np.abs(Wm).sum(axis=0).max())
-    ok = np.isfinite(cond) and cond < 1e8
-    return _Modal(lam, V, Wm, cond, ModalForm(parts=(lam, p.C @ V, Wm @ p.B, p.D)) if ok else None)
+    """The modal form of the full proper part, from the eigendecomposition :func:`_prepare` made
+    (the one the modal route of the Gramians uses: never computed twice)."""
+    rm = p.rm
+    if rm.Wr is None:
+        return _Modal(rm.lam, None, None, np.inf, None)
+    V, W = rm.complex()
+    form = ModalForm(parts=(rm.lam, rm.right(p.C @ rm.Vr), rm.left(rm.Wr @ p.B), p.D)) if rm.cond < 1e8 else None
+    return _Modal(rm.lam, V, W, rm.cond, form)
 
 
 def _reduce(p: _Prepared, order, tol, norm, method: str, band, m: _Modal | None):
@@ -350,8 +347,14 @@ def _reduce(p: _Prepared, order, tol, norm, method: str, band, m: _Modal | None)
     ||L_P||_F ||L_Q||_F)`` (the last for the bound's uncertainty; NaN for a band)."""
     A, B, C, D = p.A, p.B, p.C, p.D
     if band is None:
-        LP, LQ = hammarling(p.T, p.Zs, B, "T"), hammarling(p.T, p.Zs, C, "N")
-        return (*_project(A, B, C, D, LP, LQ, order, tol, norm, method, p.std), "square-root",
+        basis = None
+        if modal_route(p.rm):           # closed-form modal Gramians (well-conditioned eigenvectors)
+            LP, LQ = modal_factors(p.rm, B, C)
+            basis = (p.rm.Vr, p.rm.Wr.T)
+        else:                           # real Schur form and Hammarling's method
+            T, Zs, _ = schur_form(A)
+            LP, LQ = hammarling(T, Zs, B, "T"), hammarling(T, Zs, C, "N")
+        return (*_project(A, B, C, D, LP, LQ, order, tol, norm, method, p.std, basis=basis), "square-root",
                 float(np.linalg.norm(LP) * np.linalg.norm(LQ)))
     if m.form is None:
         raise ReductionError(f"frequency-limited truncation needs diagonalizable A (eigenvector condition {m.cond:.2g})")
@@ -361,7 +364,8 @@ def _reduce(p: _Prepared, order, tol, norm, method: str, band, m: _Modal | None)
     red, hsv, r, proj = _project(A, B, C, D, LP, LQ, order, tol, norm, method, p.std)
     if np.all(np.linalg.eigvals(red.A).real < 0):
         return red, hsv, r, proj, "gawronski-juang", float("nan")
-    LP, LQ = _band_factors_stable(A, p.T, p.Zs, m.lam, m.V, m.Wm, B, C, bw)
+    T, Zs, _ = schur_form(A)
+    LP, LQ = _band_factors_stable(A, T, Zs, m.lam, m.V, m.Wm, B, C, bw)
     return (*_project(A, B, C, D, LP, LQ, order, tol, norm, method, p.std), "gugercin-antoulas", float("nan"))
 
 
@@ -390,7 +394,7 @@ def _achieved(p: _Prepared, m: _Modal, red: DescriptorSystem, hsv, r: int, proj,
     achieved, f_peak = hinf_norm(err_sys, modal=modal, exact=exact, poles=poles)
     n, D = p.A.shape[0], p.D
     g_low = norm if norm is not None else max(hsv[0] if len(hsv) else 0.0, np.linalg.norm(D, 2) if D.size else 0.0)
-    floor = roundoff_floor(red, f_peak, *projection_rounding(p.A, p.B, p.C, proj), n * _EPS * g_low)
+    floor = roundoff_floor(red, f_peak, *projection_rounding(p.A, p.B, p.C, proj), n * _EPS * g_low, lam_r)
     band_err = (hinf_norm(err_sys, modal=modal, exact=exact, band=band, poles=poles)[0] if band is not None
                 else achieved)
     return _Errors(float(achieved), float(band_err), floor)
@@ -403,8 +407,8 @@ def _error_response(full: DescriptorSystem, reduced: DescriptorSystem, f_hz):
         return full.freqresp(f_hz) - reduced.freqresp(f_hz, "dense")
     s = 2j * np.pi * np.atleast_1d(np.asarray(f_hz, float))
     out = []
-    for sys_ in (full, reduced):
-        X = solve_sum([sys_.E, sys_.A], np.array([s, -np.ones_like(s)]), sys_.B, "dense", refine=0)
+    for sys_ in (full, reduced):       # a few frequencies: one batched LAPACK call each
+        X = np.linalg.solve(s[:, None, None] * sys_.E - sys_.A, np.broadcast_to(sys_.B, (len(s),) + sys_.B.shape))
         out.append(np.einsum("pn,fnm->fpm", sys_.C, X) + sys_.D)
     return out[0] - out[1]
 
@@ -489,13 +493,15 @@ def _scaled(A, B, C):
     balancing projection are computed on better scaled numbers."""
     if not A.size:
         return A, B, C
-    _, (s, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    s = dgebal(A, scale=1, permute=0)[3]
     return A * s[None, :] / s[:, None], B / s[:, None], C * s[None, :]
 
 
-def _project(A, B, C, D, LP, LQ, order, tol, norm, method, std):
+def _project(A, B, C, D, LP, LQ, order, tol, norm, method, std, basis=None):
     """Square-root projection on the Gramian factors: (reduced system, HSVs, order, and
-    the projection ``(W, T)`` of the kept states)."""
+    the projection ``(W, T)`` of the kept states). With ``basis = (X, Y)`` the factors are in other
+    coordinates, ``P = X L_P L_P^T X^T`` and ``Q = Y L_Q L_Q^T Y^T`` with ``Y^T X = I`` (the modal
+    ones): the singular values come from ``L_Q^T L_P`` there, the projection is mapped back."""
     U, hsv, Vt = np.linalg.svd(LQ.T @ LP, full_matrices=False)
     n = A.shape[0]
     hsv = np.concatenate([hsv, np.zeros(max(n - len(hsv), 0))])[:n]
@@ -509,6 +515,8 @@ def _project(A, B, C, D, LP, LQ, order, tol, norm, method, std):
     s = hsv[:k] ** -0.5
     Tp = LP @ Vt[:k].T * s
     Wp = LQ @ U[:, :k] * s
+    if basis is not None:
+        Tp, Wp = basis[0] @ Tp, basis[1] @ Wp
     Ab, Bb, Cb = Wp.T @ A @ Tp, Wp.T @ B, C @ Tp
     if method == "matchdc" and order < k:
         r = order

@@ -96,13 +96,22 @@ def sigma_max(H) -> np.ndarray:
         a, d, b = G[:, 0, 0].real, G[:, 1, 1].real, np.abs(G[:, 0, 1])
         lam = 0.5 * (a + d) + np.sqrt(0.25 * (a - d) ** 2 + b * b)
     else:                                    # Hermitian 3 x 3: trigonometric form (Smith)
-        q = np.trace(G, axis1=1, axis2=2).real / 3
-        Bm = G - q[:, None, None] * np.eye(3)
-        pp = np.sqrt(np.maximum(np.einsum("fij,fji->f", Bm, Bm).real / 6, 0.0))
-        safe = np.where(pp > 0, pp, 1.0)
-        r = np.linalg.det(Bm / safe[:, None, None]).real / 2
-        lam = q + 2 * pp * np.cos(np.arccos(np.clip(r, -1.0, 1.0)) / 3)
+        lam = _largest_eig3(G)
     return np.sqrt(np.maximum(lam, 0.0))
+
+
+def _largest_eig3(G):
+    """The largest eigenvalue of each Hermitian 3 x 3 ``G`` (nf, 3, 3), elementwise (Smith's
+    trigonometric form; the determinant of ``G - q I`` written out)."""
+    q = (G[:, 0, 0].real + G[:, 1, 1].real + G[:, 2, 2].real) / 3
+    a, b, c = G[:, 0, 0].real - q, G[:, 1, 1].real - q, G[:, 2, 2].real - q
+    d, e, f = G[:, 0, 1], G[:, 0, 2], G[:, 1, 2]
+    dd, ee, ff = d.real ** 2 + d.imag ** 2, e.real ** 2 + e.imag ** 2, f.real ** 2 + f.imag ** 2
+    pp = np.sqrt(np.maximum((a * a + b * b + c * c + 2 * (dd + ee + ff)) / 6, 0.0))
+    det = a * b * c + 2 * (d * f * np.conj(e)).real - a * ff - b * ee - c * dd
+    safe = np.where(pp > 0, pp, 1.0)
+    r = det / (2 * safe ** 3)
+    return q + 2 * pp * np.cos(np.arccos(np.clip(r, -1.0, 1.0)) / 3)
 
 
 def hinf_norm(sys_: DescriptorSystem, *, candidates: int = 6, rtol: float = 1e-10, band=None,
@@ -145,7 +154,7 @@ def hinf_norm(sys_: DescriptorSystem, *, candidates: int = 6, rtol: float = 1e-1
     idx = local_maxima(vals, candidates)
     lo = np.log(w[np.maximum(np.array(idx) - 1, 0)])
     hi = np.log(w[np.minimum(np.array(idx) + 1, len(w) - 1)])
-    peaks = zoom_peaks(ev.locate, lo, hi, w[idx], vals[idx], rtol)
+    peaks = _refine(ev, lo, hi, w[idx], vals[idx], rtol)
     ends = [w[0], w[-1]] if band is not None else ([0.0] if sys_.order == 0 or np.all(p != 0) else [])
     at = np.concatenate([peaks.x, ends])
     exact_vals = ev.smax_exact(at) if len(at) else np.zeros(0)
@@ -155,6 +164,34 @@ def hinf_norm(sys_: DescriptorSystem, *, candidates: int = 6, rtol: float = 1e-1
         best = _polish(ev, best, w, band, rtol)
     best = max(best, _limits(sys_, ev, band, at[len(peaks.x):], exact_vals[len(peaks.x):]), key=lambda b: b[0])
     return best[0], best[1] / (2 * np.pi)
+
+
+MODAL_MARGIN = 1e-2
+"""Peaks located on a modal form get an exact value when their modal value is within this
+fraction of the largest modal one."""
+
+
+def _refine(ev, lo, hi, x0, v0, rtol) -> "Peaks":
+    """The candidate peaks zoomed to ``rtol``. On a modal form: all of them to ``COARSE`` first,
+    then only those within :data:`MODAL_MARGIN` of the largest (the modal form is used only with
+    well-conditioned eigenvectors: it ranks the peaks far better than that), which alone get
+    exact values."""
+    if not ev.use_modal or not len(x0) or rtol >= COARSE:
+        return zoom_peaks(ev.locate, lo, hi, x0, v0, rtol)
+    # the grid holds every pole's frequency, where a sharp peak is: one below half the largest
+    # grid value is not the norm
+    keep = v0 >= GRID_MARGIN * v0.max()
+    pk = zoom_peaks(ev.locate, lo[keep], hi[keep], x0[keep], v0[keep], COARSE)
+    near = pk.value >= (1 - MODAL_MARGIN) * pk.value.max()
+    lx = np.log(pk.x[near])          # the last bracket, narrower than COARSE, holds the point
+    return zoom_peaks(ev.locate, lx - COARSE, lx + COARSE, pk.x[near], pk.value[near], rtol)
+
+
+GRID_MARGIN = 0.5
+"""Grid maxima below this fraction of the largest are not refined (on a modal form)."""
+
+COARSE = 1e-6
+"""Width (in log frequency) to which all candidate peaks are zoomed before the far ones are dropped."""
 
 
 class _Evaluators(NamedTuple):

@@ -31,7 +31,10 @@ def schur_form(A):
     n = A.shape[0]
     if n == 0:
         return np.zeros((0, 0)), np.zeros((0, 0)), np.zeros(0, complex)
-    T, _, wr, wi, Z, _, info = dgees(lambda a, b: None, A, compute_v=1, sort_t=0, lwork=max(1, 8 * n))
+    # the optimal workspace (a query): with LAPACK's minimum the Hessenberg QR runs without its
+    # aggressive early deflation, 4x slower on the ISS model
+    lwork = int(dgees(lambda a, b: None, A, compute_v=1, sort_t=0, lwork=-1)[-2][0])
+    T, _, wr, wi, Z, _, info = dgees(lambda a, b: None, A, compute_v=1, sort_t=0, lwork=max(lwork, 8 * n))
     if info != 0:
         raise np.linalg.LinAlgError(f"the Schur form did not converge (dgees info {info})")
     return T, Z, wr + 1j * wi
@@ -64,15 +67,17 @@ def hammarling(T, Z, B, trans):
 
 
 
-def roundoff_floor(red, f_peak, dA, dB, dC, g_floor):
+def roundoff_floor(red, f_peak, dA, dB, dC, g_floor, poles=None):
     """The error that rounding alone puts into the reduced model, to first order: its
     matrices ``W^T A T``, ``W^T B``, ``C T`` are wrong elementwise by up to ``dA, dB, dC``
     (``n eps |W|^T |A| |T|`` etc.), which moves ``G_r(i w)`` by
     ``|C_r R| dA |R B_r| + |C_r R| dB + dC |R B_r|`` (``R = (i w - A_r)^-1``, large at lightly
     damped poles); taken at the error's peak and at every pole of ``G_r``, never below
     ``g_floor`` (``n eps ||G||_inf``, or ``n eps max(sigma_1, ||D||)`` when the norm was not
-    computed: ``sigma_1 <= ||G||_inf``)."""
-    w = np.abs(np.linalg.eigvals(red.A).imag) if red.order else np.zeros(0)
+    computed: ``sigma_1 <= ||G||_inf``); ``poles``: those of ``G_r`` when known."""
+    if poles is None:
+        poles = np.linalg.eigvals(red.A) if red.order else np.zeros(0)
+    w = np.abs(np.asarray(poles).imag)
     if np.isfinite(f_peak):
         w = np.append(w, 2 * np.pi * f_peak)
     w = np.unique(w)

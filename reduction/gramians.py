@@ -1,0 +1,139 @@
+r"""Gramian factors of balanced truncation from one real eigendecomposition (the modal route).
+
+``A = V_r \Lambda_r V_r^{-1}`` with ``V_r`` real (LAPACK ``dgeev``: a complex pair
+``v, \bar v`` is stored as ``Re v, Im v``) and ``\Lambda_r`` block diagonal. In complex modal
+coordinates ``x = V \tilde x`` the Lyapunov equations are diagonal, so the Gramians are
+Cauchy-like matrices in closed form, ``O(n^2 m)``:
+
+.. math:: \tilde P_{ij} = -\frac{(\tilde B \tilde B^H)_{ij}}{\lambda_i + \bar\lambda_j}, \qquad
+          \tilde Q_{ij} = -\frac{(\tilde C^H \tilde C)_{ij}}{\bar\lambda_i + \lambda_j},
+
+``\tilde B = V^{-1} B``, ``\tilde C = C V``; turned into the real coordinates ``x_r = V_r^{-1} x``
+(2 x 2 blocks, ``O(n^2)``) they are factored by pivoted Cholesky (LAPACK ``dpstrf``, which
+stops at the numerical rank). The Hankel singular values are those of ``L_Q^T L_P`` in these
+coordinates, and the balancing projection is mapped back by ``V_r`` and ``V_r^{-T}``.
+
+Each Gramian entry is computed to a relative ``eps`` of the modal data, so the route is as
+accurate as the eigendecomposition: it is taken only when the eigenvectors are well
+conditioned (:func:`modal_route`), else balanced truncation falls back to the real Schur form
+and Hammarling's method. The same decomposition gives the modal form of ``G`` that the error
+check locates its peaks on, so the check does not decompose ``A`` again.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from scipy.linalg.lapack import dgeev, dgeev_lwork, dpstrf
+
+_EPS = np.finfo(float).eps
+
+MODAL_ACCURACY = 1e-8
+"""The modal route is taken when ``n eps cond_1(V_r)`` (the relative accuracy of the modal
+data, hence of the Gramians) is at most this: half the digits."""
+
+
+class RealModal(NamedTuple):
+    """``A = Vr diag-blocks(lam) Wr`` (``Wr = Vr^-1``); :meth:`complex` gives ``A = V diag(lam) W``.
+
+    Attributes
+    ----------
+    lam : (n,) complex eigenvalues, a pair as ``(a + ib, a - ib)``, adjacent
+    Vr, Wr : real eigenvector basis and its inverse (``Wr`` None when ``Vr`` is singular)
+    pairs : indices ``k`` of the pairs ``(k, k + 1)``
+    cond : float
+        ``||Vr||_1 ||Wr||_1`` (inf when ``Vr`` is singular).
+    """
+
+    lam: np.ndarray
+    Vr: np.ndarray
+    Wr: np.ndarray | None
+    pairs: np.ndarray
+    cond: float
+
+    def complex(self):
+        """``(V, W)``: the complex eigenvectors (columns) and their inverse (rows)."""
+        return self.right(self.Vr), self.left(self.Wr)
+
+    def right(self, X):
+        """``X M`` (columns of ``X @ Vr`` turned into ``X @ V``): ``v = Re v + i Im v`` on the pairs."""
+        a, b = self.pairs, self.pairs + 1
+        Y = X.astype(complex)
+        Y[:, a], Y[:, b] = X[:, a] + 1j * X[:, b], X[:, a] - 1j * X[:, b]
+        return Y
+
+    def left(self, X):
+        """``M^-1 X`` (rows of ``Wr @ X`` turned into ``W @ X``)."""
+        a, b = self.pairs, self.pairs + 1
+        Y = X.astype(complex)
+        Y[a], Y[b] = 0.5 * (X[a] - 1j * X[b]), 0.5 * (X[a] + 1j * X[b])
+        return Y
+
+
+def real_modal(A) -> RealModal:
+    """The eigendecomposition of ``A`` in real and complex form (one ``dgeev``, optimal workspace)."""
+    n = A.shape[0]
+    if n == 0:
+        return RealModal(np.zeros(0, complex), np.zeros((0, 0)), np.zeros((0, 0)), np.zeros(0, int), 1.0)
+    lwork = int(dgeev_lwork(n, compute_vl=0, compute_vr=1)[0])
+    wr, wi, _, Vr, info = dgeev(A, compute_vl=0, compute_vr=1, lwork=max(lwork, 4 * n))
+    if info != 0:
+        raise np.linalg.LinAlgError(f"the eigendecomposition did not converge (dgeev info {info})")
+    lam = wr + 1j * wi
+    pairs = np.flatnonzero(wi > 0)
+    try:
+        Wr = np.linalg.inv(Vr)
+    except np.linalg.LinAlgError:
+        return RealModal(lam, Vr, None, pairs, np.inf)
+    cond = float(np.abs(Vr).sum(axis=0).max() * np.abs(Wr).sum(axis=0).max())
+    return RealModal(lam, Vr, Wr, pairs, cond if np.isfinite(cond) else np.inf)
+
+
+def modal_route(rm: RealModal) -> bool:
+    """Whether the Gramians may be taken from the modal form: ``n eps cond_1(V_r)`` at most
+    :data:`MODAL_ACCURACY`."""
+    n = len(rm.lam)
+    return rm.Wr is not None and n * _EPS * rm.cond <= MODAL_ACCURACY
+
+
+def _to_real(X, pairs, h: float = 1.0):
+    """``M X M^H`` for ``M`` the 2 x 2 blocks ``h [[1, 1], [i, -i]]`` on the pairs (identity
+    elsewhere): a Hermitian matrix in complex modal coordinates turned into the real ones (real
+    part). ``h = 1`` for a Gramian of the states, ``h = 1/2`` for one of the adjoint (``M^-H``)."""
+    a, b = pairs, pairs + 1
+    Y = X.copy()
+    Y[a], Y[b] = h * (X[a] + X[b]), (1j * h) * (X[a] - X[b])
+    Z = Y.copy()
+    Z[:, a], Z[:, b] = h * (Y[:, a] + Y[:, b]), (-1j * h) * (Y[:, a] - Y[:, b])
+    Z = Z.real
+    return 0.5 * (Z + Z.T)
+
+
+_TINY = np.finfo(float).tiny
+
+
+def _pivoted_factor(P):
+    """``L`` (n, rank) with ``P = L L^T``, by pivoted Cholesky run until the largest pivot left is
+    not positive (no rank tolerance: a Gramian's eigenvalue ``eps ||P||`` is a Hankel singular
+    value ``sqrt(eps)`` of the largest, which a residualization (``matchdc``) must keep)."""
+    n = P.shape[0]
+    if not n or not np.any(P):
+        return np.zeros((n, 0))
+    U, piv, rank, info = dpstrf(P, lower=0, tol=_TINY)
+    if info < 0:
+        raise np.linalg.LinAlgError(f"pivoted Cholesky failed (dpstrf info {info})")
+    L = np.zeros((n, rank))
+    L[piv - 1] = np.triu(U[:rank]).T
+    return L
+
+
+def modal_factors(rm: RealModal, B, C):
+    """Factors ``(L_P, L_Q)`` of the Gramians in the real modal coordinates ``x_r = Wr x``:
+    ``P = Vr L_P L_P^T Vr^T`` and ``Q = Wr^T L_Q L_Q^T Wr``."""
+    lam = rm.lam
+    WB, CV = rm.left(rm.Wr @ B), rm.right(C @ rm.Vr)
+    den = lam[:, None] + np.conj(lam)[None, :]
+    Pt = -(WB @ WB.conj().T) / den
+    Qt = -(CV.conj().T @ CV) / np.conj(den)
+    return _pivoted_factor(_to_real(Pt, rm.pairs)), _pivoted_factor(_to_real(Qt, rm.pairs, 0.5))
