@@ -2,12 +2,14 @@ r"""Balanced truncation (square root) with its error bound; DC-matching and freq
 
 For a stable system with invertible ``E`` the Gramians ``P, Q`` solve
 ``A P + P A^T + B B^T = 0`` and ``A^T Q + Q A + C^T C = 0`` (with ``A, B`` of
-``E^{-1} A, E^{-1} B``, applied by solving, never by forming ``E^{-1}``). One real Schur
-factorization of ``A`` serves both; the Cholesky factors come directly from Hammarling's
-method (slycot SB03OD with the factorization supplied), so they stay correct when the
-Gramians are numerically semidefinite (a plain Cholesky of the Gramian fails there). The
-Hankel singular values are the singular values of ``L_Q^T L_P``; the reduced model keeps
-the largest, and
+``E^{-1} A, E^{-1} B``, applied by solving, never by forming ``E^{-1}``). One real
+eigendecomposition of ``A`` is made; when its eigenvectors are well conditioned the Gramians
+come from it in closed form and their factors by pivoted Cholesky (:mod:`reduction.gramians`),
+else one real Schur factorization serves both and the Cholesky factors come directly from
+Hammarling's method (slycot SB03OD with the factorization supplied), so they stay correct when
+the Gramians are numerically semidefinite. The error check reuses the eigendecomposition (the
+modal form of ``G``). The Hankel singular values are the singular values of ``L_Q^T L_P``; the
+reduced model keeps the largest, and
 
 .. math:: \| G - G_r \|_\infty \le 2 \sum_{i > r} \sigma_i .
 
@@ -79,7 +81,9 @@ class ReductionResult:
     bound : float
         ``2 * sum`` of the discarded Hankel singular values.
     achieved_error : float
-        ``||G - G_r||_inf`` over all frequencies, computed.
+        ``||G - G_r||_inf`` over all frequencies, computed: the largest exact ``sigma_max`` of
+        ``G - G_r`` at the peaks located on its modal grid and refined (:func:`hinf_norm`), a
+        lower bound of the true error, which the bound brackets from above when guaranteed.
     method : str
     eliminated : tuple of str
         Algebraic states eliminated before reduction.

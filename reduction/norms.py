@@ -73,9 +73,19 @@ class ModalForm:
         out = np.empty(len(w))
         step = max(1, 2**21 // max(len(self.lam), 1))
         for a in range(0, len(w), step):
-            H = (1.0 / (1j * w[a:a + step, None] - self.lam[None, :])) @ K
-            out[a:a + step] = sigma_max(H.reshape(-1, p, m) + self.D)
+            out[a:a + step] = sigma_max((_resolvent(w[a:a + step], self.lam) @ K).reshape(-1, p, m) + self.D)
         return out
+
+
+def _resolvent(w, lam):
+    """``1 / (i w - lam)`` (nf, n) in real arithmetic: ``(-Re lam - i (w - Im lam)) / |i w - lam|^2``."""
+    dr = -lam.real[None, :]
+    di = w[:, None] - lam.imag[None, :]
+    inv = 1.0 / (dr * dr + di * di)
+    R = np.empty(di.shape, dtype=complex)
+    R.real = dr * inv
+    R.imag = -di * inv
+    return R
 
 
 def sigma_max(H) -> np.ndarray:
@@ -178,13 +188,14 @@ def _refine(ev, lo, hi, x0, v0, rtol) -> "Peaks":
     exact values."""
     if not ev.use_modal or not len(x0) or rtol >= COARSE:
         return zoom_peaks(ev.locate, lo, hi, x0, v0, rtol)
+    vtol = 1e-2 * rtol             # the value to well within rtol: located to about sqrt(vtol) of the peak's width
     # the grid holds every pole's frequency, where a sharp peak is: one below half the largest
     # grid value is not the norm
     keep = v0 >= GRID_MARGIN * v0.max()
-    pk = zoom_peaks(ev.locate, lo[keep], hi[keep], x0[keep], v0[keep], COARSE)
+    pk = zoom_peaks(ev.locate, lo[keep], hi[keep], x0[keep], v0[keep], COARSE, vtol=vtol)
     near = pk.value >= (1 - MODAL_MARGIN) * pk.value.max()
     lx = np.log(pk.x[near])          # the last bracket, narrower than COARSE, holds the point
-    return zoom_peaks(ev.locate, lx - COARSE, lx + COARSE, pk.x[near], pk.value[near], rtol)
+    return zoom_peaks(ev.locate, lx - COARSE, lx + COARSE, pk.x[near], pk.value[near], rtol, vtol=vtol)
 
 
 GRID_MARGIN = 0.5
@@ -269,27 +280,32 @@ class Peaks(NamedTuple):
     value: np.ndarray
 
 
-def zoom_peaks(fun, log_lo, log_hi, x0, v0, rtol: float, points: int = 17) -> Peaks:
+def zoom_peaks(fun, log_lo, log_hi, x0, v0, rtol: float, points: int = 17, vtol: float = 0.0) -> Peaks:
     """The maxima of ``fun`` (vectorized, x > 0) in the brackets ``[log_lo, log_hi]`` of ``log x``,
     all at once: ``points`` samples per bracket in one call of ``fun``, the bracket shrunk to the
-    best sample's neighbours, until it is narrower than ``rtol``. ``x0, v0`` are known points
-    (the grid maxima) the result never falls below."""
+    best sample's neighbours, until it is narrower than ``rtol`` — or, with ``vtol > 0``, until the
+    best sample exceeds both its neighbours by at most ``vtol`` of itself (for a concave peak the
+    maximum then exceeds the best sample by less than that: the value is known to ``vtol``).
+    ``x0, v0`` are known points (the grid maxima) the result never falls below."""
     lo, hi = np.array(log_lo, float), np.array(log_hi, float)
     bx, bv = np.array(x0, float), np.array(v0, float)
-    if not len(lo):
-        return Peaks(bx, bv)
     t = np.linspace(0.0, 1.0, points)
-    while np.max(hi - lo) > rtol:
-        lx = lo[:, None] + (hi - lo)[:, None] * t[None, :]
+    active = np.flatnonzero(hi - lo > rtol)
+    while len(active):
+        a, b = lo[active], hi[active]
+        lx = a[:, None] + (b - a)[:, None] * t[None, :]
         v = np.asarray(fun(np.exp(lx).ravel())).reshape(lx.shape)
+        rows = np.arange(len(active))
         j = np.argmax(v, axis=1)
-        rows = np.arange(len(lo))
-        better = v[rows, j] > bv
-        bx = np.where(better, np.exp(lx[rows, j]), bx)
-        bv = np.where(better, v[rows, j], bv)
-        step = (hi - lo) / (points - 1)
+        better = v[rows, j] > bv[active]
+        bx[active] = np.where(better, np.exp(lx[rows, j]), bx[active])
+        bv[active] = np.where(better, v[rows, j], bv[active])
+        step = (b - a) / (points - 1)
         c = lx[rows, j]
-        lo, hi = np.maximum(c - step, lo), np.minimum(c + step, hi)
+        lo[active], hi[active] = np.maximum(c - step, a), np.minimum(c + step, b)
+        drop = v[rows, j] - np.minimum(v[rows, np.maximum(j - 1, 0)], v[rows, np.minimum(j + 1, points - 1)])
+        done = (hi[active] - lo[active] <= rtol) | (drop <= vtol * np.abs(v[rows, j]))
+        active = active[~done]
     return Peaks(bx, bv)
 
 
@@ -302,9 +318,13 @@ class Peak(NamedTuple):
 
 def local_maxima(vals, count: int) -> list[int]:
     """Indices of the local maxima of ``vals`` (ends included), largest first, at most ``count``."""
-    n = len(vals)
-    idx = [i for i in range(n) if (i == 0 or vals[i] >= vals[i - 1]) and (i == n - 1 or vals[i] >= vals[i + 1])]
-    return sorted(idx, key=lambda i: -vals[i])[:count]
+    vals = np.asarray(vals)
+    if not len(vals):
+        return []
+    left = np.concatenate([[True], vals[1:] >= vals[:-1]])
+    right = np.concatenate([vals[:-1] >= vals[1:], [True]])
+    idx = np.flatnonzero(left & right)
+    return [int(i) for i in idx[np.argsort(-vals[idx], kind="stable")][:count]]
 
 
 def maximize_log(fun, log_lo: float, log_hi: float, rtol: float) -> Peak:

@@ -145,6 +145,45 @@ def test_hammarling_factors_solve_the_lyapunov_equations():
     assert np.abs(A.T @ Q + Q @ A + C.T @ C).max() <= 1e-12 * np.abs(A).max() * np.abs(Q).max() * s.order
 
 
+def test_modal_gramian_factors_solve_the_lyapunov_equations():
+    """The closed-form modal Gramians (reduction/gramians.py) on a system with complex pairs and
+    real poles (an overdamped mode) together: Lyapunov residuals at round-off, and the Hankel
+    singular values equal Hammarling's on the same system (both computed, independently)."""
+    import scipy.linalg as sl
+    from reduction.balanced import _hammarling
+    from reduction.gramians import modal_factors, modal_route, real_modal
+    s = _modal_system()
+    A = np.array(s.A)
+    A[:2, :2] = [[0, 1], [-4.0, -10.0]]              # an overdamped mode: two real poles
+    rm = real_modal(A)
+    assert np.sum(np.abs(rm.lam.imag) == 0) >= 2 and len(rm.pairs) and modal_route(rm)
+    Lp, Lq = modal_factors(rm, s.B, s.C)
+    P = rm.Vr @ Lp @ Lp.T @ rm.Vr.T
+    Q = rm.Wr.T @ Lq @ Lq.T @ rm.Wr
+    n = s.order
+    assert np.abs(A @ P + P @ A.T + s.B @ s.B.T).max() <= 1e-12 * np.abs(A).max() * np.abs(P).max() * n
+    assert np.abs(A.T @ Q + Q @ A + s.C.T @ s.C).max() <= 1e-12 * np.abs(A).max() * np.abs(Q).max() * n
+    T, Z = sl.schur(A, output="real")
+    h_ham = np.linalg.svd(_hammarling(T, Z, s.C, "N").T @ _hammarling(T, Z, s.B, "T"), compute_uv=False)
+    h_mod = np.linalg.svd(Lq.T @ Lp, compute_uv=False)
+    assert np.allclose(h_mod[:n // 2], h_ham[:n // 2], rtol=1e-9)
+
+
+def test_ill_conditioned_eigenvectors_take_the_schur_route():
+    """A nearly defective A (a Jordan-like pair 1e-9 apart) fails the modal route's condition
+    test; the reduction then goes through Schur and Hammarling and still meets its bound."""
+    from reduction.gramians import modal_route, real_modal
+    A = np.diag([-1.0, -1.0 - 1e-9, -2.0, -3.0, -5.0, -8.0])
+    A[0, 1] = 1.0
+    rng = np.random.default_rng(3)
+    T = np.linalg.qr(rng.normal(size=(6, 6)))[0]
+    s = DescriptorSystem(np.eye(6), T @ A @ T.T, T @ rng.normal(size=(6, 1)), rng.normal(size=(1, 6)) @ T.T,
+                         np.zeros((1, 1)))
+    assert not modal_route(real_modal(np.array(s.A)))
+    res = balanced_truncation(s, order=3)
+    assert res.achieved_error <= res.bound * (1 + 1e-8) and res.reduced.is_stable()
+
+
 def test_frequency_limited_gramian_is_the_band_integral():
     from reduction.balanced import _band_factor
     s = _modal_system()
