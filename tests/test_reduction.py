@@ -152,15 +152,19 @@ def test_modal_gramian_factors_solve_the_lyapunov_equations():
     import scipy.linalg as sl
     from reduction.balanced import _hammarling
     from reduction.gramians import modal_factors, modal_route, real_modal
-    s = _modal_system()
-    A = np.array(s.A)
-    A[:2, :2] = [[0, 1], [-4.0, -10.0]]              # an overdamped mode: two real poles
+    rng = np.random.default_rng(5)
+    blocks = [[[0, 1], [-4.0, -10.0]]]               # an overdamped mode: two real poles
+    blocks += [[[0, 1], [-w * w, -0.04 * w]] for w in 2 * np.pi * np.geomspace(1, 100, 11)]
+    A0 = sl.block_diag(*blocks)
+    n = A0.shape[0]
+    T0 = np.linalg.qr(rng.normal(size=(n, n)))[0]
+    A = T0 @ A0 @ T0.T
+    s = DescriptorSystem(np.eye(n), A, T0 @ rng.normal(size=(n, 2)), rng.normal(size=(2, n)) @ T0.T, np.zeros((2, 2)))
     rm = real_modal(A)
     assert np.sum(np.abs(rm.lam.imag) == 0) >= 2 and len(rm.pairs) and modal_route(rm)
     Lp, Lq = modal_factors(rm, s.B, s.C)
     P = rm.Vr @ Lp @ Lp.T @ rm.Vr.T
     Q = rm.Wr.T @ Lq @ Lq.T @ rm.Wr
-    n = s.order
     assert np.abs(A @ P + P @ A.T + s.B @ s.B.T).max() <= 1e-12 * np.abs(A).max() * np.abs(P).max() * n
     assert np.abs(A.T @ Q + Q @ A + s.C.T @ s.C).max() <= 1e-12 * np.abs(A).max() * np.abs(Q).max() * n
     T, Z = sl.schur(A, output="real")
