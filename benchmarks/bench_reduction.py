@@ -14,7 +14,9 @@ Rows:
 * the H-infinity norm of ``40m-cubes`` (72 states): slycot AB13DD against ``hinf_norm``;
 * the frequency response of the fitted ``mit-stack-a`` realization at 1000 frequencies:
   python-control's ``frequency_response``, the direct solve of the same fitted stack
-  (``ssstack.frequency_response``) and ``DescriptorSystem.freqresp``; the largest difference
+  (``ssstack.frequency_response``) and ``DescriptorSystem.freqresp`` (which sets up its
+  elimination on the first call and keeps it: the repeats time the kept one, and the row also
+  gives the first call of a fresh copy); the largest difference
   of each from the direct solve, relative to each TF's peak (a TF that vanishes by symmetry:
   to 1e-8 of the largest TFs of its sensor and excitation, as the realization check).
 
@@ -32,6 +34,7 @@ import os
 # pools made both sides 10-100x slower in trial runs; set OPENBLAS_NUM_THREADS to override
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
+import dataclasses  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -137,6 +140,10 @@ def frf_row(label, stack, sys_, repeats):
     import control
 
     f = np.logspace(-1, 2.5, 1000)
+    fresh = dataclasses.replace(sys_)     # no elimination kept yet: the first call sets it up
+    t0 = time.perf_counter()
+    fresh.freqresp(f)
+    t_first = time.perf_counter() - t0
     ctrl = sys_.to_control()
     (t_c, t_dir, t_ss), (Hc, ref, H) = interleaved(
         [lambda: control.frequency_response(ctrl, 2 * np.pi * f), lambda: frequency_response(stack, f),
@@ -149,7 +156,8 @@ def frf_row(label, stack, sys_, repeats):
     Hc = np.asarray(Hc.frdata).transpose(2, 0, 1)
     err_c = float(np.max(np.abs(Hc - ref.values) / scale))
     print(f"| FRF {label} ({sys_.order} states, 1000 f) | python-control {t_c:.3f} s; direct solve {t_dir:.3f} s | "
-          f"{t_ss:.3f} s ({t_ss / t_dir:.2f}x the direct solve; python-control / ours = {t_c / t_ss:.1f}) | | "
+          f"{t_ss:.3f} s ({t_ss / t_dir:.2f}x the direct solve; python-control / ours = {t_c / t_ss:.1f}; "
+          f"first call, elimination set up: {t_first:.3f} s) | | "
           f"max |H - H_direct| / peak: ours {err:.1e}, python-control {err_c:.1e} |")
 
 
