@@ -19,6 +19,7 @@ from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import numpy as np
+import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from .mesh import Block, SolidError, block_mesh
@@ -168,11 +169,12 @@ def _local_order(basis, mesh) -> tuple[np.ndarray, np.ndarray]:
 def matrices(mesh, rho, E: float, nu: float):
     """The stiffness and mass matrices of triquadratic box elements, assembled from exact tensor-product
     element matrices (every element of a block mesh is an axis-aligned box); the scikit-fem basis gives
-    the DOF numbering and the interpolation at points."""
-    import scipy.sparse as sp
+    the DOF numbering and the interpolation at points. The mass matrix couples only like components
+    (``M_e = M_s (x) I_3``), so it is assembled on that third of the pattern (its products, one per
+    Lanczos step, cost a third); both are returned in CSR form with 32-bit indices."""
     from skfem import Basis, ElementHex2, ElementVector
 
-    basis = Basis(mesh, ElementVector(ElementHex2()), intorder=5)
+    basis = Basis(mesh, ElementVector(ElementHex2()), intorder=2)
     lam = E * nu / ((1 + nu) * (1 - 2 * nu))
     mu = E / (2 * (1 + nu))
     order, h = _local_order(basis, mesh)
@@ -184,13 +186,23 @@ def matrices(mesh, rho, E: float, nu: float):
         for j in range(3):
             Ke[:, :, i, :, j] = mu * D[:, j, i] + lam * D[:, i, j] + (mu * lap if i == j else 0.0)
     Ms = np.einsum("eij,ekl,emn->eikmjln", *[_M1[None] * h[:, c, None, None] for c in range(3)]).reshape(ne, 27, 27)
-    Me = np.einsum("e,epq,ij->epiqj", rho * 1.0, Ms, np.eye(3))
-    rows = np.repeat(order.T[:, :, None], 81, axis=2).ravel()
-    cols = np.repeat(order.T[:, None, :], 81, axis=1).ravel()
+    Ms *= np.asarray(rho, float)[:, None, None]
     n = basis.N
-    K = sp.coo_matrix((Ke.reshape(ne, 81, 81).ravel(), (rows, cols)), shape=(n, n)).tocsc()
-    M = sp.coo_matrix((Me.reshape(ne, 81, 81).ravel(), (rows, cols)), shape=(n, n)).tocsc()
+    dofs = order.T.astype(np.int32)                               # (ne, 81)
+    K = _summed(Ke.reshape(ne, 81, 81), dofs, n)
+    comp = dofs.reshape(ne, 27, 3).transpose(2, 0, 1).reshape(3 * ne, 27)
+    M = _summed(np.broadcast_to(Ms[None], (3, ne, 27, 27)).reshape(3 * ne, 27, 27), comp, n)
     return basis, K, M
+
+
+def _summed(Ae: np.ndarray, dofs: np.ndarray, n: int):
+    """The sparse (CSR) sum of element matrices ``Ae`` (ne, k, k) on their global ``dofs`` (ne, k)."""
+    import scipy.sparse as sp
+
+    k = dofs.shape[1]
+    rows = np.broadcast_to(dofs[:, :, None], (len(dofs), k, k)).ravel()
+    cols = np.broadcast_to(dofs[:, None, :], (len(dofs), k, k)).ravel()
+    return sp.csr_matrix((Ae.ravel(), (rows, cols)), shape=(n, n))
 
 
 def skfem_matrices(mesh, rho, E: float, nu: float):
@@ -223,7 +235,8 @@ def _eigs(K, M, fmax_hz: float, n0: int):
     diag_ratio = float(np.max(K.diagonal() / M.diagonal()))
     # a shift of a tenth of the band keeps the transformed spectrum spread (faster Lanczos convergence)
     sigma = -0.1 * min(wmax2, diag_ratio)
-    lu = spla.splu((K - sigma * M).tocsc(), permc_spec="MMD_AT_PLUS_A", options={"SymmetricMode": True})
+    A = K - sigma * M                                   # symmetric: its CSR arrays are its CSC arrays
+    lu = spla.splu(sp.csc_matrix((A.data, A.indices, A.indptr), shape=A.shape), permc_spec="MMD_AT_PLUS_A", options={"SymmetricMode": True})
     op = spla.LinearOperator(K.shape, matvec=lu.solve, dtype=float)
     k = min(n0, n - 2)
     while True:
