@@ -194,6 +194,10 @@ def _add_sum(p: _System, a: int, b: int, Z: np.ndarray, tmp: np.ndarray) -> None
     dense pattern is added term by term through it)."""
     flat = [np.asarray(A).ravel() for A in p.mats]
     idx = np.flatnonzero(np.any(np.array(flat) != 0, axis=0)) if flat else np.zeros(0, int)
+    if len(idx) == Z[0].size and len(flat) * Z[0].size * 16 <= CHUNK_BYTES:
+        # a full pattern of small matrices: one product too (fewer passes than term by term)
+        np.matmul(p.coeffs[:, a:b].T, np.array(flat), out=Z.reshape(b - a, -1))
+        return
     if len(idx) > Z[0].size // 2:
         for A, c in zip(p.mats, p.coeffs):
             if np.any(A):

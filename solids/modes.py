@@ -356,6 +356,7 @@ def free_modes(blocks, E: float, nu: float, fmax_hz: float, *, size: float | Non
 _SOLVED: dict = {}
 
 
+@lru_cache(maxsize=64)
 def _by_shape(blocks: tuple, E: float, nu: float, fmax_hz: float, size, divisions: int) -> FreeModes:
     """The modes of a solid from a solve of the same shape at another ``E`` when it reaches far enough:
     ``K`` is linear in ``E`` at fixed ``nu``, so the shapes are the same and the frequencies scale as
@@ -372,3 +373,10 @@ def _by_shape(blocks: tuple, E: float, nu: float, fmax_hz: float, size, division
         _SOLVED.pop(next(iter(_SOLVED)))
     _SOLVED[key] = (fm, E, fmax_hz / math.sqrt(E))
     return fm
+
+
+def clear_cache() -> None:
+    """Forget every solved solid (the next :func:`free_modes` of each solves its finite elements again)."""
+    _cached.cache_clear()
+    _by_shape.cache_clear()
+    _SOLVED.clear()
