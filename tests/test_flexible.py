@@ -262,3 +262,28 @@ def test_sweep_metrics_of_flexible_bodies(flexible_40m):
     assert rigid_counterpart(flexible_40m).n_dofs == 18
     low = rigid_ratio(flexible_40m, {"name": "r", "tf": "x_cm/x_g", "at_hz": 0.5}, None, {})
     assert abs(low - 1) < 1e-3                      # far below the internal modes the bodies are rigid
+
+
+def test_internal_resonance_on_a_flexible_body_keeps_it_flexible(flexible_40m, tmp_path):
+    """The extension's mode hangs on the elastic body: both coexist, the total mass is kept, the extended
+    stack shows a mode at the extension's own frequency (a closed form: the modal mass on its spring, far
+    from the body modes, moves at sqrt(k / m_i) to within the coupling) and round-trips through a stack file."""
+    from ssstack.frequency.modes import modes
+    from ssstack.io.stackfile import read_stack, write_stack
+    from ssstack.model.extensions import InternalResonance
+
+    base = flexible_40m.body("horseshoe1")
+    eff = InternalResonance("horseshoe1", 333.0, 0.01, 0.05, "z", (0.0, 0.127, 0.035))
+    ext = eff.apply(flexible_40m)
+    hs = ext.body("horseshoe1")
+    assert hs.flexible == base.flexible and hs.n_modes == base.n_modes
+    total = sum(b.mass for b in ext.bodies)
+    assert total == pytest.approx(sum(b.mass for b in flexible_40m.bodies), rel=1e-12)
+    assert ext.n_dofs == flexible_40m.n_dofs + 6
+    f = modes(ext).frequency_hz
+    assert np.min(np.abs(f - 333.0)) < 0.05 * 333.0
+    path = tmp_path / "ext.toml"
+    write_stack(ext, path)
+    back = read_stack(path)
+    assert back.body("horseshoe1").flexible is not None and back.n_dofs == ext.n_dofs
+    assert np.allclose(frequency_response(back, [50.0, 333.0]).values, frequency_response(ext, [50.0, 333.0]).values)

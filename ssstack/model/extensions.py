@@ -103,7 +103,9 @@ class InternalResonance:
     """An internal mode of ``body``: modal mass ``modal_mass_kg`` moving along ``direction`` at
     ``point`` on a spring tuned to ``frequency_hz`` with ``damping_ratio`` (as a loss factor
     ``2 zeta``). The modal mass is taken out of the body's rigid mass at ``point``, so the
-    stack is unchanged at low frequency.
+    stack is unchanged at low frequency. A flexible body stays flexible (the mode is one its finite
+    elements do not have, e.g. of a joint): the modal mass hangs at ``point`` of the elastic body and is
+    taken out of it uniformly (total mass kept; the CM moves by ``m_i (point - cm) / m``).
 
     Realized with bodies and springs only: a small body at ``point`` (inertia 1e-3 of
     ``m a^2``, ``a`` = 1 cm) held by four springs at ``point +- a e1, +- a e2`` (e1, e2 normal
@@ -145,18 +147,8 @@ class InternalResonance:
                                f"body's {b.mass:g} kg")
         d = _direction(self.direction)
         p = np.asarray(b.cm if self.point is None else self.point, float)
-        c = np.asarray(b.cm)
         m2 = b.mass - mi
-        c2 = (b.mass * c - mi * p) / m2
-        J = np.asarray(b.inertia)
-        r = c - c2
-        J = J + b.mass * (r @ r * np.eye(3) - np.outer(r, r))           # about c2
-        q = p - c2
-        J2 = J - mi * (q @ q * np.eye(3) - np.outer(q, q))
-        if np.linalg.eigvalsh(J2).min() <= 0:
-            raise SsstackError(f"internal_resonance of '{self.body}': the modal mass at {p.tolist()} leaves the body "
-                               "without a positive inertia")
-        parent = Body(b.name, m2, tuple(c2), tuple(map(tuple, J2)), b.outline)
+        parent = _flexible_parent(b, m2) if b.flexible is not None else self._rigid_parent(b, m2, p)
         a = 0.01
         tag, spring_names = self.names()
         sub = Body(tag, mi, tuple(p), tuple(map(tuple, 1e-3 * mi * a * a * np.eye(3))))
@@ -170,6 +162,31 @@ class InternalResonance:
                    for n, s in zip(spring_names, (e1, -e1, e2, -e2))]
         bodies = tuple(parent if x.name == b.name else x for x in stack.bodies) + (sub,)
         return replace(stack, bodies=bodies, springs=stack.springs + tuple(springs))
+
+    def _rigid_parent(self, b: Body, m2: float, p: np.ndarray) -> Body:
+        """The rigid body less the modal mass at ``p``: mass, CM and inertia such that it and the modal mass
+        together have the body's."""
+        mi, c = b.mass - m2, np.asarray(b.cm)
+        c2 = (b.mass * c - mi * p) / m2
+        J = np.asarray(b.inertia)
+        r = c - c2
+        J = J + b.mass * (r @ r * np.eye(3) - np.outer(r, r))           # about c2
+        q = p - c2
+        J2 = J - mi * (q @ q * np.eye(3) - np.outer(q, q))
+        if np.linalg.eigvalsh(J2).min() <= 0:
+            raise SsstackError(f"internal_resonance of '{self.body}': the modal mass at {p.tolist()} leaves the body "
+                               "without a positive inertia")
+        return Body(b.name, m2, tuple(c2), tuple(map(tuple, J2)), b.outline)
+
+
+def _flexible_parent(b: Body, m2: float) -> Body:
+    """A flexible body less a modal mass: still flexible (its finite elements have one density, so the mass
+    comes out uniformly: CM kept, inertia and mass matrix times ``m2 / m``, elastic frequencies times
+    ``sqrt(m / m2)``); the total mass is kept exactly, the total CM moves by ``m_i (p - cm) / m``."""
+    try:
+        return Body.from_shape(b.name, b.outline, mass=m2, flexible=b.flexible)
+    except SsstackError as exc:
+        raise SsstackError(f"internal_resonance of '{b.name}' (flexible): {exc}") from None
 
 
 def _const(k):
