@@ -42,7 +42,7 @@ def test_drawn_shape_is_scaled_by_its_largest_corner_displacement():
     size = max(max(float(np.max(s)) for _, s in _body_boxes(b)) for b in st.bodies)
     for k in (0, m.labels.index("rz yaw (horseshoe2 45%)")):
         bodies, _, drawn = _mode_geometry(st, m, k, 0.15)
-        largest = max(np.linalg.norm(D - P, axis=1).max() for boxes in bodies for P, D in boxes)
+        largest = max(np.linalg.norm(D - P, axis=1).max() for boxes in bodies for P, D, _ in boxes)
         assert largest == pytest.approx(0.15 * size, rel=1e-9) == pytest.approx(drawn, rel=1e-9)
 
 
@@ -151,4 +151,39 @@ def test_reduced_bode_lists_only_drawn_lines():
     assert labels == ["a full", "a reduced", "a |difference|", "c full", "c reduced"]
     assert len(ax.lines) == len(labels)
     assert any("0 by symmetry (b)" in t and "exactly (c)" in t for t in _texts(ax))
+    plt.close(fig)
+
+
+def test_flexible_body_is_drawn_deformed_by_its_elastic_modes():
+    """In a horseshoe's internal mode, the drawn horseshoe bends: its grid points' motion is the direct
+    point map ``T(r) u + Phi(r) q`` (:func:`ssstack.frequency.flexible.point_map`) times one scale, and no
+    rigid motion fits it; a rigid body's box keeps its 8 corners."""
+    from dataclasses import replace
+
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ssstack.app.mode_plots import _mode_geometry, mode_shape_plot
+    from ssstack.frequency.flexible import point_map
+    from ssstack.model.geometry import point_kinematics
+
+    st = example("40m-cubes-flexible")
+    st = replace(st, bodies=tuple(replace(b, flexible=replace(b.flexible, mesh_size=0.0254 * 2.75, mesh_divisions=1))
+                                  for b in st.bodies))
+    m = modes(st)
+    k = next(j for j, lab in enumerate(m.labels) if "horseshoe1 internal" in lab)
+    bodies, _, drawn = _mode_geometry(st, m, k, 0.15)
+    box = bodies[0][0]
+    assert len(box.P) > 8 and len(box.faces) > 6
+    u = box.D - box.P
+    direct = np.array([point_map(st, 0, p) @ np.real(m.shapes[:, k]) for p in box.P[::7]])
+    g = np.linalg.norm(u[::7]) / np.linalg.norm(direct)
+    assert np.allclose(u[::7], g * direct, atol=1e-9 * drawn)
+    T = np.concatenate([point_kinematics(p - np.asarray(st.bodies[0].cm)) for p in box.P])
+    fit, *_ = np.linalg.lstsq(T, u.ravel(), rcond=None)
+    assert np.linalg.norm(u.ravel() - T @ fit) > 0.3 * np.linalg.norm(u)      # not a rigid motion
+    rigid = example("40m-cubes")
+    assert all(len(b.P) == 8 for boxes in _mode_geometry(rigid, modes(rigid), 0, 0.15)[0] for b in boxes)
+    fig = mode_shape_plot(st, m, k)
     plt.close(fig)

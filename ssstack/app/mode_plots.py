@@ -4,6 +4,8 @@ the GIF and the inline animation are frames of the same picture."""
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from .mpl import pyplot as _plt
@@ -25,51 +27,86 @@ def _corners(c, s):
     return np.array([c + 0.5 * s * np.array([i, j, k]) for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)])
 
 
-def _mode_geometry(stack, modes, k, amplitude):
-    """Undeformed and deformed corner sets of every body, spring end points for mode ``k``, and
-    the largest displacement drawn (m).
+# the six faces of a box, as indices into :func:`_corners` (index = 4 i + 2 j + k)
+_FACES = [(0, 1, 3, 2), (4, 5, 7, 6), (0, 1, 5, 4), (2, 3, 7, 6), (0, 2, 6, 4), (1, 3, 7, 5)]
 
-    The shape is scaled so that the largest displacement of any drawn corner is ``amplitude``
+
+class DrawnBox(NamedTuple):
+    """One box of a body's picture: its points undeformed ``P`` and deformed ``D`` (n, 3) and its faces
+    (index quadruples into them): the 8 corners and 6 faces of a rigid body's box, a grid on each face of
+    a flexible body's (so that its elastic deformation shows)."""
+
+    P: np.ndarray
+    D: np.ndarray
+    faces: tuple
+
+
+#: Grid divisions per box edge in the picture of a flexible body.
+FLEX_DIVISIONS = 6
+
+
+def _box_surface(c, s, d: int):
+    """Points and quadrilateral faces of a grid of ``d x d`` cells on each of the six faces of a box."""
+    t = np.linspace(-0.5, 0.5, d + 1)
+    pts, faces = [], []
+    for a in range(3):
+        b, e = [x for x in range(3) if x != a]
+        for side in (-0.5, 0.5):
+            base = len(pts)
+            for u in t:
+                for v in t:
+                    p = np.zeros(3)
+                    p[a], p[b], p[e] = side, u, v
+                    pts.append(np.asarray(c) + p * np.asarray(s))
+            faces += [(base + i * (d + 1) + j, base + (i + 1) * (d + 1) + j, base + (i + 1) * (d + 1) + j + 1,
+                       base + i * (d + 1) + j + 1) for i in range(d) for j in range(d)]
+    return np.array(pts), tuple(faces)
+
+
+def _point_motion(stack, i: int, points: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """The motion (n, 3) of ``points`` of body ``i`` in the stack's DOF vector ``q``: rigid ``T(r) u``, plus the
+    elastic ``Phi(r) q_e`` of a flexible body."""
+    from ..model.geometry import point_kinematics
+
+    b = stack.bodies[i]
+    r = np.atleast_2d(points) - np.asarray(b.cm)
+    u = np.einsum("pij,j->pi", np.array([point_kinematics(x) for x in r]), q[6 * i:6 * i + 6])
+    if b.flexible is not None and b.n_modes:
+        o = stack.elastic_offset[b.name]
+        u = u + b.free_modes().at(points) @ q[o:o + b.n_modes]
+    return u
+
+
+def _mode_geometry(stack, modes, k, amplitude):
+    """The drawn boxes of every body (:class:`DrawnBox`), spring end points for mode ``k``, and the largest
+    displacement drawn (m).
+
+    The shape is scaled so that the largest displacement of any drawn point is ``amplitude``
     times the largest body size (normalising by the CM translations alone would blow up
     rotation-dominated modes, e.g. yaw, far beyond the small-motion picture)."""
-    from ..model.geometry import point_kinematics
     q = np.real(modes.shapes[:, k])
     scale_len = max(max(float(np.max(s)) for _, s in _body_boxes(b)) for b in stack.bodies)
-    largest = 0.0
+    boxes = []
     for i, b in enumerate(stack.bodies):
+        flexible = b.flexible is not None and b.n_modes
+        mine = []
         for c, s in _body_boxes(b):
-            r = _corners(c, s) - np.asarray(b.cm)
-            u = np.einsum("pij,j->pi", np.array([point_kinematics(x) for x in r]), q[6 * i:6 * i + 6])
-            largest = max(largest, float(np.max(np.linalg.norm(u, axis=1))))
+            P, faces = _box_surface(c, s, FLEX_DIVISIONS) if flexible else (_corners(c, s), tuple(_FACES))
+            mine.append((P, _point_motion(stack, i, P, q), faces))
+        boxes.append(mine)
+    largest = max(float(np.max(np.linalg.norm(u, axis=1))) for mine in boxes for _, u, _ in mine)
     drawn = amplitude * scale_len
-    qn = q / max(largest, 1e-300) * drawn
-    out = []
-    for i, b in enumerate(stack.bodies):
-        qi = qn[6 * i:6 * i + 6]
-        boxes = []
-        for c, s in _body_boxes(b):
-            P = _corners(c, s)
-            D = np.array([p + point_kinematics(p - np.asarray(b.cm)) @ qi for p in P])
-            boxes.append((P, D))
-        out.append(boxes)
+    g = drawn / max(largest, 1e-300)
+    out = [[DrawnBox(P, P + g * u, faces) for P, u, faces in mine] for mine in boxes]
     springs = []
     index = {b.name: i for i, b in enumerate(stack.bodies)}
     for sp in stack.springs:
         ends = []
         for name, p in ((sp.body_a, sp.point_a), (sp.body_b, sp.point_b)):
             p = np.asarray(p, float)
-            if name in index:
-                b = stack.bodies[index[name]]
-                i = index[name]
-                ends.append((p, p + point_kinematics(p - np.asarray(b.cm)) @ qn[6 * i:6 * i + 6]))
-            else:
-                ends.append((p, p))
+            ends.append((p, p + g * _point_motion(stack, index[name], p, q)[0]) if name in index else (p, p))
         springs.append(ends)
     return out, springs, drawn
-
-
-# the six faces of a box, as indices into :func:`_corners` (index = 4 i + 2 j + k)
-_FACES = [(0, 1, 3, 2), (4, 5, 7, 6), (0, 1, 5, 4), (2, 3, 7, 6), (0, 2, 6, 4), (1, 3, 7, 5)]
 
 
 def drawn_motion(stack, modes, k, amplitude=0.15) -> float:
@@ -101,7 +138,7 @@ def _equal_limits(ax, points, pad):
 
 def mode_shape_plot(stack, modes, k, *, amplitude=0.15, ax=None, phase=1.0):
     """A mode shape in 3D: each body a shaded, semi-transparent mesh of its outline (boxes,
-    plates, horseshoes), deformed, over the undeformed stack in grey; springs as black lines
+    plates, horseshoes), deformed (a flexible body's with its elastic modes, on a grid of its faces), over the undeformed stack in grey; springs as black lines
     between their attachment points; one scale on all three axes; a legend naming the bodies;
     frequency, damping, label and the exaggeration factor in the title.
 
@@ -122,19 +159,21 @@ def mode_shape_plot(stack, modes, k, *, amplitude=0.15, ax=None, phase=1.0):
     handles = []
     for j, (body, boxes) in enumerate(zip(stack.bodies, bodies)):
         color = f"C{j % 10}"
-        for P, D in boxes:
+        for P, D, faces in boxes:
             Dp = P + phase * (D - P)
-            ax.add_collection3d(Poly3DCollection([P[list(f)] for f in _FACES], facecolor="0.55", alpha=0.12,
-                                                 edgecolor="0.45", linewidths=0.7, linestyles="--"))
-            ax.add_collection3d(Poly3DCollection([Dp[list(f)] for f in _FACES], facecolor=color, alpha=0.35,
-                                                 edgecolor=color, linewidths=0.8))
+            grid = len(faces) > len(_FACES)
+            ax.add_collection3d(Poly3DCollection([P[list(f)] for f in faces], facecolor="0.55", alpha=0.12,
+                                                 edgecolor="none" if grid else "0.45", linewidths=0.7,
+                                                 linestyles="--"))
+            ax.add_collection3d(Poly3DCollection([Dp[list(f)] for f in faces], facecolor=color, alpha=0.35,
+                                                 edgecolor=color, linewidths=0.3 if grid else 0.8))
         handles.append(Patch(facecolor=color, edgecolor=color, alpha=0.6, label=body.name))
     for (pa, da), (pb, db) in springs:
         ax.plot(*zip(pa + phase * (da - pa), pb + phase * (db - pb)), color="k", lw=0.8)
     handles.append(Patch(facecolor="0.55", edgecolor="0.45", alpha=0.4, linestyle="--", label="undeformed"))
     if springs:
         handles.append(Line2D([], [], color="k", lw=0.8, label="springs"))
-    allp = np.concatenate([P for boxes in bodies for P, _ in boxes]
+    allp = np.concatenate([box.P for boxes in bodies for box in boxes]
                           + [np.array([e[0] for e in ends]) for ends in springs])
     _equal_limits(ax, allp, drawn)
     from matplotlib.ticker import MaxNLocator
