@@ -287,3 +287,75 @@ def test_internal_resonance_on_a_flexible_body_keeps_it_flexible(flexible_40m, t
     back = read_stack(path)
     assert back.body("horseshoe1").flexible is not None and back.n_dofs == ext.n_dofs
     assert np.allclose(frequency_response(back, [50.0, 333.0]).values, frequency_response(ext, [50.0, 333.0]).values)
+
+
+def _stiffer_horseshoe(stack, factor):
+    from ssstack.diagnosis.flexible_refit import with_material
+
+    d = stack.body("horseshoe1").flexible.damping_ratio
+    return with_material(stack, "horseshoe1", factor, d)
+
+
+def test_flexible_refit_recovers_the_modulus_in_place_of_an_internal_resonance(flexible_40m):
+    """Data of the stack with horseshoe1 40 % stiffer: an internal resonance at its shifted first
+    in-stack mode explains part of it; the refitted flexible horseshoe recovers E x 1.4 (the truth) and
+    beats the resonance on the held-out frequencies."""
+    from ssstack.diagnosis import synthetic as syn
+    from ssstack.diagnosis.diagnose import Finding, problem_for
+    from ssstack.diagnosis.flexible_refit import flexible_refits
+    from ssstack.diagnosis.problem import residuals, solve_predict, stack_for
+    from ssstack.diagnosis.selection import error_db
+    from ssstack.model.extensions import InternalResonance
+
+    truth = _stiffer_horseshoe(flexible_40m, 1.4)
+    data = syn.measure(truth, ["x_cm/x_g", "z_cm/z_g", "z_edge/z_g"], np.geomspace(5, 1000, 240), noise=0.01, rng=3)
+    prob = problem_for(flexible_40m, data)
+    f1 = truth.body("horseshoe1").free_modes().frequency_hz[1]
+    eff = InternalResonance("horseshoe1", float(f1), 0.01, 0.3, "z", (0.0, 0.127, 0.035))
+    err = error_db(residuals(prob, solve_predict(prob, stack_for(flexible_40m, [eff])), "held"))
+    finding = Finding("internal_resonance", eff, eff.parameters(), {}, (), (f1, f1), 0.0, {}, err, err)
+    (r,) = flexible_refits(prob, flexible_40m, [finding], err)
+    assert r.body == r.finding_body == "horseshoe1"
+    assert r.E_scale == pytest.approx(1.4, rel=0.02)
+    assert r.gain_db > 0 and r.error_flexible_db < 0.5 * err
+    assert r.stack.body("horseshoe1").flexible.E == pytest.approx(1.4 * flexible_40m.body("horseshoe1").flexible.E,
+                                                                   rel=0.02)
+    rigid = example("40m-cubes")
+    (note,) = flexible_refits(problem_for(rigid, data), rigid, [finding], err)
+    assert note.stack is None and "rigid" in note.note
+
+
+def _flexible_diagnose_case(tmp_path, n_freq):
+    from ssstack.diagnosis import synthetic as syn
+    from ssstack.io.stackfile import write_stack
+
+    st = _coarse(example("40m-cubes-flexible"))
+    data = syn.measure(_stiffer_horseshoe(st, 1.4), ["z_cm/z_g", "x_cm/x_g"], np.geomspace(5, 1000, n_freq),
+                       noise=0.01, rng=3)
+    write_stack(st, tmp_path / "st.toml")
+    data.to_csv(tmp_path / "data.csv")
+    return [str(tmp_path / "st.toml"), str(tmp_path / "data.csv"), "--out", str(tmp_path / "out"),
+            "--json", str(tmp_path / "d.json")]
+
+
+def test_diagnose_flexible_flag_writes_its_key(tmp_path):
+    """The wiring, fast: no finding, so an empty list of refits (the refit itself: the test above)."""
+    assert main(["diagnose", *_flexible_diagnose_case(tmp_path, 40), "--flexible", "--max-findings", "0"]) == 0
+    assert json.loads((tmp_path / "d.json").read_text())["flexible_refits"] == []
+
+
+@pytest.mark.slow
+def test_diagnose_flexible_end_to_end(tmp_path):
+    """``ssstack diagnose --flexible`` on data of a 40 % stiffer horseshoe1 (about 2 minutes): whatever the
+    internal resonance the diagnosis fits, the refitted flexible model recovers E x 1.4, beats it on the
+    held-out data, and its extended stack file loads and reproduces the refit."""
+    from ssstack.io.stackfile import read_stack
+
+    assert main(["diagnose", *_flexible_diagnose_case(tmp_path, 100), "--flexible", "--max-findings", "1"]) == 0
+    refits = json.loads((tmp_path / "d.json").read_text())["flexible_refits"]
+    assert refits, "expected an internal_resonance finding"
+    best = max(refits, key=lambda r: r["gain_db"])
+    assert best["body"] == "horseshoe1" and best["E_scale"] == pytest.approx(1.4, rel=0.02)
+    assert best["gain_db"] > 0 and best["gain_db"] == pytest.approx(best["error_resonance_db"]
+                                                                    - best["error_flexible_db"])
+    assert read_stack(best["extended_stack"]).body("horseshoe1").flexible.E == pytest.approx(best["E_pa"])

@@ -13,7 +13,8 @@ from ..model.stack import Stack
 from .plots import comparison_plot
 
 
-def write_diagnosis(stack: Stack, data: MeasuredData, out, **kwargs) -> tuple[Diagnosis, dict]:
+def write_diagnosis(stack: Stack, data: MeasuredData, out, *, flexible: bool = False,
+                    **kwargs) -> tuple[Diagnosis, dict]:
     """Diagnose and write into directory ``out`` (created if missing).
 
     Parameters
@@ -26,6 +27,11 @@ def write_diagnosis(stack: Stack, data: MeasuredData, out, **kwargs) -> tuple[Di
         The directory: it gets the extended stack file ``<name>-extended.toml``,
         ``diagnosis.json`` and a comparison plot per TF (model, extended model, data and
         residuals). Each file is written whole; nothing else in ``out`` is touched.
+    flexible : bool
+        Also refit each internal resonance's body as its flexible model
+        (:mod:`ssstack.diagnosis.flexible_refit`): ``flexible_refits`` in the JSON, with the held-out
+        gain against the resonance, and each refitted extended stack as
+        ``<name>-refit-<body>-<finding number>.toml``.
     **kwargs
         Passed to :func:`ssstack.diagnosis.diagnose.diagnose`.
 
@@ -43,8 +49,18 @@ def write_diagnosis(stack: Stack, data: MeasuredData, out, **kwargs) -> tuple[Di
     links = body_mode_links(stack, res.findings)
     if links:
         info["predicted_body_modes"] = links
+    refits = _flexible_refits(stack, data, res) if flexible else []
+    files = {}
+    for r in refits:
+        if r.stack is not None:
+            files[r.finding] = out / f"{stack.name}-refit-{r.body}-{r.finding + 1}.toml"
+    if flexible:
+        info["flexible_refits"] = [r.to_json(str(files[r.finding]) if r.finding in files else None) for r in refits]
     ensure_directory(out)
     write_text(out / ext_name, dumps(res.extended))
+    for r in refits:
+        if r.finding in files:
+            write_text(files[r.finding], dumps(r.stack))
     write_text(out / "diagnosis.json", json.dumps(info, indent=1))
     import matplotlib.pyplot as plt     # here, as in the plots: only when figures are drawn
     for k, t in enumerate(data.tfs):
@@ -55,6 +71,13 @@ def write_diagnosis(stack: Stack, data: MeasuredData, out, **kwargs) -> tuple[Di
         finally:
             plt.close(fig)
     return res, info
+
+
+def _flexible_refits(stack: Stack, data: MeasuredData, res: Diagnosis) -> list:
+    from ..diagnosis.diagnose import problem_for
+    from ..diagnosis.flexible_refit import flexible_refits
+
+    return flexible_refits(problem_for(stack, data), stack, res.findings, res.error_after_db)
 
 
 def body_mode_links(stack: Stack, findings) -> list[dict]:

@@ -54,7 +54,7 @@ from .selection import (Baseline, Judged, Model, error_db, judge, material, merg
 
 
 __all__ = ["Compared", "Diagnosis", "Finding", "diagnose", "diagnose_and_compare",
-           "floor_levels"]   # floor_levels: re-exported from its home before the split
+           "floor_levels", "problem_for"]   # floor_levels: re-exported from its home before the split
 
 
 # -- result --------------------------------------------------------------------------------
@@ -161,6 +161,12 @@ def _start(stack: Stack, data: MeasuredData) -> Start:
     prob = replace(prob, noise_db=max(noise, 0.01))
     n_train = 2 * sum(len(v.db) for v in train0.values())
     return Start(prob, noise, error_db(held0), per_tf(held0), n_train, Model([], [], stack, pred))
+
+
+def problem_for(stack: Stack, data: MeasuredData) -> Problem:
+    """The problem a diagnosis of ``data`` against ``stack`` works on: its split of the data into training
+    and held-out frequencies and its noise (deterministic: the same as :func:`diagnose`'s own)."""
+    return _start(stack, data).prob
 
 
 def _masks(nf: int, screen_points: int) -> Masks:

@@ -17,6 +17,9 @@ def add_parser(sub) -> None:
     dg.add_argument("--out", metavar="DIR", default="ssstack-diagnosis",
                     help="directory for the extended stack file and the comparison plots (default ssstack-diagnosis)")
     dg.add_argument("--max-findings", type=int, default=6)
+    dg.add_argument("--flexible", action="store_true",
+                    help="refit the flexible model (E, modal damping) of each internal resonance's body instead "
+                         "of the resonance and report the held-out gain (docs/flexible-bodies.md)")
 
 
 def run(args) -> int:
@@ -30,7 +33,8 @@ def run(args) -> int:
     data = read_measured(args.data, stack)
     if not 0 <= args.max_findings <= 20:
         raise SsstackError(f"--max-findings must be between 0 and 20, got {args.max_findings}")
-    res, info = write_diagnosis(stack, data, args.out, max_findings=args.max_findings)
+    res, info = write_diagnosis(stack, data, args.out, max_findings=args.max_findings,
+                                flexible=args.flexible)
     if args.json:
         emit_json(args, info)
     text = sys.stderr if args.json == "-" else sys.stdout
@@ -40,6 +44,11 @@ def run(args) -> int:
         par = ", ".join(f"{k}={_fmt(v)}" for k, v in f.parameters.items() if k != "tfs")
         print(f"  {f.cause}: {par}; gain {f.gain_db:.3f} dB on {', '.join(f.tfs[:4])}", file=text)
     print(f"  extended stack: {info['extended_stack']}", file=text)
+    for r in info.get("flexible_refits", ()):
+        line = f"  flexible {r['body']} for finding {r['finding'] + 1} ({_fmt(r['finding_hz'])} Hz): {r['note']}"
+        if r.get("extended_stack"):
+            line += f"; E = {_fmt(r['E_pa'])} Pa (x{r['E_scale']:.4g}), {r['extended_stack']}"
+        print(line, file=text)
     return 0
 
 
