@@ -1,6 +1,7 @@
 r"""Solving :math:`Z_k X_k = R_k` at many frequencies, with :math:`Z_k = \sum_j c_{jk} M_j`.
 
-* ``"dense"`` — batched LAPACK over all frequencies (chunked to bound memory).
+* ``"dense"`` — batched LAPACK over all frequencies (chunked to bound memory); from
+  :data:`FACTOR_ONCE_N` unknowns, one LU per frequency reused by the refinement.
 * ``"banded"`` — the pattern of all ``M_j`` is ordered by reverse Cuthill–McKee,
   which makes ``Z`` banded with bandwidth ``b`` when the system is a chain or a
   tree of small blocks (as isolation stacks are); ``Z`` is then built directly
@@ -24,11 +25,15 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from scipy.linalg.lapack import zgbtrf, zgbtrs
+from scipy.linalg.lapack import zgbtrf, zgbtrs, zgetrf, zgetrs
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 CHUNK_BYTES = 2 * 2**20
+#: From this size on a dense system is factored once per point and the factors reused by the refinement
+#: (a Python loop over points; below it the batched solves, factoring twice, are faster: measured crossover
+#: about 20 unknowns).
+FACTOR_ONCE_N = 24
 
 
 @dataclass(frozen=True)
@@ -227,15 +232,37 @@ def _solve_dense_batch(prepared, batch, out, refine: int) -> None:
         R[k:k + q.b - q.a] = prepared[q.system].get(q.a, q.b)
         k += q.b - q.a
     try:
-        X = np.linalg.solve(Z, R)
-        for _ in range(refine):
-            X += np.linalg.solve(Z, R - Z @ X)
+        X = _factored_solves(Z, R, refine) if first.n >= FACTOR_ONCE_N else _batched_solves(Z, R, refine)
     except np.linalg.LinAlgError:
         raise np.linalg.LinAlgError(_singular_batch(prepared, batch)) from None
     k = 0
     for q in batch:
         out[q.system][q.a:q.b] = X[k:k + q.b - q.a]
         k += q.b - q.a
+
+
+def _batched_solves(Z: np.ndarray, R: np.ndarray, refine: int) -> np.ndarray:
+    """Batched LAPACK solves (one factorization per solve: the refinement factors again)."""
+    X = np.linalg.solve(Z, R)
+    for _ in range(refine):
+        X += np.linalg.solve(Z, R - Z @ X)
+    return X
+
+
+def _factored_solves(Z: np.ndarray, R: np.ndarray, refine: int) -> np.ndarray:
+    """One LU per point (``zgetrf``), reused by the refinement (``zgetrs``): the same LAPACK factors and
+    results as :func:`_batched_solves`, a factorization fewer per refinement step."""
+    X = np.empty(R.shape, dtype=complex)
+    for k in range(Z.shape[0]):
+        lu, piv, info = zgetrf(Z[k])
+        if info != 0:
+            raise np.linalg.LinAlgError("singular")
+        x, _ = zgetrs(lu, piv, R[k])
+        for _ in range(refine):
+            d, _ = zgetrs(lu, piv, R[k] - Z[k] @ x)
+            x += d
+        X[k] = x
+    return X
 
 
 def _singular_batch(prepared, batch) -> str:
