@@ -60,6 +60,14 @@ print("the 12 stack modes below 25 Hz move by", f"{shift.min():+.2%} .. {shift.m
 k100 = np.argmin(abs(f - 100))
 for tf in ["x_cm/x_g", "z_cm/z_g"]:
     print(tf, "at 100 Hz: flexible / rigid =", f"{abs(F.tf(tf)[k100] / R.tf(tf)[k100]):.3g}")"""),
+    ("md", """\
+The stack's first horseshoe1 internal mode in 3D: the mode plots draw a flexible body deformed (a grid on
+each face of its outline moved by its rigid motion and its elastic modes), over the undeformed stack."""),
+    ("code", """\
+from ssstack.app.mode_plots import mode_shape_plot
+
+k = next(j for j, lab in enumerate(m.labels) if "horseshoe1 internal" in lab)
+fig = mode_shape_plot(flexible, m, k, amplitude=0.1)"""),
     ("code", """\
 near = lambda x: f_free[np.argmin(abs(f_free - x))]
 assert abs(near(65) / 65 - 1) < 0.03                      # report: horseshoe feature near 65 Hz
