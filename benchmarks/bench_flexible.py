@@ -44,9 +44,9 @@ def _build(name: str, fresh: bool):
     """Load the stack and assemble its matrices; ``fresh``: with the body FE cache cleared first (the first
     build of a session), else from the cache (every later build)."""
     if fresh:
-        from solids import modes
+        from ssstack.model.flexibility import clear_cache
 
-        modes.clear_cache()
+        clear_cache()
     st = example(name)
     return st, assemble(st)
 

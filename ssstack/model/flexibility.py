@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -109,7 +110,7 @@ def shape_blocks(shape, mass: float):
 
 def body_free_modes(body):
     """The free-free elastic modes of a flexible ``body`` (:class:`solids.FreeModes`), checked against its
-    rigid mass properties.
+    rigid mass properties; cached by the body (a stack's assembly asks for them once per spring end).
 
     Raises
     ------
@@ -117,6 +118,11 @@ def body_free_modes(body):
         The body is not flexible or has no shape, the solver refuses it, or the FE mass, CM or inertia
         differ from the body's.
     """
+    return _checked_modes(body)
+
+
+@lru_cache(maxsize=128)
+def _checked_modes(body):
     from solids import free_modes
     from solids.mesh import SolidError
 
@@ -135,3 +141,11 @@ def body_free_modes(body):
         raise StackError(f"body '{body.name}': flexible: its finite-element mass, CM or inertia differ from the "
                          "body's (a flexible body takes them from its shape; give shape and mass or density only)")
     return fm
+
+
+def clear_cache() -> None:
+    """Forget every body's modes and every solved solid (:func:`solids.modes.clear_cache`)."""
+    from solids.modes import clear_cache as clear_solids
+
+    _checked_modes.cache_clear()
+    clear_solids()
