@@ -161,8 +161,9 @@ def solve_sums(systems, method: str = "auto", *, refine: int = 1) -> list[np.nda
     for i in todo:
         if methods[i] == "banded":
             out[i] = _solve_banded(prepared[i], refine)
+    scratch: dict = {}          # the batches' system matrices reuse one buffer (no fresh pages per batch)
     for batch in _dense_batches(prepared, [i for i in todo if methods[i] == "dense"]):
-        _solve_dense_batch(prepared, batch, out, refine)
+        _solve_dense_batch(prepared, batch, out, refine, scratch)
     return out
 
 
@@ -199,8 +200,8 @@ def _add_sum(p: _System, a: int, b: int, Z: np.ndarray, tmp: np.ndarray) -> None
     dense pattern is added term by term through it)."""
     flat = [np.asarray(A).ravel() for A in p.mats]
     idx = np.flatnonzero(np.any(np.array(flat) != 0, axis=0)) if flat else np.zeros(0, int)
-    if len(idx) == Z[0].size and len(flat) * Z[0].size * 16 <= CHUNK_BYTES:
-        # a full pattern of small matrices: one product too (fewer passes than term by term)
+    if len(idx) > Z[0].size // 2 and len(flat) * Z[0].size * 16 <= CHUNK_BYTES:
+        # small matrices of a dense pattern: one product over every entry (fewer passes than term by term)
         np.matmul(p.coeffs[:, a:b].T, np.array(flat), out=Z.reshape(b - a, -1))
         return
     if len(idx) > Z[0].size // 2:
@@ -219,16 +220,26 @@ def _dense_sum(p: _System, a: int, b: int) -> np.ndarray:
     return Z
 
 
-def _solve_dense_batch(prepared, batch, out, refine: int) -> None:
+def _buffer(scratch: dict, name: str, shape: tuple) -> np.ndarray:
+    """A complex array of ``shape`` from ``scratch`` (reused while its trailing shape fits; not zeroed)."""
+    buf = scratch.get(name)
+    if buf is None or buf.shape[0] < shape[0] or buf.shape[1:] != shape[1:]:
+        buf = scratch[name] = np.empty(shape, dtype=complex)
+    return buf[:shape[0]]
+
+
+def _solve_dense_batch(prepared, batch, out, refine: int, scratch: dict) -> None:
     """Solve a batch of pieces in one batched LAPACK call (built in place: no copies)."""
     first = prepared[batch[0].system]
     total = sum(q.b - q.a for q in batch)
-    Z = np.zeros((total, first.n, first.n), dtype=complex)
+    Z = _buffer(scratch, "Z", (total, first.n, first.n))
+    Z[:] = 0.0
+    tmp = _buffer(scratch, "tmp", (total, first.n, first.n))
     R = np.empty((total, first.n, first.m), dtype=complex)
     k = 0
     for q in batch:
         Zq = Z[k:k + q.b - q.a]
-        _add_sum(prepared[q.system], q.a, q.b, Zq, np.empty_like(Zq))
+        _add_sum(prepared[q.system], q.a, q.b, Zq, tmp[:q.b - q.a])
         R[k:k + q.b - q.a] = prepared[q.system].get(q.a, q.b)
         k += q.b - q.a
     try:
