@@ -287,6 +287,11 @@ def test_internal_resonance_on_a_flexible_body_keeps_it_flexible(flexible_40m, t
     back = read_stack(path)
     assert back.body("horseshoe1").flexible is not None and back.n_dofs == ext.n_dofs
     assert np.allclose(frequency_response(back, [50.0, 333.0]).values, frequency_response(ext, [50.0, 333.0]).values)
+    from ssstack.model.errors import SsstackError
+    from ssstack.model.extensions import CmOffset
+
+    with pytest.raises(SsstackError, match="cm_offset of 'horseshoe1': a flexible body's CM"):
+        CmOffset("horseshoe1", (0.001, 0.0, 0.0)).apply(flexible_40m)
 
 
 def _stiffer_horseshoe(stack, factor):

@@ -242,7 +242,7 @@ def _asymmetries(prob: Problem, stack: Stack):
         out.append(_scalar("spring_nonuniformity", lambda k, n=s.name: fx.SpringNonuniformity(n, k),
                            1.0, *FACTOR_RANGE, label=s.name, probes=(0.5, 2.0)))
     for b in stack.bodies:
-        if "~mode" in b.name:
+        if "~mode" in b.name or b.flexible is not None:     # a flexible body's CM is its shape's
             continue
         out.append(_offset("cm_offset", lambda o, n=b.name: fx.CmOffset(n, o), OFFSET_RANGE * body_size(stack, b.name),
                            label=b.name))

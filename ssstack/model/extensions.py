@@ -301,6 +301,9 @@ class CmOffset:
         off = np.asarray(self.offset_m, float)
         if off.shape != (3,) or not np.all(np.isfinite(off)):
             raise SsstackError(f"cm_offset of '{self.body}': offset_m must be 3 finite numbers")
+        if b.flexible is not None:
+            raise SsstackError(f"cm_offset of '{self.body}': a flexible body's CM is that of its shape (its finite "
+                               "elements have one density); move or change the shape instead")
         return stack.with_body(self.body, cm=tuple(np.asarray(b.cm) + off))
 
 
