@@ -127,7 +127,7 @@ def refit_body(prob: Problem, stack: Stack, body: str, others: list, fhz: float)
     starts = [np.array([s, math.log(d0)]) for s in _starts(stack, body, fhz)]
     x0 = min(starts, key=lambda x: float(np.sum(res(x) ** 2)))
     lo = np.array([-math.log(E_RANGE), math.log(d0) - math.log(100.0)])
-    hi = np.array([math.log(E_RANGE), math.log(min(0.5, 100.0 * d0))])
+    hi = np.array([math.log(E_RANGE), math.log(max(min(0.5, 100.0 * d0), 2.0 * d0))])
     sol = least_squares(res, np.clip(x0, lo + 1e-9, hi - 1e-9), bounds=(lo, hi), x_scale=1.0, diff_step=1e-4,
                         max_nfev=40)
     return math.exp(sol.x[0]), math.exp(sol.x[1]), build(sol.x)
