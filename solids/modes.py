@@ -42,7 +42,8 @@ class FreeModes:
     n_dofs : FE degrees of freedom
     blocks : the solid, as meshed (translated by ``-offset``)
     basis : the scikit-fem basis (to interpolate the shapes at points)
-    K, M : the FE stiffness and mass matrices (sparse)
+    K, M : the FE stiffness and mass matrices (sparse); ``K`` at the E of the solve, shared by the solids derived
+        from it at another E (:meth:`stiffness_matrix` scales it by ``K_scale``)
     elements : ``(dofs, lo, h)``: each element's DOFs in tensor order (81, ne), lowest corner and edges (ne, 3)
     offset : where the meshed solid's origin sits (the cache is by shape, not by position)
     """
@@ -59,6 +60,11 @@ class FreeModes:
     M: object
     elements: tuple = ()
     offset: tuple = (0.0, 0.0, 0.0)
+    K_scale: float = 1.0
+
+    def stiffness_matrix(self):
+        """The FE stiffness matrix at this solid's E: ``K`` (of the solve it shares) times ``K_scale``."""
+        return self.K * self.K_scale if self.K_scale != 1.0 else self.K
 
     def nearest_material_point(self, points) -> np.ndarray:
         """The point of the solid nearest to each row of ``points`` (n, 3), nudged inside."""
@@ -366,8 +372,8 @@ def _by_shape(blocks: tuple, E: float, nu: float, fmax_hz: float, size, division
     if hit is not None and fmax_hz / math.sqrt(E) <= hit[2]:
         fm0, E0 = hit[0], hit[1]
         f = fm0.frequency_hz * math.sqrt(E / E0)
-        keep = f <= fmax_hz
-        return replace(fm0, frequency_hz=f[keep], shapes=fm0.shapes[:, keep], K=fm0.K * (E / E0))
+        n = int(np.count_nonzero(f <= fmax_hz))            # ascending: a prefix (views, no copies in the cache)
+        return replace(fm0, frequency_hz=f[:n], shapes=fm0.shapes[:, :n], K_scale=fm0.K_scale * (E / E0))
     fm = _cached(blocks, E, nu, fmax_hz, size, divisions)
     if len(_SOLVED) >= 32:
         _SOLVED.pop(next(iter(_SOLVED)))

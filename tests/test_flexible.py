@@ -195,7 +195,7 @@ def test_reduced_body_against_the_unreduced_fe_below_cutoff():
     Mr_inv = np.linalg.inv(fm.rigid_mass)
     for f in (100.0, 500.0, 900.0):
         w2 = (2 * np.pi * f) ** 2
-        full = read @ spla.spsolve((fm.K - w2 * fm.M).tocsc(), drive)
+        full = read @ spla.spsolve((fm.stiffness_matrix() - w2 * fm.M).tocsc(), drive)
         rigid = -(read @ R) @ Mr_inv @ (R.T @ drive) / w2
         elastic = np.sum((read @ fm.shapes) * (drive @ fm.shapes) / (4 * np.pi ** 2 * fm.frequency_hz ** 2 - w2))
         assert abs(rigid + elastic - full) < 0.05 * abs(full), f     # truncated modes: no residual flexibility
