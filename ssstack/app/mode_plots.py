@@ -136,14 +136,15 @@ def _equal_limits(ax, points, pad):
     ax.set_box_aspect(tuple(half / half.max()))
 
 
-def mode_shape_plot(stack, modes, k, *, amplitude=0.15, ax=None, phase=1.0):
+def mode_shape_plot(stack, modes, k, *, amplitude=0.15, ax=None, phase=1.0, geometry=None):
     """A mode shape in 3D: each body a shaded, semi-transparent mesh of its outline (boxes,
     plates, horseshoes), deformed (a flexible body's with its elastic modes, on a grid of its faces), over the undeformed stack in grey; springs as black lines
     between their attachment points; one scale on all three axes; a legend naming the bodies;
     frequency, damping, label and the exaggeration factor in the title.
 
     ``k`` is 0-based; ``amplitude`` is the largest point motion drawn, as a fraction of the
-    largest body size; ``phase`` scales the deformation (for animation).
+    largest body size; ``phase`` scales the deformation (for animation); ``geometry``, the
+    ``_mode_geometry`` of the same mode and amplitude, computed once for all the frames of an animation.
     """
     plt = _plt()
     from matplotlib.lines import Line2D
@@ -155,7 +156,7 @@ def mode_shape_plot(stack, modes, k, *, amplitude=0.15, ax=None, phase=1.0):
         ax = fig.add_subplot(projection="3d")
     else:
         fig = ax.figure
-    bodies, springs, drawn = _mode_geometry(stack, modes, k, amplitude)
+    bodies, springs, drawn = _mode_geometry(stack, modes, k, amplitude) if geometry is None else geometry
     handles = []
     for j, (body, boxes) in enumerate(zip(stack.bodies, bodies)):
         color = f"C{j % 10}"
@@ -198,10 +199,12 @@ def _mode_anim(stack, modes, k, *, amplitude=0.15, frames=24, figsize=(6.4, 5.8)
 
     fig = plt.figure(figsize=figsize, dpi=dpi)
     ax = fig.add_subplot(projection="3d")
+    geometry = _mode_geometry(stack, modes, k, amplitude)          # the same in every frame
 
     def draw(i):
         ax.cla()
-        mode_shape_plot(stack, modes, k, amplitude=amplitude, ax=ax, phase=float(np.sin(2 * np.pi * i / frames)))
+        mode_shape_plot(stack, modes, k, amplitude=amplitude, ax=ax, phase=float(np.sin(2 * np.pi * i / frames)),
+                        geometry=geometry)
         if compact:
             ax.tick_params(labelsize=7)
             ax.title.set_fontsize(8)
