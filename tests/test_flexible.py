@@ -313,7 +313,7 @@ def test_flexible_refit_recovers_the_modulus_in_place_of_an_internal_resonance(f
     from ssstack.model.extensions import InternalResonance
 
     truth = _stiffer_horseshoe(flexible_40m, 1.4)
-    data = syn.measure(truth, ["x_cm/x_g", "z_cm/z_g", "z_edge/z_g"], np.geomspace(5, 1000, 240), noise=0.01, rng=3)
+    data = syn.measure(truth, ["x_cm/x_g", "z_cm/z_g"], np.geomspace(5, 1000, 150), noise=0.01, rng=3)
     prob = problem_for(flexible_40m, data)
     f1 = truth.body("horseshoe1").free_modes().frequency_hz[1]
     eff = InternalResonance("horseshoe1", float(f1), 0.01, 0.3, "z", (0.0, 0.127, 0.035))

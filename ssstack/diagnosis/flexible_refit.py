@@ -9,8 +9,8 @@ same held-out frequencies as the diagnosis itself; the gain is the internal-reso
 held-out error minus the refitted flexible model's (positive: the flexible model explains the data
 better, with its two parameters against the resonance's three or more).
 
-Every flexible body of the stack is tried (the finding's own first) and the best on the held-out
-frequencies kept: a diagnosis may hang a mislocated body mode on a neighbouring body, whose pads
+Every flexible body of the stack is tried from its best start (one solve a start); the finding's own
+body and the one with the best start are refitted, and the better on the held-out frequencies kept: a diagnosis may hang a mislocated body mode on a neighbouring body, whose pads
 see it too. In a stack with no flexible body the finding gets a note instead (give the body a
 ``flexible`` table to try it).
 """
@@ -105,32 +105,44 @@ def _starts(stack: Stack, body: str, fhz: float) -> list[float]:
     return [0.0] + s
 
 
-def refit_body(prob: Problem, stack: Stack, body: str, others: list, fhz: float):
-    """Least squares of the body's log E scale and log modal damping on the training residual (at
-    :data:`FIT_POINTS` frequencies) of ``stack`` with ``body`` refitted and extended by ``others``.
+class _Objective:
+    """The weighted training residual of ``stack`` with ``body``'s log E scale and log modal damping ``x``,
+    extended by ``others``, at :data:`FIT_POINTS` frequencies."""
+
+    def __init__(self, prob: Problem, stack: Stack, body: str, others: list):
+        self.prob, self.stack, self.body, self.others = prob, stack, body, others
+        fl = stack.body(body).flexible
+        self.d0 = (fl.eta or fl.damping_ratio) or 0.01
+        self.mask = _fit_mask(prob)
+
+    def build(self, x) -> Stack:
+        return stack_for(with_material(self.stack, self.body, math.exp(x[0]), math.exp(x[1])), self.others)
+
+    def __call__(self, x) -> np.ndarray:
+        return vec(residuals(self.prob, solve_predict(self.prob, self.build(x), self.mask), "train", self.mask))
+
+    def best_start(self, fhz: float) -> tuple[float, np.ndarray]:
+        """The lowest training cost over :func:`_starts`, and its start."""
+        starts = [np.array([s, math.log(self.d0)]) for s in _starts(self.stack, self.body, fhz)]
+        costs = [float(np.sum(self(x) ** 2)) for x in starts]
+        k = int(np.argmin(costs))
+        return costs[k], starts[k]
+
+
+def refit_body(obj: _Objective, x0: np.ndarray):
+    """Least squares of the body's log E scale and log modal damping from ``x0``.
 
     Returns
     -------
     (scale, damping, Stack)
         The refitted values and the extended stack.
     """
-    fl = stack.body(body).flexible
-    d0 = (fl.eta or fl.damping_ratio) or 0.01
-    mask = _fit_mask(prob)
-
-    def build(x):
-        return stack_for(with_material(stack, body, math.exp(x[0]), math.exp(x[1])), others)
-
-    def res(x):
-        return vec(residuals(prob, solve_predict(prob, build(x), mask), "train", mask))
-
-    starts = [np.array([s, math.log(d0)]) for s in _starts(stack, body, fhz)]
-    x0 = min(starts, key=lambda x: float(np.sum(res(x) ** 2)))
+    d0 = obj.d0
     lo = np.array([-math.log(E_RANGE), math.log(d0) - math.log(100.0)])
     hi = np.array([math.log(E_RANGE), math.log(max(min(0.5, 100.0 * d0), 2.0 * d0))])
-    sol = least_squares(res, np.clip(x0, lo + 1e-9, hi - 1e-9), bounds=(lo, hi), x_scale=1.0, diff_step=1e-4,
-                        max_nfev=40)
-    return math.exp(sol.x[0]), math.exp(sol.x[1]), build(sol.x)
+    sol = least_squares(obj, np.clip(x0, lo + 1e-9, hi - 1e-9), bounds=(lo, hi), x_scale=1.0, diff_step=1e-4,
+                        xtol=1e-6, max_nfev=30)
+    return math.exp(sol.x[0]), math.exp(sol.x[1]), obj.build(sol.x)
 
 
 def flexible_refits(prob: Problem, stack: Stack, findings, error_resonance_db: float) -> list[FlexibleRefit]:
@@ -160,17 +172,20 @@ def flexible_refits(prob: Problem, stack: Stack, findings, error_resonance_db: f
                                      None, "every body is rigid in the model: give the body a flexible table "
                                      "(E, nu) to refit its own modes instead"))
             continue
+        objs = {b: _Objective(prob, stack, b, effects[:k] + effects[k + 1:]) for b in flexible}
+        starts = {b: o.best_start(fhz) for b, o in objs.items()}
+        chosen = [b for b in flexible if b == name or b == min(starts, key=lambda x: starts[x][0])]
         tries = []
-        for body in sorted(flexible, key=lambda b: b != name):        # the finding's own body first
-            scale, damping, alt = refit_body(prob, stack, body, effects[:k] + effects[k + 1:], fhz)
+        for body in chosen:
+            scale, damping, alt = refit_body(objs[body], starts[body][1])
             tries.append((error_db(residuals(prob, solve_predict(prob, alt), "held")), body, scale, damping, alt))
         err, body, scale, damping, alt = min(tries, key=lambda t: t[0])
         fl = alt.body(body).flexible
         fm = alt.body(body).free_modes().frequency_hz
         gain = error_resonance_db - err
         note = (f"the refitted flexible {body} explains the data {'better' if gain > 0 else 'worse'} than the "
-                f"internal resonance on {name} ({gain:+.3f} dB held-out; flexible bodies tried: "
-                f"{', '.join(t[1] for t in tries)})")
+                f"internal resonance on {name} ({gain:+.3f} dB held-out; refitted: "
+                f"{', '.join(t[1] for t in tries)}, of {', '.join(flexible)} by their best start)")
         out.append(FlexibleRefit(k, name, body, fhz, fl.E, scale, ("eta" if fl.eta else "damping_ratio", damping),
                                  error_resonance_db, err, gain, float(fm[np.argmin(np.abs(fm - fhz))]), alt, note))
     return out
