@@ -1,18 +1,20 @@
 r"""The flexible body model as the alternative to a fitted internal resonance (``diagnose --flexible``).
 
 An ``internal_resonance`` finding in a stack with flexible bodies (a shape and a material: a
-``flexible`` table) says that the bodies' finite-element modes do not sit where the data's do. Instead of a lumped modal mass on a spring, the alternative refits the body's own model:
-its Young's modulus (a scale ``s`` on ``E``: every free-free frequency times ``sqrt(s)``, the shapes
-unchanged, so one finite-element solve serves every trial) and its modal damping, with the
-finding's effect taken out and the diagnosis's other findings kept. Both models are judged on the
-same held-out frequencies as the diagnosis itself; the gain is the internal-resonance extension's
-held-out error minus the refitted flexible model's (positive: the flexible model explains the data
-better, with its two parameters against the resonance's three or more).
+``flexible`` table) says that the bodies' finite-element modes do not sit where the data's do.
+Instead of a lumped modal mass on a spring, the alternative refits a body's own model: its Young's
+modulus (a scale ``s`` on ``E``: every free-free frequency times ``sqrt(s)``, the shapes unchanged,
+so one finite-element solve serves every trial) and its modal damping, with the finding's effect
+taken out and the diagnosis's other findings kept. Both models are judged on the same held-out
+frequencies as the diagnosis itself; the gain is the internal-resonance extension's held-out error
+minus the refitted flexible model's (positive: the flexible model explains the data better, with
+its two parameters against the resonance's three or more).
 
-Every flexible body of the stack is tried from its best start (one solve a start); the finding's own
-body and the one with the best start are refitted, and the better on the held-out frequencies kept: a diagnosis may hang a mislocated body mode on a neighbouring body, whose pads
-see it too. In a stack with no flexible body the finding gets a note instead (give the body a
-``flexible`` table to try it).
+Every flexible body of the stack is tried from its best start (one solve a start); the finding's
+own body and the one with the best start are refitted, and the better on the held-out frequencies
+kept: a diagnosis may hang a mislocated body mode on a neighbouring body, whose pads see it too.
+In a stack with no flexible body the finding gets a note instead (give the body a ``flexible``
+table to try it).
 """
 
 from __future__ import annotations
