@@ -242,7 +242,8 @@ def _eigs(K, M, fmax_hz: float, n0: int):
     # a shift of a tenth of the band keeps the transformed spectrum spread (faster Lanczos convergence)
     sigma = -0.1 * min(wmax2, diag_ratio)
     A = K - sigma * M                                   # symmetric: its CSR arrays are its CSC arrays
-    lu = spla.splu(sp.csc_matrix((A.data, A.indices, A.indptr), shape=A.shape), permc_spec="MMD_AT_PLUS_A", options={"SymmetricMode": True})
+    lu = spla.splu(sp.csc_matrix((A.data, A.indices, A.indptr), shape=A.shape), permc_spec="MMD_AT_PLUS_A",
+                   options={"SymmetricMode": True})
     op = spla.LinearOperator(K.shape, matvec=lu.solve, dtype=float)
     k = min(n0, n - 2)
     while True:

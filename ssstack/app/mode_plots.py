@@ -138,7 +138,8 @@ def _equal_limits(ax, points, pad):
 
 def mode_shape_plot(stack, modes, k, *, amplitude=0.15, ax=None, phase=1.0, geometry=None):
     """A mode shape in 3D: each body a shaded, semi-transparent mesh of its outline (boxes,
-    plates, horseshoes), deformed (a flexible body's with its elastic modes, on a grid of its faces), over the undeformed stack in grey; springs as black lines
+    plates, horseshoes), deformed (a flexible body's with its elastic modes, on a grid of its faces),
+    over the undeformed stack in grey; springs as black lines
     between their attachment points; one scale on all three axes; a legend naming the bodies;
     frequency, damping, label and the exaggeration factor in the title.
 
