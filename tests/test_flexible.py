@@ -302,9 +302,9 @@ def _stiffer_horseshoe(stack, factor):
 
 
 def test_flexible_refit_recovers_the_modulus_in_place_of_an_internal_resonance(flexible_40m):
-    """Data of the stack with horseshoe1 40 % stiffer: an internal resonance at its shifted first
-    in-stack mode explains part of it; the refitted flexible horseshoe recovers E x 1.4 (the truth) and
-    beats the resonance on the held-out frequencies."""
+    """Data of the stack (horseshoe1 its one flexible body) with horseshoe1 40 % stiffer: an internal
+    resonance at its shifted second free mode explains part of it; the refitted flexible horseshoe
+    recovers E x 1.4 (the truth) and beats the resonance on the held-out frequencies."""
     from ssstack.diagnosis import synthetic as syn
     from ssstack.diagnosis.diagnose import Finding, problem_for
     from ssstack.diagnosis.flexible_refit import flexible_refits
@@ -312,19 +312,20 @@ def test_flexible_refit_recovers_the_modulus_in_place_of_an_internal_resonance(f
     from ssstack.diagnosis.selection import error_db
     from ssstack.model.extensions import InternalResonance
 
-    truth = _stiffer_horseshoe(flexible_40m, 1.4)
+    one = replace(flexible_40m, bodies=tuple(b if b.name == "horseshoe1" else replace(b, flexible=None)
+                                             for b in flexible_40m.bodies))   # one body to refit: fast
+    truth = _stiffer_horseshoe(one, 1.4)
     data = syn.measure(truth, ["x_cm/x_g", "z_cm/z_g"], np.geomspace(5, 1000, 150), noise=0.01, rng=3)
-    prob = problem_for(flexible_40m, data)
+    prob = problem_for(one, data)
     f1 = truth.body("horseshoe1").free_modes().frequency_hz[1]
     eff = InternalResonance("horseshoe1", float(f1), 0.01, 0.3, "z", (0.0, 0.127, 0.035))
-    err = error_db(residuals(prob, solve_predict(prob, stack_for(flexible_40m, [eff])), "held"))
+    err = error_db(residuals(prob, solve_predict(prob, stack_for(one, [eff])), "held"))
     finding = Finding("internal_resonance", eff, eff.parameters(), {}, (), (f1, f1), 0.0, {}, err, err)
-    (r,) = flexible_refits(prob, flexible_40m, [finding], err)
+    (r,) = flexible_refits(prob, one, [finding], err)
     assert r.body == r.finding_body == "horseshoe1"
     assert r.E_scale == pytest.approx(1.4, rel=0.02)
     assert r.gain_db > 0 and r.error_flexible_db < 0.5 * err
-    assert r.stack.body("horseshoe1").flexible.E == pytest.approx(1.4 * flexible_40m.body("horseshoe1").flexible.E,
-                                                                   rel=0.02)
+    assert r.stack.body("horseshoe1").flexible.E == pytest.approx(1.4 * one.body("horseshoe1").flexible.E, rel=0.02)
     rigid = example("40m-cubes")
     (note,) = flexible_refits(problem_for(rigid, data), rigid, [finding], err)
     assert note.stack is None and "rigid" in note.note

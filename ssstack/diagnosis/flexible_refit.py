@@ -10,9 +10,10 @@ frequencies as the diagnosis itself; the gain is the internal-resonance extensio
 minus the refitted flexible model's (positive: the flexible model explains the data better, with
 its two parameters against the resonance's three or more).
 
-Every flexible body of the stack is tried from its best start (one solve a start); the finding's
-own body and the one with the best start are refitted, and the better on the held-out frequencies
-kept: a diagnosis may hang a mislocated body mode on a neighbouring body, whose pads see it too.
+Every flexible body of the stack is refitted in turn (the finding's own first), each from its best
+start, and the best on the held-out frequencies kept: a diagnosis may hang a mislocated body mode on
+a neighbouring body, whose pads see it too (a start's cost alone does not tell which body: its basin
+may be elsewhere).
 In a stack with no flexible body the finding gets a note instead (give the body a ``flexible``
 table to try it).
 """
@@ -174,20 +175,18 @@ def flexible_refits(prob: Problem, stack: Stack, findings, error_resonance_db: f
                                      None, "every body is rigid in the model: give the body a flexible table "
                                      "(E, nu) to refit its own modes instead"))
             continue
-        objs = {b: _Objective(prob, stack, b, effects[:k] + effects[k + 1:]) for b in flexible}
-        starts = {b: o.best_start(fhz) for b, o in objs.items()}
-        chosen = [b for b in flexible if b == name or b == min(starts, key=lambda x: starts[x][0])]
         tries = []
-        for body in chosen:
-            scale, damping, alt = refit_body(objs[body], starts[body][1])
+        for body in sorted(flexible, key=lambda b: b != name):        # the finding's own body first
+            obj = _Objective(prob, stack, body, effects[:k] + effects[k + 1:])
+            scale, damping, alt = refit_body(obj, obj.best_start(fhz)[1])
             tries.append((error_db(residuals(prob, solve_predict(prob, alt), "held")), body, scale, damping, alt))
         err, body, scale, damping, alt = min(tries, key=lambda t: t[0])
         fl = alt.body(body).flexible
         fm = alt.body(body).free_modes().frequency_hz
         gain = error_resonance_db - err
         note = (f"the refitted flexible {body} explains the data {'better' if gain > 0 else 'worse'} than the "
-                f"internal resonance on {name} ({gain:+.3f} dB held-out; refitted: "
-                f"{', '.join(t[1] for t in tries)}, of {', '.join(flexible)} by their best start)")
+                f"internal resonance on {name} ({gain:+.3f} dB held-out; flexible bodies refitted: "
+                f"{', '.join(t[1] for t in tries)})")
         out.append(FlexibleRefit(k, name, body, fhz, fl.E, scale, ("eta" if fl.eta else "damping_ratio", damping),
                                  error_resonance_db, err, gain, float(fm[np.argmin(np.abs(fm - fhz))]), alt, note))
     return out
