@@ -246,8 +246,9 @@ def _eigs(K, M, fmax_hz: float, n0: int):
                    options={"SymmetricMode": True})
     op = spla.LinearOperator(K.shape, matvec=lu.solve, dtype=float)
     k = min(n0, n - 2)
+    v0 = np.random.default_rng(0).standard_normal(n)        # a fixed start: the same modes in every run
     while True:
-        lam, vec = spla.eigsh(K, k=k, M=M, sigma=sigma, which="LM", OPinv=op)
+        lam, vec = spla.eigsh(K, k=k, M=M, sigma=sigma, which="LM", OPinv=op, v0=v0)
         order = np.argsort(lam)
         lam, vec = lam[order], vec[:, order]
         if lam[-1] > wmax2 or k >= n - 2:
