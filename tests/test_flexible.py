@@ -292,6 +292,10 @@ def test_internal_resonance_on_a_flexible_body_keeps_it_flexible(flexible_40m, t
 
     with pytest.raises(SsstackError, match="cm_offset of 'horseshoe1': a flexible body's CM"):
         CmOffset("horseshoe1", (0.001, 0.0, 0.0)).apply(flexible_40m)
+    from ssstack.diagnosis import synthetic as syn
+
+    truth = syn.rattler(flexible_40m, "horseshoe1", 333.0, 0.01, 0.05, "z", (0.0, 0.127, 0.035))
+    assert truth.body("horseshoe1").flexible == base.flexible and truth.n_dofs == ext.n_dofs
 
 
 def _stiffer_horseshoe(stack, factor):

@@ -29,6 +29,7 @@ import numpy as np
 from elastomers.models import Constant, FrequencyTable
 
 from ..io.measured import MeasuredData, MeasuredTF
+from ..model.errors import SsstackError
 from ..model.stack import Axis, Body, GroundMotion, Spring, Stack
 from ..frequency.solve import frequency_response
 
@@ -46,7 +47,8 @@ def rattler(stack: Stack, body: str, frequency_hz: float, damping_ratio: float, 
             direction: str = "z", point=None) -> Stack:
     """Truth of an internal mode: a rattling body of ``mass`` on three springs (triangle of
     side 3 cm), tuned to ``frequency_hz`` along ``direction`` (1000 times stiffer across, small
-    inertia: its other modes are 22 times higher or more), its mass taken out of ``body``."""
+    inertia: its other modes are 22 times higher or more), its mass taken out of ``body`` (of a
+    flexible body uniformly, as :class:`ssstack.model.extensions.InternalResonance` does)."""
     b = stack.body(body)
     d = _DIRS[direction]
     p = np.asarray(b.cm if point is None else point, float)
@@ -60,6 +62,8 @@ def rattler(stack: Stack, body: str, frequency_hz: float, damping_ratio: float, 
     q = p - cn
     J = J - mass * (np.dot(q, q) * np.eye(3) - np.outer(q, q))
     parent = Body(b.name, m2, tuple(cn), tuple(map(tuple, J)), b.outline)
+    if b.flexible is not None:      # stays flexible: one density, so the mass comes out uniformly
+        parent = Body.from_shape(b.name, b.outline, mass=m2, flexible=b.flexible)
     name = f"{body}_rattler{frequency_hz:g}{direction}"
     R = 0.03 / np.sqrt(3)
     sub = Body(name, mass, tuple(p), tuple(map(tuple, 1e-3 * mass * R * R * np.eye(3))))
@@ -135,6 +139,8 @@ def scaled_elastomers(stack: Stack, re_scale: float = 1.0, im_scale: float = 1.0
 
 def moved_cm(stack: Stack, body: str, offset) -> Stack:
     b = stack.body(body)
+    if b.flexible is not None:
+        raise SsstackError(f"moved_cm of '{body}': a flexible body's CM is that of its shape")
     nb = Body(b.name, b.mass, tuple(np.asarray(b.cm) + np.asarray(offset, float)), b.inertia, b.outline)
     return replace(stack, bodies=tuple(nb if x.name == body else x for x in stack.bodies))
 
