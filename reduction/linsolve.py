@@ -1,6 +1,7 @@
 r"""Solving :math:`Z_k X_k = R_k` at many frequencies, with :math:`Z_k = \sum_j c_{jk} M_j`.
 
-* ``"dense"`` — batched LAPACK over all frequencies (chunked to bound memory).
+* ``"dense"`` — batched LAPACK over all frequencies (chunked to bound memory); from
+  :data:`FACTOR_ONCE_N` unknowns, one LU per frequency reused by the refinement.
 * ``"banded"`` — the pattern of all ``M_j`` is ordered by reverse Cuthill–McKee,
   which makes ``Z`` banded with bandwidth ``b`` when the system is a chain or a
   tree of small blocks (as isolation stacks are); ``Z`` is then built directly
@@ -24,11 +25,15 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from scipy.linalg.lapack import zgbtrf, zgbtrs
+from scipy.linalg.lapack import zgbtrf, zgbtrs, zgetrf, zgetrs
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 CHUNK_BYTES = 2 * 2**20
+#: From this size on a dense system is factored once per point and the factors reused by the refinement
+#: (a Python loop over points; below it the batched solves, factoring twice, are faster: measured crossover
+#: about 20 unknowns).
+FACTOR_ONCE_N = 24
 
 
 @dataclass(frozen=True)
@@ -156,8 +161,9 @@ def solve_sums(systems, method: str = "auto", *, refine: int = 1) -> list[np.nda
     for i in todo:
         if methods[i] == "banded":
             out[i] = _solve_banded(prepared[i], refine)
+    scratch: dict = {}          # the batches' system matrices reuse one buffer (no fresh pages per batch)
     for batch in _dense_batches(prepared, [i for i in todo if methods[i] == "dense"]):
-        _solve_dense_batch(prepared, batch, out, refine)
+        _solve_dense_batch(prepared, batch, out, refine, scratch)
     return out
 
 
@@ -194,6 +200,10 @@ def _add_sum(p: _System, a: int, b: int, Z: np.ndarray, tmp: np.ndarray) -> None
     dense pattern is added term by term through it)."""
     flat = [np.asarray(A).ravel() for A in p.mats]
     idx = np.flatnonzero(np.any(np.array(flat) != 0, axis=0)) if flat else np.zeros(0, int)
+    if len(idx) > Z[0].size // 2 and len(flat) * Z[0].size * 16 <= CHUNK_BYTES:
+        # small matrices of a dense pattern: one product over every entry (fewer passes than term by term)
+        np.matmul(p.coeffs[:, a:b].T, np.array(flat), out=Z.reshape(b - a, -1))
+        return
     if len(idx) > Z[0].size // 2:
         for A, c in zip(p.mats, p.coeffs):
             if np.any(A):
@@ -210,28 +220,60 @@ def _dense_sum(p: _System, a: int, b: int) -> np.ndarray:
     return Z
 
 
-def _solve_dense_batch(prepared, batch, out, refine: int) -> None:
+def _buffer(scratch: dict, name: str, shape: tuple) -> np.ndarray:
+    """A complex array of ``shape`` from ``scratch`` (reused while its trailing shape fits; not zeroed)."""
+    buf = scratch.get(name)
+    if buf is None or buf.shape[0] < shape[0] or buf.shape[1:] != shape[1:]:
+        buf = scratch[name] = np.empty(shape, dtype=complex)
+    return buf[:shape[0]]
+
+
+def _solve_dense_batch(prepared, batch, out, refine: int, scratch: dict) -> None:
     """Solve a batch of pieces in one batched LAPACK call (built in place: no copies)."""
     first = prepared[batch[0].system]
     total = sum(q.b - q.a for q in batch)
-    Z = np.zeros((total, first.n, first.n), dtype=complex)
+    Z = _buffer(scratch, "Z", (total, first.n, first.n))
+    Z[:] = 0.0
+    tmp = _buffer(scratch, "tmp", (total, first.n, first.n))
     R = np.empty((total, first.n, first.m), dtype=complex)
     k = 0
     for q in batch:
         Zq = Z[k:k + q.b - q.a]
-        _add_sum(prepared[q.system], q.a, q.b, Zq, np.empty_like(Zq))
+        _add_sum(prepared[q.system], q.a, q.b, Zq, tmp[:q.b - q.a])
         R[k:k + q.b - q.a] = prepared[q.system].get(q.a, q.b)
         k += q.b - q.a
     try:
-        X = np.linalg.solve(Z, R)
-        for _ in range(refine):
-            X += np.linalg.solve(Z, R - Z @ X)
+        X = _factored_solves(Z, R, refine) if first.n >= FACTOR_ONCE_N else _batched_solves(Z, R, refine)
     except np.linalg.LinAlgError:
         raise np.linalg.LinAlgError(_singular_batch(prepared, batch)) from None
     k = 0
     for q in batch:
         out[q.system][q.a:q.b] = X[k:k + q.b - q.a]
         k += q.b - q.a
+
+
+def _batched_solves(Z: np.ndarray, R: np.ndarray, refine: int) -> np.ndarray:
+    """Batched LAPACK solves (one factorization per solve: the refinement factors again)."""
+    X = np.linalg.solve(Z, R)
+    for _ in range(refine):
+        X += np.linalg.solve(Z, R - Z @ X)
+    return X
+
+
+def _factored_solves(Z: np.ndarray, R: np.ndarray, refine: int) -> np.ndarray:
+    """One LU per point (``zgetrf``), reused by the refinement (``zgetrs``): the same LAPACK factors and
+    results as :func:`_batched_solves`, a factorization fewer per refinement step."""
+    X = np.empty(R.shape, dtype=complex)
+    for k in range(Z.shape[0]):
+        lu, piv, info = zgetrf(Z[k])
+        if info != 0:
+            raise np.linalg.LinAlgError("singular")
+        x, _ = zgetrs(lu, piv, R[k])
+        for _ in range(refine):
+            d, _ = zgetrs(lu, piv, R[k] - Z[k] @ x)
+            x += d
+        X[k] = x
+    return X
 
 
 def _singular_batch(prepared, batch) -> str:

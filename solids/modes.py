@@ -19,6 +19,7 @@ from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import numpy as np
+import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from .mesh import Block, SolidError, block_mesh
@@ -41,7 +42,8 @@ class FreeModes:
     n_dofs : FE degrees of freedom
     blocks : the solid, as meshed (translated by ``-offset``)
     basis : the scikit-fem basis (to interpolate the shapes at points)
-    K, M : the FE stiffness and mass matrices (sparse)
+    K, M : the FE stiffness and mass matrices (sparse); ``K`` at the E of the solve, shared by the solids derived
+        from it at another E (:meth:`stiffness_matrix` scales it by ``K_scale``)
     elements : ``(dofs, lo, h)``: each element's DOFs in tensor order (81, ne), lowest corner and edges (ne, 3)
     offset : where the meshed solid's origin sits (the cache is by shape, not by position)
     """
@@ -58,6 +60,11 @@ class FreeModes:
     M: object
     elements: tuple = ()
     offset: tuple = (0.0, 0.0, 0.0)
+    K_scale: float = 1.0
+
+    def stiffness_matrix(self):
+        """The FE stiffness matrix at this solid's E: ``K`` (of the solve it shares) times ``K_scale``."""
+        return self.K * self.K_scale if self.K_scale != 1.0 else self.K
 
     def nearest_material_point(self, points) -> np.ndarray:
         """The point of the solid nearest to each row of ``points`` (n, 3), nudged inside."""
@@ -168,11 +175,12 @@ def _local_order(basis, mesh) -> tuple[np.ndarray, np.ndarray]:
 def matrices(mesh, rho, E: float, nu: float):
     """The stiffness and mass matrices of triquadratic box elements, assembled from exact tensor-product
     element matrices (every element of a block mesh is an axis-aligned box); the scikit-fem basis gives
-    the DOF numbering and the interpolation at points."""
-    import scipy.sparse as sp
+    the DOF numbering and the interpolation at points. The mass matrix couples only like components
+    (``M_e = M_s (x) I_3``), so it is assembled on that third of the pattern (its products, one per
+    Lanczos step, cost a third); both are returned in CSR form with 32-bit indices."""
     from skfem import Basis, ElementHex2, ElementVector
 
-    basis = Basis(mesh, ElementVector(ElementHex2()), intorder=5)
+    basis = Basis(mesh, ElementVector(ElementHex2()), intorder=2)
     lam = E * nu / ((1 + nu) * (1 - 2 * nu))
     mu = E / (2 * (1 + nu))
     order, h = _local_order(basis, mesh)
@@ -184,13 +192,23 @@ def matrices(mesh, rho, E: float, nu: float):
         for j in range(3):
             Ke[:, :, i, :, j] = mu * D[:, j, i] + lam * D[:, i, j] + (mu * lap if i == j else 0.0)
     Ms = np.einsum("eij,ekl,emn->eikmjln", *[_M1[None] * h[:, c, None, None] for c in range(3)]).reshape(ne, 27, 27)
-    Me = np.einsum("e,epq,ij->epiqj", rho * 1.0, Ms, np.eye(3))
-    rows = np.repeat(order.T[:, :, None], 81, axis=2).ravel()
-    cols = np.repeat(order.T[:, None, :], 81, axis=1).ravel()
+    Ms *= np.asarray(rho, float)[:, None, None]
     n = basis.N
-    K = sp.coo_matrix((Ke.reshape(ne, 81, 81).ravel(), (rows, cols)), shape=(n, n)).tocsc()
-    M = sp.coo_matrix((Me.reshape(ne, 81, 81).ravel(), (rows, cols)), shape=(n, n)).tocsc()
+    dofs = order.T.astype(np.int32)                               # (ne, 81)
+    K = _summed(Ke.reshape(ne, 81, 81), dofs, n)
+    comp = dofs.reshape(ne, 27, 3).transpose(2, 0, 1).reshape(3 * ne, 27)
+    M = _summed(np.broadcast_to(Ms[None], (3, ne, 27, 27)).reshape(3 * ne, 27, 27), comp, n)
     return basis, K, M
+
+
+def _summed(Ae: np.ndarray, dofs: np.ndarray, n: int):
+    """The sparse (CSR) sum of element matrices ``Ae`` (ne, k, k) on their global ``dofs`` (ne, k)."""
+    import scipy.sparse as sp
+
+    k = dofs.shape[1]
+    rows = np.broadcast_to(dofs[:, :, None], (len(dofs), k, k)).ravel()
+    cols = np.broadcast_to(dofs[:, None, :], (len(dofs), k, k)).ravel()
+    return sp.csr_matrix((Ae.ravel(), (rows, cols)), shape=(n, n))
 
 
 def skfem_matrices(mesh, rho, E: float, nu: float):
@@ -223,11 +241,14 @@ def _eigs(K, M, fmax_hz: float, n0: int):
     diag_ratio = float(np.max(K.diagonal() / M.diagonal()))
     # a shift of a tenth of the band keeps the transformed spectrum spread (faster Lanczos convergence)
     sigma = -0.1 * min(wmax2, diag_ratio)
-    lu = spla.splu((K - sigma * M).tocsc(), permc_spec="MMD_AT_PLUS_A", options={"SymmetricMode": True})
+    A = K - sigma * M                                   # symmetric: its CSR arrays are its CSC arrays
+    lu = spla.splu(sp.csc_matrix((A.data, A.indices, A.indptr), shape=A.shape), permc_spec="MMD_AT_PLUS_A",
+                   options={"SymmetricMode": True})
     op = spla.LinearOperator(K.shape, matvec=lu.solve, dtype=float)
     k = min(n0, n - 2)
+    v0 = np.random.default_rng(0).standard_normal(n)        # a fixed start: the same modes in every run
     while True:
-        lam, vec = spla.eigsh(K, k=k, M=M, sigma=sigma, which="LM", OPinv=op)
+        lam, vec = spla.eigsh(K, k=k, M=M, sigma=sigma, which="LM", OPinv=op, v0=v0)
         order = np.argsort(lam)
         lam, vec = lam[order], vec[:, order]
         if lam[-1] > wmax2 or k >= n - 2:
@@ -343,6 +364,7 @@ def free_modes(blocks, E: float, nu: float, fmax_hz: float, *, size: float | Non
 _SOLVED: dict = {}
 
 
+@lru_cache(maxsize=64)
 def _by_shape(blocks: tuple, E: float, nu: float, fmax_hz: float, size, divisions: int) -> FreeModes:
     """The modes of a solid from a solve of the same shape at another ``E`` when it reaches far enough:
     ``K`` is linear in ``E`` at fixed ``nu``, so the shapes are the same and the frequencies scale as
@@ -352,10 +374,17 @@ def _by_shape(blocks: tuple, E: float, nu: float, fmax_hz: float, size, division
     if hit is not None and fmax_hz / math.sqrt(E) <= hit[2]:
         fm0, E0 = hit[0], hit[1]
         f = fm0.frequency_hz * math.sqrt(E / E0)
-        keep = f <= fmax_hz
-        return replace(fm0, frequency_hz=f[keep], shapes=fm0.shapes[:, keep], K=fm0.K * (E / E0))
+        n = int(np.count_nonzero(f <= fmax_hz))            # ascending: a prefix (views, no copies in the cache)
+        return replace(fm0, frequency_hz=f[:n], shapes=fm0.shapes[:, :n], K_scale=fm0.K_scale * (E / E0))
     fm = _cached(blocks, E, nu, fmax_hz, size, divisions)
     if len(_SOLVED) >= 32:
         _SOLVED.pop(next(iter(_SOLVED)))
     _SOLVED[key] = (fm, E, fmax_hz / math.sqrt(E))
     return fm
+
+
+def clear_cache() -> None:
+    """Forget every solved solid (the next :func:`free_modes` of each solves its finite elements again)."""
+    _cached.cache_clear()
+    _by_shape.cache_clear()
+    _SOLVED.clear()

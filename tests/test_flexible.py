@@ -195,7 +195,7 @@ def test_reduced_body_against_the_unreduced_fe_below_cutoff():
     Mr_inv = np.linalg.inv(fm.rigid_mass)
     for f in (100.0, 500.0, 900.0):
         w2 = (2 * np.pi * f) ** 2
-        full = read @ spla.spsolve((fm.K - w2 * fm.M).tocsc(), drive)
+        full = read @ spla.spsolve((fm.stiffness_matrix() - w2 * fm.M).tocsc(), drive)
         rigid = -(read @ R) @ Mr_inv @ (R.T @ drive) / w2
         elastic = np.sum((read @ fm.shapes) * (drive @ fm.shapes) / (4 * np.pi ** 2 * fm.frequency_hz ** 2 - w2))
         assert abs(rigid + elastic - full) < 0.05 * abs(full), f     # truncated modes: no residual flexibility
@@ -262,3 +262,110 @@ def test_sweep_metrics_of_flexible_bodies(flexible_40m):
     assert rigid_counterpart(flexible_40m).n_dofs == 18
     low = rigid_ratio(flexible_40m, {"name": "r", "tf": "x_cm/x_g", "at_hz": 0.5}, None, {})
     assert abs(low - 1) < 1e-3                      # far below the internal modes the bodies are rigid
+
+
+def test_internal_resonance_on_a_flexible_body_keeps_it_flexible(flexible_40m, tmp_path):
+    """The extension's mode hangs on the elastic body: both coexist, the total mass is kept, the extended
+    stack shows a mode at the extension's own frequency (a closed form: the modal mass on its spring, far
+    from the body modes, moves at sqrt(k / m_i) to within the coupling) and round-trips through a stack file."""
+    from ssstack.frequency.modes import modes
+    from ssstack.io.stackfile import read_stack, write_stack
+    from ssstack.model.extensions import InternalResonance
+
+    base = flexible_40m.body("horseshoe1")
+    eff = InternalResonance("horseshoe1", 333.0, 0.01, 0.05, "z", (0.0, 0.127, 0.035))
+    ext = eff.apply(flexible_40m)
+    hs = ext.body("horseshoe1")
+    assert hs.flexible == base.flexible and hs.n_modes == base.n_modes
+    total = sum(b.mass for b in ext.bodies)
+    assert total == pytest.approx(sum(b.mass for b in flexible_40m.bodies), rel=1e-12)
+    assert ext.n_dofs == flexible_40m.n_dofs + 6
+    f = modes(ext).frequency_hz
+    assert np.min(np.abs(f - 333.0)) < 0.05 * 333.0
+    path = tmp_path / "ext.toml"
+    write_stack(ext, path)
+    back = read_stack(path)
+    assert back.body("horseshoe1").flexible is not None and back.n_dofs == ext.n_dofs
+    assert np.allclose(frequency_response(back, [50.0, 333.0]).values, frequency_response(ext, [50.0, 333.0]).values)
+    from ssstack.model.errors import SsstackError
+    from ssstack.model.extensions import CmOffset
+
+    with pytest.raises(SsstackError, match="cm_offset of 'horseshoe1': a flexible body's CM"):
+        CmOffset("horseshoe1", (0.001, 0.0, 0.0)).apply(flexible_40m)
+    from ssstack.diagnosis import synthetic as syn
+
+    truth = syn.rattler(flexible_40m, "horseshoe1", 333.0, 0.01, 0.05, "z", (0.0, 0.127, 0.035))
+    assert truth.body("horseshoe1").flexible == base.flexible and truth.n_dofs == ext.n_dofs
+
+
+def _stiffer_horseshoe(stack, factor):
+    from ssstack.diagnosis.flexible_refit import with_material
+
+    d = stack.body("horseshoe1").flexible.damping_ratio
+    return with_material(stack, "horseshoe1", factor, d)
+
+
+def test_flexible_refit_recovers_the_modulus_in_place_of_an_internal_resonance(flexible_40m):
+    """Data of the stack (horseshoe1 its one flexible body) with horseshoe1 40 % stiffer: an internal
+    resonance at its shifted second free mode explains part of it; the refitted flexible horseshoe
+    recovers E x 1.4 (the truth) and beats the resonance on the held-out frequencies."""
+    from ssstack.diagnosis import synthetic as syn
+    from ssstack.diagnosis.diagnose import Finding, problem_for
+    from ssstack.diagnosis.flexible_refit import flexible_refits
+    from ssstack.diagnosis.problem import residuals, solve_predict, stack_for
+    from ssstack.diagnosis.selection import error_db
+    from ssstack.model.extensions import InternalResonance
+
+    one = replace(flexible_40m, bodies=tuple(b if b.name == "horseshoe1" else replace(b, flexible=None)
+                                             for b in flexible_40m.bodies))   # one body to refit: fast
+    truth = _stiffer_horseshoe(one, 1.4)
+    data = syn.measure(truth, ["x_cm/x_g", "z_cm/z_g"], np.geomspace(5, 1000, 150), noise=0.01, rng=3)
+    prob = problem_for(one, data)
+    f1 = truth.body("horseshoe1").free_modes().frequency_hz[1]
+    eff = InternalResonance("horseshoe1", float(f1), 0.01, 0.3, "z", (0.0, 0.127, 0.035))
+    err = error_db(residuals(prob, solve_predict(prob, stack_for(one, [eff])), "held"))
+    finding = Finding("internal_resonance", eff, eff.parameters(), {}, (), (f1, f1), 0.0, {}, err, err)
+    (r,) = flexible_refits(prob, one, [finding], err)
+    assert r.body == r.finding_body == "horseshoe1"
+    assert r.E_scale == pytest.approx(1.4, rel=0.02)
+    assert r.gain_db > 0 and r.error_flexible_db < 0.5 * err
+    assert r.stack.body("horseshoe1").flexible.E == pytest.approx(1.4 * one.body("horseshoe1").flexible.E, rel=0.02)
+    rigid = example("40m-cubes")
+    (note,) = flexible_refits(problem_for(rigid, data), rigid, [finding], err)
+    assert note.stack is None and "rigid" in note.note
+
+
+def _flexible_diagnose_case(tmp_path, n_freq):
+    from ssstack.diagnosis import synthetic as syn
+    from ssstack.io.stackfile import write_stack
+
+    st = _coarse(example("40m-cubes-flexible"))
+    data = syn.measure(_stiffer_horseshoe(st, 1.4), ["z_cm/z_g", "x_cm/x_g"], np.geomspace(5, 1000, n_freq),
+                       noise=0.01, rng=3)
+    write_stack(st, tmp_path / "st.toml")
+    data.to_csv(tmp_path / "data.csv")
+    return [str(tmp_path / "st.toml"), str(tmp_path / "data.csv"), "--out", str(tmp_path / "out"),
+            "--json", str(tmp_path / "d.json")]
+
+
+def test_diagnose_flexible_flag_writes_its_key(tmp_path):
+    """The wiring, fast: no finding, so an empty list of refits (the refit itself: the test above)."""
+    assert main(["diagnose", *_flexible_diagnose_case(tmp_path, 40), "--flexible", "--max-findings", "0"]) == 0
+    assert json.loads((tmp_path / "d.json").read_text())["flexible_refits"] == []
+
+
+@pytest.mark.slow
+def test_diagnose_flexible_end_to_end(tmp_path):
+    """``ssstack diagnose --flexible`` on data of a 40 % stiffer horseshoe1 (about 2 minutes): whatever the
+    internal resonance the diagnosis fits, the refitted flexible model recovers E x 1.4, beats it on the
+    held-out data, and its extended stack file loads and reproduces the refit."""
+    from ssstack.io.stackfile import read_stack
+
+    assert main(["diagnose", *_flexible_diagnose_case(tmp_path, 100), "--flexible", "--max-findings", "1"]) == 0
+    refits = json.loads((tmp_path / "d.json").read_text())["flexible_refits"]
+    assert refits, "expected an internal_resonance finding"
+    best = max(refits, key=lambda r: r["gain_db"])
+    assert best["body"] == "horseshoe1" and best["E_scale"] == pytest.approx(1.4, rel=0.02)
+    assert best["gain_db"] > 0 and best["gain_db"] == pytest.approx(best["error_resonance_db"]
+                                                                    - best["error_flexible_db"])
+    assert read_stack(best["extended_stack"]).body("horseshoe1").flexible.E == pytest.approx(best["E_pa"])
