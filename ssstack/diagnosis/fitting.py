@@ -18,9 +18,9 @@ from ..model import extensions as fx
 from ..model.errors import SsstackError
 from ..model.stack import Stack
 from .candidates import Candidate, cand_str
-from .problem import Problem, base_columns, columns, floor_levels, predict_on, residuals, stack_for, sum_sq, vec
+from .problem import Problem, base_columns, floor_levels, predict_on, residuals, stack_for, sum_sq, vec
 from .candidates import FACTOR_RANGE, log_probes
-from .sensitivity import Linearization, screen_factor, screen_linear
+from .sensitivity import Linearization, screen_factor, screen_linear, updated_columns
 
 FAILED = (SsstackError, ValueError, np.linalg.LinAlgError)
 """What a candidate that fails raises: a stack or effect that is not valid (``SsstackError``,
@@ -63,6 +63,7 @@ class Evaluator:
         self.base_floors = floor_levels(applied, prob.data.names)
         self._weight_values = None
         self._last = None
+        self._cur = None
 
     def weight_values(self):
         """The current model's predicted TFs, by which points near its floors are weighted
@@ -76,8 +77,10 @@ class Evaluator:
         return self._weight_values
 
     def stack_with(self, eff: fx.Effect) -> Stack:
-        """The current model extended by ``eff``."""
-        return stack_for(self.base, list(self.applied) + [eff])
+        """The current model extended by ``eff`` (the current model built once)."""
+        if self._cur is None:
+            self._cur = stack_for(self.base, self.applied)
+        return fx.extend(self._cur, eff)
 
     def residual(self, eff: fx.Effect, which: str = "train") -> dict:
         """Residuals of the current model extended by ``eff`` at the ``which`` points."""
@@ -89,7 +92,7 @@ class Evaluator:
                 self.cols0 = base_columns(self.prob, self.base, self.applied, self.fmask)
             cols = self.cols0
         else:
-            cols = columns(self.prob, st, self.fmask)
+            cols = updated_columns(self.prob, self.base, self.applied, st, self.fmask)
         pred = predict_on(self.prob, st, cols, self.fmask)
         # the points' weights come from the model being extended, not from the candidate (a
         # candidate floor, or a gain that shrinks the response under a floor, must not
@@ -411,7 +414,8 @@ class _Joint:
 
     def residual(self, x):
         st = stack_for(self.stack, self.effects_at(x))
-        pred = predict_on(self.prob, st, columns(self.prob, st, self.fmask), self.fmask)._replace(floors=self.floors)
+        cols = updated_columns(self.prob, self.stack, [], st, self.fmask)   # (from the stack's factorization)
+        pred = predict_on(self.prob, st, cols, self.fmask)._replace(floors=self.floors)
         return vec(residuals(self.prob, pred, "train", self.fmask))
 
     def __call__(self, x):

@@ -30,6 +30,9 @@ class SolveCount:
     def __init__(self) -> None:
         self.n = 0
         self.solved: dict = {}
+        self.linear: dict = {}      # (effects, mask) -> Linearization, or how often it was asked for
+        self.updates = 0            # responses found by low-rank updates of a factorization, not solved
+        self.points: dict = {}      # (train/held/all, mask) -> the points of each TF (see points)
 
 
 class Prediction(NamedTuple):
@@ -128,12 +131,30 @@ def floor_levels(effects: Iterable[fx.Effect], names) -> dict:
     return floors
 
 
+_BUILT: dict = {}
+"""The stacks :func:`stack_for` built last (least recently used dropped first), by ``(id(base),
+effects)``, with their base (so an ``id`` reused after a base is gone never matches)."""
+BUILT_MAX = 64
+
+
 def stack_for(base: Stack, effects: Iterable[fx.Effect]) -> Stack:
-    """``base`` extended by ``effects`` in turn."""
-    s = base
-    for e in effects:
-        s = fx.extend(s, e)
-    return s
+    """``base`` extended by ``effects`` in turn. The same effects on the same base give the same
+    stack object (the latest few are kept): the bodies and springs an effect does not change stay
+    the same objects, which is how :func:`ssstack.diagnosis.local.local_change` sees what changed."""
+    effects = tuple(effects)
+    if not effects:
+        return base
+    key = (id(base), effects)
+    try:
+        got = _BUILT.pop(key, None)
+    except TypeError:                  # an effect that cannot be hashed: built every time
+        return fx.extend(stack_for(base, effects[:-1]), effects[-1])
+    if got is None or got[0] is not base:
+        got = (base, fx.extend(stack_for(base, effects[:-1]), effects[-1]))
+    _BUILT[key] = got                  # (now the most recently used)
+    while len(_BUILT) > BUILT_MAX:
+        del _BUILT[next(iter(_BUILT))]
+    return got[1]
 
 
 def columns(prob: Problem, stack: Stack, fmask=None) -> dict:
@@ -168,6 +189,42 @@ def solve_predict(prob: Problem, stack: Stack, fmask=None) -> Prediction:
     return predict_on(prob, stack, columns(prob, stack, fmask), fmask)
 
 
+class Points(NamedTuple):
+    """The points of one TF a residual is taken at: their indices ``at`` into the predicted
+    values, the data's weights ``w``, values ``D``, ``|D| + floor`` and where ``|D|`` is resolved."""
+
+    at: np.ndarray
+    w: np.ndarray
+    D: np.ndarray
+    absD: np.ndarray
+    resolved: np.ndarray
+
+
+def points(prob: Problem, which: str = "train", fmask=None) -> dict:
+    """TF name -> its :class:`Points` for ``which`` (train/held/all) at ``fmask`` (made once per
+    problem, mask and choice: the residual of every candidate evaluation takes them)."""
+    key = (which, None if fmask is None else np.asarray(fmask, bool).tobytes())
+    got = prob.counter.points.get(key)
+    if got is not None:
+        return got
+    pos = None if fmask is None else np.cumsum(fmask) - 1
+    sel = {"train": prob.train, "held": prob.held}.get(which)
+    got = {}
+    for t in prob.data.tfs:
+        m = np.ones(len(t.freq_hz), bool) if sel is None else sel[t.name].copy()
+        ii = prob.idx[t.name]
+        if fmask is not None:
+            m &= fmask[ii]
+        at = pos[ii[m]] if fmask is not None else ii[m]
+        D = t.values[m]
+        fl = prob.floor[t.name]
+        got[t.name] = Points(at, prob.w[t.name][m], D, np.abs(D) + fl, np.abs(D) > 10 * fl)
+    if len(prob.counter.points) > 64:
+        prob.counter.points.clear()
+    prob.counter.points[key] = got
+    return got
+
+
 def residuals(prob: Problem, pred: Prediction, which: str = "train", fmask=None, names=None,
               weight_values=None) -> dict:
     """Per TF: the :class:`Residual` at the chosen points (``which``: train/held/all). The data
@@ -175,35 +232,25 @@ def residuals(prob: Problem, pred: Prediction, which: str = "train", fmask=None,
     the model's noise floor, by how far the predicted TF (or ``weight_values``, the TFs of the
     model being extended) lies above it."""
     out = {}
-    pos = None if fmask is None else np.cumsum(fmask) - 1
-    for t in prob.data.tfs:
-        if names is not None and t.name not in names:
+    for name, pt in points(prob, which, fmask).items():
+        if names is not None and name not in names:
             continue
-        sel = {"train": prob.train, "held": prob.held}.get(which)
-        m = np.ones(len(t.freq_hz), bool) if sel is None else sel[t.name].copy()
-        ii = prob.idx[t.name]
-        if fmask is not None:
-            m &= fmask[ii]
-            H = pred.values[t.name][pos[ii[m]]]
-        else:
-            H = pred.values[t.name][ii[m]]
-        fl = prob.floor[t.name]
-        w = wd = prob.w[t.name][m]
-        L = pred.floors.get(t.name, 0.0)
+        H = pred.values[name][pt.at]
+        fl = prob.floor[name]
+        w = wd = pt.w
+        L = pred.floors.get(name, 0.0)
         if L > 0:   # incoherent pickup of level L: a random relative error L/|H| (rms L/(sqrt2 |H|))
             s0 = prob.noise_db ** 2
-            Hw = H
-            if weight_values is not None:
-                Hw = weight_values[t.name][pos[ii[m]]] if fmask is not None else weight_values[t.name][ii[m]]
+            Hw = H if weight_values is None else weight_values[name][pt.at]
             w = w * s0 / (s0 + 0.5 * (20 / np.log(10) * L / np.maximum(np.abs(Hw), 1e-300)) ** 2)
-        D = t.values[m]
-        rdb = residual_db(np.abs(H) + fl, np.abs(D) + fl)
+        absH = np.abs(H)
+        rdb = residual_db(absH + fl, pt.absD)
         # phase in dB-equivalents (20/ln 10 per radian: the imaginary part of the complex log
         # residual on the same scale), where both magnitudes are resolved
         with np.errstate(invalid="ignore", divide="ignore"):
-            ph = np.angle(D / np.where(H == 0, 1e-300, H))
-        ph = np.where((np.abs(H) > 10 * fl) & (np.abs(D) > 10 * fl), ph * 20 / np.log(10), 0.0)
-        out[t.name] = Residual(rdb, w, ph, wd)
+            ph = np.angle(pt.D / np.where(H == 0, 1e-300, H))
+        ph = np.where((absH > 10 * fl) & pt.resolved, ph * 20 / np.log(10), 0.0)
+        out[name] = Residual(rdb, w, ph, wd)
     return out
 
 

@@ -15,21 +15,13 @@ misfit the candidate's score. Candidates that screening keeps are checked by a f
 
 from __future__ import annotations
 
-from dataclasses import replace
 
 import numpy as np
 
 from ..frequency.assembly import assemble
 from ..model.stack import GroundMotion, Stack
-from .problem import GROUND6, Problem, predict_on, residuals, stack_for, vec
-
-
-def _with_ground(stack: Stack) -> Stack:
-    """``stack`` with every ground DOF as an excitation (as :func:`ssstack.diagnosis.predict.responses`)."""
-    have = {e.dof + "_g" for e in stack.excitations if isinstance(e, GroundMotion)}
-    names = {e.name for e in stack.excitations}
-    extra = [GroundMotion(d, d[:-2]) for d in GROUND6 if d not in have and d not in names]
-    return replace(stack, excitations=tuple(stack.excitations) + tuple(extra), tfs=())
+from .local import Change, Current, full_change, local_change, with_ground
+from .problem import Problem, columns, predict_on, residuals, stack_for, vec
 
 
 class Linearization:
@@ -41,44 +33,51 @@ class Linearization:
         self.cur = stack_for(base, applied)
         self.base, self.applied = base, list(applied)
         self.f = prob.f[fmask]
-        st = _with_ground(self.cur)
+        st = with_ground(self.cur)
         asm = assemble(st)
         self.R = asm.excitation_force(self.f)
         self.asm = asm
         self.Zinv = np.linalg.inv(asm.dynamic_stiffness(self.f))       # one factorization per frequency
         self.X = self.Zinv @ self.R
+        self.SG = asm.S @ self.Zinv                                     # the sensors' rows of Z^-1
+        self.SX = asm.S @ self.X
         self.iw = (2j * np.pi * self.f)[:, None, None]
+        self.scale = self.iw ** asm.sensor_power[None, :, None]
         self.Y0 = self._outputs(asm, self.X)
         self.exc = asm.exc_names
         self.sensors = asm.sensor_names
         self.st = st
+        self.current = Current(self.cur, asm, self.R, self.f, {n: i for i, n in enumerate(asm.dof_names)}, {})
         prob.counter.n += 1
 
     def _outputs(self, asm, X):
         return (asm.S @ X) * self.iw ** asm.sensor_power[None, :, None]
 
-    def change(self, changed: Stack):
-        """The change of the matrices from the current model to ``changed`` (same DOFs): the
-        changed assembly, the DOFs ``P`` whose rows or columns of ``Z`` change (a pad touches
-        the two bodies it joins), ``dZ`` on them ``(nf, |P|, |P|)`` and the change of ``R``."""
-        asm = assemble(_with_ground(changed))
-        mid = self.f[len(self.f) // 2: len(self.f) // 2 + 1]
-        d1 = np.abs(asm.dynamic_stiffness(mid)[0] - block_z(self.asm, mid, np.arange(self.asm.n))[0])
-        dR = asm.excitation_force(self.f) - self.R
-        touched = np.any(d1 > 0, axis=0) | np.any(d1 > 0, axis=1) | np.any(np.abs(dR) > 0, axis=(0, 2))
-        P = np.nonzero(touched)[0]
-        dZ = block_z(asm, self.f, P) - block_z(self.asm, self.f, P)
-        return asm, P, dZ, dR
+    def change(self, changed: Stack) -> Change:
+        """The :class:`~ssstack.diagnosis.local.Change` of the matrices from the current model to
+        ``changed``: from the sub-stacks of what differs (:func:`~ssstack.diagnosis.local.local_change`),
+        else from the whole changed assembly."""
+        got = local_change(self.current, changed)
+        return got if got is not None else full_change(self.current, assemble(with_ground(changed)))
 
     def delta(self, changed: Stack) -> np.ndarray:
         """The first-order change of the sensors' responses, ``(nf, n_sensors, n_exc)``, when
         the current model becomes ``changed`` (same bodies, sensors and excitations)."""
-        asm, P, dZ, dR = self.change(changed)
-        rhs = dR.copy()
-        if len(P):
-            rhs[:, P] -= dZ @ self.X[:, P]
-        dX = self.Zinv @ rhs
-        return self._outputs(asm, self.X + dX) - self.Y0
+        ch = self.change(changed)
+        if ch.ZNN is not None:
+            raise ValueError("the change adds DOFs: no first-order sensitivity")
+        rhs = ch.dR - ch.dZ @ self.X[:, ch.P]       # (R changes only on P)
+        if ch.S is self.asm.S:
+            SX1 = self.SX + self.SG[:, :, ch.P] @ rhs
+        else:
+            SX1 = ch.S @ self.X + ch.S @ (self.Zinv[:, :, ch.P] @ rhs)
+        return SX1 * self.scale - self.Y0
+
+    def exact(self, changed: Stack) -> np.ndarray:
+        """The sensors' responses ``(nf, n_sensors, n_exc)`` of ``changed`` (the current model
+        changed on a few DOFs, perhaps with DOFs added: an internal mode's body), exactly, from
+        the current model's factorization: see :func:`low_rank_responses`."""
+        return low_rank_responses(self, self.change(changed))
 
     def columns(self, Y) -> dict:
         """``(sensor, excitation) -> response`` of the outputs ``Y``, as the prediction takes them."""
@@ -101,18 +100,6 @@ class Linearization:
         return vec(residuals(self.prob, pred, "train", self.fmask))
 
 
-def block_z(asm, f, P) -> np.ndarray:
-    """``Z(f)`` of an assembly on the DOFs ``P`` only, ``(nf, |P|, |P|)``."""
-    ix = np.ix_(P, P)
-    w = 2 * np.pi * np.asarray(f, float)
-    Z = np.empty((len(w), len(P), len(P)), complex)
-    Z[:] = asm.K0[ix]
-    Z += (1j * w)[:, None, None] * asm.C[ix] - (w * w)[:, None, None] * asm.M[ix]
-    for model, Km in zip(asm.models, asm.Km):
-        Z += np.asarray(model.at(f))[:, None, None] * Km[ix]
-    return Z
-
-
 def scaled_responses(lin: Linearization, changed: Stack, alphas):
     """Exact responses of ``Z + a dZ, R + a dR`` for each ``a`` in ``alphas``, where ``dZ, dR`` is
     the change to ``changed`` (a change linear in its parameter, e.g. one pad's stiffness factor
@@ -125,20 +112,23 @@ def scaled_responses(lin: Linearization, changed: Stack, alphas):
     list of ndarray
         The sensors' responses ``(nf, n_sensors, n_exc)`` for each ``a``.
     """
-    asm, P, dZ, dR = lin.change(changed)
-    scale = lin.iw ** asm.sensor_power[None, :, None]
-    GdR = lin.Zinv @ dR
-    SX, SGdR = asm.S @ lin.X, asm.S @ GdR                # only the sensors' rows are needed
-    G_PP = lin.Zinv[:, P][:, :, P]
-    SG_P = asm.S @ lin.Zinv[:, :, P]
+    ch = lin.change(changed)
+    if ch.ZNN is not None:
+        raise ValueError("the change adds DOFs: not a scaled change")
+    P, dZ, dR_P = ch.P, ch.dZ, ch.dR                     # (R changes only on P)
+    G_PP = lin.Zinv[:, P[:, None], P[None, :]]
+    same_s = ch.S is lin.asm.S
+    SX = lin.SX if same_s else ch.S @ lin.X              # only the sensors' rows are needed
+    SG_P = lin.SG[:, :, P] if same_s else ch.S @ lin.Zinv[:, :, P]
+    SGdR, GdR_P = SG_P @ dR_P, G_PP @ dR_P
     eye = np.eye(len(P))
     out = []
     for a in alphas:
         Y = SX + a * SGdR
         if len(P):
-            XP = lin.X[:, P] + a * GdR[:, P]
+            XP = lin.X[:, P] + a * GdR_P
             Y = Y - a * SG_P @ np.linalg.solve(eye + a * dZ @ G_PP, dZ @ XP)
-        out.append(Y * scale)
+        out.append(Y * lin.scale)
     return out
 
 
@@ -178,3 +168,82 @@ def screen_linear(lin: Linearization, cand, floors, step: float = 1e-3):
     dx = np.clip(dx, cand.lower - x0, cand.upper - x0)
     r1 = lin.residual_vec(lin.Y0 + sum(d * v for d, v in zip(dY, dx)), floors)
     return float(np.sum(r1 ** 2)), x0 + dx
+
+
+def low_rank_responses(lin: Linearization, ch: Change) -> np.ndarray:
+    r"""Exact responses of the current model changed by ``ch`` from the factorization of ``lin``.
+
+    The added DOFs ``N`` are condensed onto the touched DOFs ``P`` (a Schur complement per
+    frequency, ``dZ_eff = dZ - Z_PN Z_NN^-1 Z_NP``, the same for ``R``); the change then
+    enters by the Woodbury identity on the current ``G = Z^-1``: with ``u = X + G_P dR_P``,
+
+    .. math:: X_1 = u - G_{:P} (I + dZ\, G_{PP})^{-1} dZ\, u_P ,
+
+    and ``X1_N = Z_NN^-1 (R_N - Z_NP X1_P)``. A solve of size ``|P|`` (and ``|N|``) per
+    frequency, no factorization of the whole. Raises ``ValueError`` when the change touches
+    more than half the DOFs (a direct solve is then as cheap).
+    """
+    P = ch.P
+    if len(P) > lin.asm.n // 2:
+        raise ValueError("the change touches most DOFs: no low-rank update")
+    same_s = ch.S is lin.asm.S
+    SX = lin.SX if same_s else ch.S @ lin.X
+    if not len(P):
+        return SX * lin.scale
+    dZ, dR = ch.dZ, ch.dR
+    if ch.ZNN is not None:
+        W = np.linalg.solve(ch.ZNN, np.concatenate([ch.ZNP, ch.RN], axis=2))
+        p = len(P)
+        dZ = dZ - ch.ZPN @ W[:, :, :p]
+        dR = dR - ch.ZPN @ W[:, :, p:]
+    SG_P = lin.SG[:, :, P] if same_s else ch.S @ lin.Zinv[:, :, P]
+    G_PP = lin.Zinv[:, P[:, None], P[None, :]]
+    uP = lin.X[:, P] + G_PP @ dR
+    v = np.linalg.solve(np.eye(len(P)) + dZ @ G_PP, dZ @ uP)
+    Y = SX + SG_P @ (dR - v)
+    if ch.ZNN is not None and np.any(ch.SN):
+        XN = W[:, :, p:] - W[:, :, :p] @ (uP - G_PP @ v)
+        Y = Y + ch.SN @ XN
+    return Y * lin.scale
+
+
+def linearization(prob: Problem, base: Stack, applied, fmask, least: int = 2):
+    """The :class:`Linearization` of ``base`` extended by ``applied`` at ``fmask``, kept with the
+    problem (a few, the latest), made when it is asked for the ``least``-th time (one candidate
+    evaluated once is solved directly: a factorization costs a few solves); ``None`` before."""
+    key = (tuple(applied), None if fmask is None else np.asarray(fmask).tobytes())
+    store = prob.counter.linear
+    got = store.get(key)
+    if isinstance(got, Linearization):
+        return got
+    asks = (got or 0) + 1
+    if asks < least:
+        store[key] = asks
+        return None
+    if sum(isinstance(v, Linearization) for v in store.values()) >= 4:
+        for k in [k for k, v in store.items() if isinstance(v, Linearization)][:1]:
+            del store[k]
+    mask = np.ones(len(prob.f), bool) if fmask is None else np.asarray(fmask, bool)
+    try:
+        store[key] = lin = Linearization(prob, base, applied, mask)
+    except np.linalg.LinAlgError:        # singular somewhere: every candidate is solved directly
+        store[key] = -np.inf
+        return None
+    return lin
+
+
+def updated_columns(prob: Problem, base: Stack, applied, changed: Stack, fmask=None) -> dict:
+    """:func:`ssstack.diagnosis.problem.columns` of ``changed`` (the current model, ``base``
+    extended by ``applied``, changed by one physics effect): by :func:`low_rank_responses` from
+    the current model's factorization when it is kept (:func:`linearization`) and the change
+    touches few DOFs, else by a direct solve."""
+    lin = linearization(prob, base, applied, fmask)
+    if lin is not None:
+        try:
+            Y = lin.exact(changed)
+        except (ValueError, np.linalg.LinAlgError):
+            pass
+        else:
+            prob.counter.updates += 1
+            return lin.columns(Y)
+    return columns(prob, changed, fmask)
