@@ -46,6 +46,7 @@ from ..model.stack import Stack
 from .candidates import candidates
 from .compare import Comparison, compare
 from .features import features, noise_db
+from .parallel import pmap
 from .fitting import FAILED, Fitted, fit_candidate, joint_refit, screen, stderr
 from .problem import Problem, build_problem, residuals, solve_predict
 from .problem import floor_levels
@@ -189,22 +190,39 @@ def could_be_accepted(prob: Problem, s, screen_mask) -> bool:
 
 
 def _best(prob: Problem, stack: Stack, applied: list, scored, masks: Masks, base: Baseline, min_gain, verbose):
-    """Full fits of the best few screened candidates that could be accepted; the accepted one
-    with the lowest held-out error (``None`` if none is accepted)."""
+    """Full fits of the best few screened candidates that could be accepted (side by side,
+    :func:`ssstack.diagnosis.parallel.pmap`); the accepted one with the lowest held-out error
+    (``None`` if none is accepted)."""
+    # a candidate removing under a third of what the best removes on screening will not
+    # have the lowest held-out error: it is not fitted
+    chosen = [s for s in scored[:3] if could_be_accepted(prob, s, masks.screen) and s.cost <= RIVAL * scored[0].cost]
     best = None
-    for s in scored[:3]:
-        # a candidate removing under a third of what the best removes on screening will not
-        # have the lowest held-out error: it is not fitted
-        if not could_be_accepted(prob, s, masks.screen) or s.cost > RIVAL * scored[0].cost:
+    for s, got in zip(chosen, pmap(lambda s: _fit_and_judge(prob, stack, applied, s, masks, base, min_gain, verbose),
+                                   chosen, prob.counter)):
+        if got is None:
             continue
-        s, sol = fit_candidate(prob, stack, applied, s, masks.fit)
-        try:
-            j = judge(prob, stack, applied, s.cand, sol, base, min_gain, verbose)
-        except FAILED:
-            continue
-        if j is not None and (best is None or j.mse_held < best.mse_held):
+        k, x0, lower, upper, sol, mh, held, train = got
+        c = replace(((s.cand,) + tuple(s.cand.alternatives))[k], x0=x0, lower=lower, upper=upper)
+        j = Judged(mh, c, sol, c.make(sol.x), held, train)
+        if best is None or j.mse_held < best.mse_held:
             best = j
     return best
+
+
+def _fit_and_judge(prob, stack, applied, s, masks: Masks, base: Baseline, min_gain, verbose):
+    """One candidate fitted and judged, as numbers (what crosses between processes): the index of
+    the alternative fitted (0: the candidate itself), its start and range, the solution, the held-out
+    mean square and the residuals; ``None`` if it fails or is not accepted."""
+    s2, sol = fit_candidate(prob, stack, applied, s, masks.fit)
+    try:
+        j = judge(prob, stack, applied, s2.cand, sol, base, min_gain, verbose)
+    except FAILED:
+        return None
+    if j is None:
+        return None
+    alts = (s.cand,) + tuple(s.cand.alternatives)
+    k = next(i for i, a in enumerate(alts) if a.make is s2.cand.make)
+    return k, s2.cand.x0, s2.cand.lower, s2.cand.upper, sol, j.mse_held, j.held, j.train
 
 
 def _merged(prob, stack, model: Model, eff: fx.Effect, verbose) -> Model | None:

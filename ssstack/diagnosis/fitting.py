@@ -20,6 +20,7 @@ from ..model.stack import Stack
 from .candidates import Candidate, cand_str
 from .problem import Problem, base_columns, floor_levels, predict_on, residuals, stack_for, sum_sq, vec
 from .candidates import FACTOR_RANGE, log_probes
+from .parallel import pmap
 from .sensitivity import Linearization, screen_factor, screen_linear, updated_columns
 
 FAILED = (SsstackError, ValueError, np.linalg.LinAlgError)
@@ -217,24 +218,41 @@ def _rescore(prob, stack, applied, scored, fmask, cache):
     return out
 
 
-def _screen_modes(prob, stack, applied, modes, fmask, cache, keep: int = 6):
-    """Internal modes in two passes: every body and direction at its first probe, then the best
-    ``keep`` at all their probes (a solve each)."""
-    first = [s for s in (_screen_one(prob, stack, applied, replace(c, probes=c.probes[:1]), fmask, cache)
-                         for c in modes) if s is not None]
-    best = {id(s.cand) for s in sorted(first, key=lambda s: s.cost)[:keep]}
+def _screen_modes(prob, stack, applied, modes, first, fmask, cache, keep: int = 6):
+    """Internal modes in two passes: every body and direction at its first probe (``first``, the
+    :class:`Scored` or ``None`` of each of ``modes``), then the best ``keep`` at all their probes
+    (a solve each)."""
+    ok = [s for s in first if s is not None]
+    best = {id(s.cand) for s in sorted(ok, key=lambda s: s.cost)[:keep]}
+    again = [i for i, s in enumerate(first) if s is not None and id(s.cand) in best and len(modes[i].probes) > 1]
+    more = _screened(prob, stack, applied, [replace(modes[i], probes=modes[i].probes[1:]) for i in again], fmask,
+                     cache)
+    more = dict(zip(again, more))
     out = []
-    by_key = {s.cand.key: s for s in first}
-    for c in modes:
-        s = by_key.get(c.key)
+    for i, (c, s) in enumerate(zip(modes, first)):
         if s is None:
             continue
-        if id(s.cand) in best and len(c.probes) > 1:
-            s2 = _screen_one(prob, stack, applied, replace(c, probes=c.probes[1:]), fmask, cache)
-            if s2 is not None and s2.cost < s.cost:
-                s = s2
+        s2 = more.get(i)
+        if s2 is not None and s2.cost < s.cost:
+            s = s2
         out.append(s._replace(cand=c))
     return out
+
+
+def _screened(prob, stack, applied, cands, fmask, cache, lin=None) -> list:
+    """:func:`_screen_one` of each of ``cands`` (first-order for :data:`LINEAR_CAUSES` when
+    ``lin`` is given, see :func:`_first_order`), side by side (:func:`ssstack.diagnosis.parallel.pmap`):
+    the :class:`Scored` or ``None`` of each, in order."""
+    floors = floor_levels(applied, prob.data.names)
+
+    def one(c):
+        if lin is not None and c.cause in LINEAR_CAUSES:
+            s = _first_order(prob, stack, applied, lin, c, fmask, cache, floors)
+        else:
+            s = _screen_one(prob, stack, applied, c, fmask, cache)
+        return None if s is None else (s.cost, s.x)
+    got = pmap(one, cands, prob.counter)
+    return [None if g is None else Scored(g[0], c, g[1]) for c, g in zip(cands, got)]
 
 
 def _placed(prob, stack, applied, scored, fmask, cache, n: int = 3):
@@ -274,21 +292,24 @@ FACTOR_PROBES = tuple(k for k in log_probes(*FACTOR_RANGE, 11) if abs(np.log(k))
 """How many of the sensitivity-screened candidates are solved in full (the best ones)."""
 
 
-def _screen_linear(prob, stack, applied, lin, cands, fmask, cache):
-    """The sensitivity-screened candidates: the best :data:`KEEP` of them by their first-order
-    misfit, each then judged by a full solve at its screened value."""
+def _first_order(prob, stack, applied, lin, c, fmask, cache, floors):
+    """The :class:`Scored` of a candidate of :data:`LINEAR_CAUSES` by its first-order (or, for
+    one pad's factor, exact low-rank) misfit from ``lin``; ``None`` if it fails."""
     base = _base_cost(prob, stack, applied, fmask, cache)
-    floors = floor_levels(applied, prob.data.names)
-    got = []
-    for c in cands:
-        try:
-            if c.cause == "spring_nonuniformity":
-                cost, x = screen_factor(lin, c, floors, FACTOR_PROBES)
-            else:
-                cost, x = screen_linear(lin, c, floors)
-        except FAILED:
-            continue
-        got.append(Scored(cost - base, c, x))
+    try:
+        if c.cause == "spring_nonuniformity":
+            cost, x = screen_factor(lin, c, floors, FACTOR_PROBES)
+        else:
+            cost, x = screen_linear(lin, c, floors)
+    except FAILED:
+        return None
+    return Scored(cost - base, c, x)
+
+
+def _screen_linear(prob, stack, applied, got, fmask, cache):
+    """The sensitivity-screened candidates ``got`` (:func:`_first_order`'s): the best :data:`KEEP`
+    of them by their first-order misfit, each then judged by a full solve at its screened value."""
+    base = _base_cost(prob, stack, applied, fmask, cache)
     ev = Evaluator(prob, stack, applied, fmask)
     out = []
     for s in sorted(got, key=lambda s: s.cost)[:KEEP]:
@@ -308,11 +329,15 @@ def screen(prob: Problem, stack: Stack, applied: Sequence[fx.Effect], cands, fma
     linear = [c for c in cands if c.cause in LINEAR_CAUSES]
     modes = [c for c in cands if c.cause == "internal_resonance"]
     rest = [c for c in cands if c.cause not in LINEAR_CAUSES and c.cause != "internal_resonance"]
-    scored = [s for s in (_screen_one(prob, stack, applied, c, fmask, cache) for c in rest) if s is not None]
-    scored += _screen_modes(prob, stack, applied, modes, fmask, cache)
+    lin = Linearization(prob, stack, applied, fmask) if linear else None
+    _base_cost(prob, stack, applied, fmask, cache)           # (once, before the candidates run side by side)
+    got = _screened(prob, stack, applied, rest + [replace(c, probes=c.probes[:1]) for c in modes] + linear, fmask,
+                    cache, lin)
+    a, b = len(rest), len(rest) + len(modes)
+    scored = [s for s in got[:a] if s is not None]
+    scored += _screen_modes(prob, stack, applied, modes, got[a:b], fmask, cache)
     if linear:
-        lin = Linearization(prob, stack, applied, fmask)
-        scored += _screen_linear(prob, stack, applied, lin, linear, fmask, cache)
+        scored += _screen_linear(prob, stack, applied, [s for s in got[b:] if s is not None], fmask, cache)
     if not scored:
         return []
     scored = _placed(prob, stack, applied, scored, fmask, cache)
