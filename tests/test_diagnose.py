@@ -411,7 +411,8 @@ def test_sensitivity_screening_matches_the_direct_solve():
     lin = Linearization(prob, st, [], m)
     k1 = fx.SpringNonuniformity("pad22", 2.0).apply(st)
     Y = scaled_responses(lin, k1, [(2.8 - 1) / (2 - 1)])[0]
-    direct = responses(fx.SpringNonuniformity("pad22", 2.8).apply(st), prob.f, list(lin.sensors),
+    # (the factorization is at the mask's training frequencies: a masked prediction is judged there only)
+    direct = responses(fx.SpringNonuniformity("pad22", 2.8).apply(st), lin.f, list(lin.sensors),
                        ("x_g", "y_g", "z_g", "rx_g", "ry_g", "rz_g"))
     j = lin.exc.index("z_g")
     for i, s in enumerate(lin.sensors):
@@ -420,7 +421,7 @@ def test_sensitivity_screening_matches_the_direct_solve():
 
     def first_order_error(dp):
         changed = fx.CmOffset("top", (dp, 0, 0)).apply(st)
-        exact = responses(changed, prob.f, list(lin.sensors), ("x_g",))[("x_cm", "x_g")]
+        exact = responses(changed, lin.f, list(lin.sensors), ("x_g",))[("x_cm", "x_g")]
         change = exact - lin.Y0[:, i, 0]
         return np.max(np.abs(lin.Y0[:, i, 0] + lin.delta(changed)[:, i, 0] - exact)), np.max(np.abs(change))
     e1, c1 = first_order_error(1e-4)

@@ -157,12 +157,53 @@ def stack_for(base: Stack, effects: Iterable[fx.Effect]) -> Stack:
     return got[1]
 
 
+class Solved(NamedTuple):
+    """Where a prediction on a frequency mask is solved: ``mask`` (on the union of frequencies),
+    the positions ``at`` of those frequencies among the mask's, and the mask's size ``n``."""
+
+    mask: np.ndarray
+    at: np.ndarray
+    n: int
+
+
+def solved_at(prob: Problem, fmask) -> Solved:
+    """The frequencies of ``fmask`` where some TF has a training point: a prediction on a mask is
+    only ever judged on training points (held-out points are judged on every frequency,
+    unmasked), so it is solved there only; the others are NaN (:func:`spread`)."""
+    fmask = np.asarray(fmask, bool)
+    key = ("solved", fmask.tobytes())
+    got = prob.counter.points.get(key)
+    if got is None:
+        trained = np.zeros(len(prob.f), bool)
+        for name, ii in prob.idx.items():
+            trained[ii[prob.train[name]]] = True
+        sub = fmask & trained
+        if not sub.any():
+            sub = fmask
+        got = prob.counter.points[key] = Solved(sub, np.nonzero(sub[fmask])[0], int(fmask.sum()))
+    return got
+
+
+def spread(solved: Solved, cols: dict) -> dict:
+    """Responses solved at ``solved.mask`` put at their places on the whole mask (NaN elsewhere)."""
+    out = {}
+    for k, v in cols.items():
+        if isinstance(k, tuple):
+            full = np.full(solved.n, np.nan, complex)
+            full[solved.at] = v
+            v = full
+        out[k] = v
+    return out
+
+
 def columns(prob: Problem, stack: Stack, fmask=None) -> dict:
     """Responses of the sensors to every excitation and ground DOF (one solve), at the problem's
-    frequencies or those of ``fmask``."""
-    f = prob.f if fmask is None else prob.f[fmask]
+    frequencies or those of ``fmask`` (solved at its training points, :func:`solved_at`)."""
     prob.counter.n += 1
-    return responses(stack, f, list(prob.sensors), GROUND6)
+    if fmask is None:
+        return responses(stack, prob.f, list(prob.sensors), GROUND6)
+    sv = solved_at(prob, fmask)
+    return spread(sv, responses(stack, prob.f[sv.mask], list(prob.sensors), GROUND6))
 
 
 def base_columns(prob: Problem, base: Stack, applied, fmask=None) -> dict:

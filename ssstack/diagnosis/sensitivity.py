@@ -21,7 +21,7 @@ import numpy as np
 from ..frequency.assembly import assemble
 from ..model.stack import GroundMotion, Stack
 from .local import Change, Current, full_change, local_change, with_ground
-from .problem import Problem, columns, predict_on, residuals, stack_for, vec
+from .problem import Problem, columns, predict_on, residuals, solved_at, spread, stack_for, vec
 
 
 class Linearization:
@@ -32,7 +32,8 @@ class Linearization:
         self.prob, self.fmask = prob, fmask
         self.cur = stack_for(base, applied)
         self.base, self.applied = base, list(applied)
-        self.f = prob.f[fmask]
+        self.solved = solved_at(prob, fmask)          # (the mask's training frequencies only)
+        self.f = prob.f[self.solved.mask]
         st = with_ground(self.cur)
         asm = assemble(st)
         self.R = asm.excitation_force(self.f)
@@ -91,7 +92,7 @@ class Linearization:
         for d, name in have.items():
             for s in self.prob.sensors:
                 out.setdefault((s, d), out[(s, name)])
-        return out
+        return spread(self.solved, out)
 
     def residual_vec(self, Y, floors) -> np.ndarray:
         """The weighted training residual vector of the outputs ``Y`` (measurement effects of the
