@@ -171,6 +171,11 @@ def screen_linear(lin: Linearization, cand, floors, step: float = 1e-3):
     return float(np.sum(r1 ** 2)), x0 + dx
 
 
+SMALL = 30
+"""A change touching up to this many DOFs (or half the stack's) is a low-rank update: its solves of
+that size cost less than the direct solve's assembly and factorization."""
+
+
 def low_rank_responses(lin: Linearization, ch: Change) -> np.ndarray:
     r"""Exact responses of the current model changed by ``ch`` from the factorization of ``lin``.
 
@@ -182,10 +187,10 @@ def low_rank_responses(lin: Linearization, ch: Change) -> np.ndarray:
 
     and ``X1_N = Z_NN^-1 (R_N - Z_NP X1_P)``. A solve of size ``|P|`` (and ``|N|``) per
     frequency, no factorization of the whole. Raises ``ValueError`` when the change touches
-    more than half the DOFs (a direct solve is then as cheap).
+    more than half the DOFs and more than :data:`SMALL` (a direct solve is then as cheap).
     """
     P = ch.P
-    if len(P) > lin.asm.n // 2:
+    if len(P) > max(lin.asm.n // 2, SMALL):
         raise ValueError("the change touches most DOFs: no low-rank update")
     same_s = ch.S is lin.asm.S
     SX = lin.SX if same_s else ch.S @ lin.X
