@@ -266,33 +266,67 @@ def points(prob: Problem, which: str = "train", fmask=None) -> dict:
     return got
 
 
+class Group(NamedTuple):
+    """The :class:`Points` of several TFs (``names``) laid end to end: each TF's indices ``at``,
+    its ``part`` (slice) of the joined arrays, and the joined weights, values, ``|D| + floor``,
+    resolution and floors (one residual is then a few array operations, not a few per TF)."""
+
+    names: tuple
+    at: tuple
+    part: tuple
+    counts: np.ndarray
+    w: np.ndarray
+    D: np.ndarray
+    absD: np.ndarray
+    resolved: np.ndarray
+    floor: np.ndarray
+
+
+def group(prob: Problem, which: str = "train", fmask=None, names=None) -> Group:
+    """The :class:`Group` of the TFs ``names`` (all by default) for ``which`` at ``fmask`` (kept)."""
+    pts = points(prob, which, fmask)
+    sel = tuple(n for n in pts if names is None or n in names)
+    key = ("group", which, None if fmask is None else np.asarray(fmask, bool).tobytes(), sel)
+    got = prob.counter.points.get(key)
+    if got is None:
+        counts = np.array([len(pts[n].at) for n in sel], int)
+        ends = np.cumsum(counts)
+        part = tuple(slice(int(e - c), int(e)) for c, e in zip(counts, ends))
+
+        def join(f):
+            return np.concatenate([f(n) for n in sel]) if sel else np.zeros(0)
+        got = Group(sel, tuple(pts[n].at for n in sel), part, counts, join(lambda n: pts[n].w),
+                    join(lambda n: pts[n].D), join(lambda n: pts[n].absD), join(lambda n: pts[n].resolved),
+                    join(lambda n: np.full(len(pts[n].at), prob.floor[n])))
+        prob.counter.points[key] = got
+    return got
+
+
 def residuals(prob: Problem, pred: Prediction, which: str = "train", fmask=None, names=None,
               weight_values=None) -> dict:
     """Per TF: the :class:`Residual` at the chosen points (``which``: train/held/all). The data
     weights are the measurement's own (coherence); the fit weights also down-weight points near
     the model's noise floor, by how far the predicted TF (or ``weight_values``, the TFs of the
     model being extended) lies above it."""
-    out = {}
-    for name, pt in points(prob, which, fmask).items():
-        if names is not None and name not in names:
-            continue
-        H = pred.values[name][pt.at]
-        fl = prob.floor[name]
-        w = wd = pt.w
-        L = pred.floors.get(name, 0.0)
-        if L > 0:   # incoherent pickup of level L: a random relative error L/|H| (rms L/(sqrt2 |H|))
-            s0 = prob.noise_db ** 2
-            Hw = H if weight_values is None else weight_values[name][pt.at]
-            w = w * s0 / (s0 + 0.5 * (20 / np.log(10) * L / np.maximum(np.abs(Hw), 1e-300)) ** 2)
-        absH = np.abs(H)
-        rdb = residual_db(absH + fl, pt.absD)
-        # phase in dB-equivalents (20/ln 10 per radian: the imaginary part of the complex log
-        # residual on the same scale), where both magnitudes are resolved
-        with np.errstate(invalid="ignore", divide="ignore"):
-            ph = np.angle(pt.D / np.where(H == 0, 1e-300, H))
-        ph = np.where((absH > 10 * fl) & pt.resolved, ph * 20 / np.log(10), 0.0)
-        out[name] = Residual(rdb, w, ph, wd)
-    return out
+    g = group(prob, which, fmask, names)
+    if not g.names:
+        return {}
+    H = np.concatenate([pred.values[n][at] for n, at in zip(g.names, g.at)])
+    w = g.w
+    levels = [pred.floors.get(n, 0.0) for n in g.names]
+    if any(L > 0 for L in levels):   # incoherent pickup of level L: a random relative error L/|H| (rms L/(sqrt2 |H|))
+        s0 = prob.noise_db ** 2
+        Hw = H if weight_values is None else np.concatenate([weight_values[n][at] for n, at in zip(g.names, g.at)])
+        L = np.repeat(np.asarray(levels, float), g.counts)
+        w = np.where(L > 0, w * s0 / (s0 + 0.5 * (20 / np.log(10) * L / np.maximum(np.abs(Hw), 1e-300)) ** 2), w)
+    absH = np.abs(H)
+    rdb = residual_db(absH + g.floor, g.absD)
+    # phase in dB-equivalents (20/ln 10 per radian: the imaginary part of the complex log
+    # residual on the same scale), where both magnitudes are resolved
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ph = np.angle(g.D / np.where(H == 0, 1e-300, H))
+    ph = np.where((absH > 10 * g.floor) & g.resolved, ph * 20 / np.log(10), 0.0)
+    return {n: Residual(rdb[p], w[p], ph[p], g.w[p]) for n, p in zip(g.names, g.part)}
 
 
 def vec(res: Residuals) -> np.ndarray:
