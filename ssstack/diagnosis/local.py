@@ -61,15 +61,15 @@ def with_ground(stack: Stack) -> Stack:
 
 
 def block_z(asm, f, P) -> np.ndarray:
-    """``Z(f)`` of an assembly on the DOFs ``P`` only, ``(nf, |P|, |P|)``."""
+    """``Z(f)`` of an assembly on the DOFs ``P`` only, ``(nf, |P|, |P|)``: the frequency
+    coefficients of ``K0, C, M, K_m`` times the matrices, one product for every frequency."""
+    P = np.asarray(P, int)
     ix = np.ix_(P, P)
     w = 2 * np.pi * np.asarray(f, float)
-    Z = np.empty((len(w), len(P), len(P)), complex)
-    Z[:] = asm.K0[ix]
-    Z += (1j * w)[:, None, None] * asm.C[ix] - (w * w)[:, None, None] * asm.M[ix]
-    for model, Km in zip(asm.models, asm.Km):
-        Z += np.asarray(model.at(f))[:, None, None] * Km[ix]
-    return Z
+    coeffs = np.column_stack([np.ones(len(w), complex), 1j * w, -(w * w)]
+                             + [np.asarray(model.at(f), complex) for model in asm.models])
+    mats = np.array([asm.K0[ix], asm.C[ix], asm.M[ix]] + [Km[ix] for Km in asm.Km], complex)
+    return (coeffs @ mats.reshape(len(mats), -1)).reshape(len(w), len(P), len(P))
 
 
 def full_change(cur: Current, asm1) -> Change:
