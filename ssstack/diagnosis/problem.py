@@ -30,6 +30,9 @@ class SolveCount:
     def __init__(self) -> None:
         self.n = 0
         self.solved: dict = {}
+        self.linear: dict = {}      # (effects, mask) -> Linearization, or how often it was asked for
+        self.updates = 0            # responses found by low-rank updates of a factorization, not solved
+        self.points: dict = {}      # (train/held/all, mask) -> the points of each TF (see points)
 
 
 class Prediction(NamedTuple):
@@ -128,20 +131,79 @@ def floor_levels(effects: Iterable[fx.Effect], names) -> dict:
     return floors
 
 
+_BUILT: dict = {}
+"""The stacks :func:`stack_for` built last (least recently used dropped first), by ``(id(base),
+effects)``, with their base (so an ``id`` reused after a base is gone never matches)."""
+BUILT_MAX = 64
+
+
 def stack_for(base: Stack, effects: Iterable[fx.Effect]) -> Stack:
-    """``base`` extended by ``effects`` in turn."""
-    s = base
-    for e in effects:
-        s = fx.extend(s, e)
-    return s
+    """``base`` extended by ``effects`` in turn. The same effects on the same base give the same
+    stack object (the latest few are kept): the bodies and springs an effect does not change stay
+    the same objects, which is how :func:`ssstack.diagnosis.local.local_change` sees what changed."""
+    effects = tuple(effects)
+    if not effects:
+        return base
+    key = (id(base), effects)
+    try:
+        got = _BUILT.pop(key, None)
+    except TypeError:                  # an effect that cannot be hashed: built every time
+        return fx.extend(stack_for(base, effects[:-1]), effects[-1])
+    if got is None or got[0] is not base:
+        got = (base, fx.extend(stack_for(base, effects[:-1]), effects[-1]))
+    _BUILT[key] = got                  # (now the most recently used)
+    while len(_BUILT) > BUILT_MAX:
+        del _BUILT[next(iter(_BUILT))]
+    return got[1]
+
+
+class Solved(NamedTuple):
+    """Where a prediction on a frequency mask is solved: ``mask`` (on the union of frequencies),
+    the positions ``at`` of those frequencies among the mask's, and the mask's size ``n``."""
+
+    mask: np.ndarray
+    at: np.ndarray
+    n: int
+
+
+def solved_at(prob: Problem, fmask) -> Solved:
+    """The frequencies of ``fmask`` where some TF has a training point: a prediction on a mask is
+    only ever judged on training points (held-out points are judged on every frequency,
+    unmasked), so it is solved there only; the others are NaN (:func:`spread`)."""
+    fmask = np.asarray(fmask, bool)
+    key = ("solved", fmask.tobytes())
+    got = prob.counter.points.get(key)
+    if got is None:
+        trained = np.zeros(len(prob.f), bool)
+        for name, ii in prob.idx.items():
+            trained[ii[prob.train[name]]] = True
+        sub = fmask & trained
+        if not sub.any():
+            sub = fmask
+        got = prob.counter.points[key] = Solved(sub, np.nonzero(sub[fmask])[0], int(fmask.sum()))
+    return got
+
+
+def spread(solved: Solved, cols: dict) -> dict:
+    """Responses solved at ``solved.mask`` put at their places on the whole mask (NaN elsewhere)."""
+    out = {}
+    for k, v in cols.items():
+        if isinstance(k, tuple):
+            full = np.full(solved.n, np.nan, complex)
+            full[solved.at] = v
+            v = full
+        out[k] = v
+    return out
 
 
 def columns(prob: Problem, stack: Stack, fmask=None) -> dict:
     """Responses of the sensors to every excitation and ground DOF (one solve), at the problem's
-    frequencies or those of ``fmask``."""
-    f = prob.f if fmask is None else prob.f[fmask]
+    frequencies or those of ``fmask`` (solved at its training points, :func:`solved_at`)."""
     prob.counter.n += 1
-    return responses(stack, f, list(prob.sensors), GROUND6)
+    if fmask is None:
+        return responses(stack, prob.f, list(prob.sensors), GROUND6)
+    sv = solved_at(prob, fmask)
+    return spread(sv, responses(stack, prob.f[sv.mask], list(prob.sensors), GROUND6))
 
 
 def base_columns(prob: Problem, base: Stack, applied, fmask=None) -> dict:
@@ -168,43 +230,103 @@ def solve_predict(prob: Problem, stack: Stack, fmask=None) -> Prediction:
     return predict_on(prob, stack, columns(prob, stack, fmask), fmask)
 
 
+class Points(NamedTuple):
+    """The points of one TF a residual is taken at: their indices ``at`` into the predicted
+    values, the data's weights ``w``, values ``D``, ``|D| + floor`` and where ``|D|`` is resolved."""
+
+    at: np.ndarray
+    w: np.ndarray
+    D: np.ndarray
+    absD: np.ndarray
+    resolved: np.ndarray
+
+
+def points(prob: Problem, which: str = "train", fmask=None) -> dict:
+    """TF name -> its :class:`Points` for ``which`` (train/held/all) at ``fmask`` (made once per
+    problem, mask and choice: the residual of every candidate evaluation takes them)."""
+    key = (which, None if fmask is None else np.asarray(fmask, bool).tobytes())
+    got = prob.counter.points.get(key)
+    if got is not None:
+        return got
+    pos = None if fmask is None else np.cumsum(fmask) - 1
+    sel = {"train": prob.train, "held": prob.held}.get(which)
+    got = {}
+    for t in prob.data.tfs:
+        m = np.ones(len(t.freq_hz), bool) if sel is None else sel[t.name].copy()
+        ii = prob.idx[t.name]
+        if fmask is not None:
+            m &= fmask[ii]
+        at = pos[ii[m]] if fmask is not None else ii[m]
+        D = t.values[m]
+        fl = prob.floor[t.name]
+        got[t.name] = Points(at, prob.w[t.name][m], D, np.abs(D) + fl, np.abs(D) > 10 * fl)
+    if len(prob.counter.points) > 64:
+        prob.counter.points.clear()
+    prob.counter.points[key] = got
+    return got
+
+
+class Group(NamedTuple):
+    """The :class:`Points` of several TFs (``names``) laid end to end: each TF's indices ``at``,
+    its ``part`` (slice) of the joined arrays, and the joined weights, values, ``|D| + floor``,
+    resolution and floors (one residual is then a few array operations, not a few per TF)."""
+
+    names: tuple
+    at: tuple
+    part: tuple
+    counts: np.ndarray
+    w: np.ndarray
+    D: np.ndarray
+    absD: np.ndarray
+    resolved: np.ndarray
+    floor: np.ndarray
+
+
+def group(prob: Problem, which: str = "train", fmask=None, names=None) -> Group:
+    """The :class:`Group` of the TFs ``names`` (all by default) for ``which`` at ``fmask`` (kept)."""
+    pts = points(prob, which, fmask)
+    sel = tuple(n for n in pts if names is None or n in names)
+    key = ("group", which, None if fmask is None else np.asarray(fmask, bool).tobytes(), sel)
+    got = prob.counter.points.get(key)
+    if got is None:
+        counts = np.array([len(pts[n].at) for n in sel], int)
+        ends = np.cumsum(counts)
+        part = tuple(slice(int(e - c), int(e)) for c, e in zip(counts, ends))
+
+        def join(f):
+            return np.concatenate([f(n) for n in sel]) if sel else np.zeros(0)
+        got = Group(sel, tuple(pts[n].at for n in sel), part, counts, join(lambda n: pts[n].w),
+                    join(lambda n: pts[n].D), join(lambda n: pts[n].absD), join(lambda n: pts[n].resolved),
+                    join(lambda n: np.full(len(pts[n].at), prob.floor[n])))
+        prob.counter.points[key] = got
+    return got
+
+
 def residuals(prob: Problem, pred: Prediction, which: str = "train", fmask=None, names=None,
               weight_values=None) -> dict:
     """Per TF: the :class:`Residual` at the chosen points (``which``: train/held/all). The data
     weights are the measurement's own (coherence); the fit weights also down-weight points near
     the model's noise floor, by how far the predicted TF (or ``weight_values``, the TFs of the
     model being extended) lies above it."""
-    out = {}
-    pos = None if fmask is None else np.cumsum(fmask) - 1
-    for t in prob.data.tfs:
-        if names is not None and t.name not in names:
-            continue
-        sel = {"train": prob.train, "held": prob.held}.get(which)
-        m = np.ones(len(t.freq_hz), bool) if sel is None else sel[t.name].copy()
-        ii = prob.idx[t.name]
-        if fmask is not None:
-            m &= fmask[ii]
-            H = pred.values[t.name][pos[ii[m]]]
-        else:
-            H = pred.values[t.name][ii[m]]
-        fl = prob.floor[t.name]
-        w = wd = prob.w[t.name][m]
-        L = pred.floors.get(t.name, 0.0)
-        if L > 0:   # incoherent pickup of level L: a random relative error L/|H| (rms L/(sqrt2 |H|))
-            s0 = prob.noise_db ** 2
-            Hw = H
-            if weight_values is not None:
-                Hw = weight_values[t.name][pos[ii[m]]] if fmask is not None else weight_values[t.name][ii[m]]
-            w = w * s0 / (s0 + 0.5 * (20 / np.log(10) * L / np.maximum(np.abs(Hw), 1e-300)) ** 2)
-        D = t.values[m]
-        rdb = residual_db(np.abs(H) + fl, np.abs(D) + fl)
-        # phase in dB-equivalents (20/ln 10 per radian: the imaginary part of the complex log
-        # residual on the same scale), where both magnitudes are resolved
-        with np.errstate(invalid="ignore", divide="ignore"):
-            ph = np.angle(D / np.where(H == 0, 1e-300, H))
-        ph = np.where((np.abs(H) > 10 * fl) & (np.abs(D) > 10 * fl), ph * 20 / np.log(10), 0.0)
-        out[t.name] = Residual(rdb, w, ph, wd)
-    return out
+    g = group(prob, which, fmask, names)
+    if not g.names:
+        return {}
+    H = np.concatenate([pred.values[n][at] for n, at in zip(g.names, g.at)])
+    w = g.w
+    levels = [pred.floors.get(n, 0.0) for n in g.names]
+    if any(L > 0 for L in levels):   # incoherent pickup of level L: a random relative error L/|H| (rms L/(sqrt2 |H|))
+        s0 = prob.noise_db ** 2
+        Hw = H if weight_values is None else np.concatenate([weight_values[n][at] for n, at in zip(g.names, g.at)])
+        L = np.repeat(np.asarray(levels, float), g.counts)
+        w = np.where(L > 0, w * s0 / (s0 + 0.5 * (20 / np.log(10) * L / np.maximum(np.abs(Hw), 1e-300)) ** 2), w)
+    absH = np.abs(H)
+    rdb = residual_db(absH + g.floor, g.absD)
+    # phase in dB-equivalents (20/ln 10 per radian: the imaginary part of the complex log
+    # residual on the same scale), where both magnitudes are resolved
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ph = np.angle(g.D / np.where(H == 0, 1e-300, H))
+    ph = np.where((absH > 10 * g.floor) & g.resolved, ph * 20 / np.log(10), 0.0)
+    return {n: Residual(rdb[p], w[p], ph[p], g.w[p]) for n, p in zip(g.names, g.part)}
 
 
 def vec(res: Residuals) -> np.ndarray:
