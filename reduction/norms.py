@@ -22,6 +22,7 @@ import scipy.linalg
 from scipy.optimize import minimize_scalar
 
 from .descriptor import DescriptorSystem
+from .modal_peaks import newton_peaks
 
 
 class ModalForm:
@@ -61,15 +62,22 @@ class ModalForm:
         return ModalForm(parts=(np.concatenate([self.lam, other.lam]), np.hstack([self.CV, sign * other.CV]),
                                 np.vstack([self.WB, other.WB]), self.D + sign * other.D))
 
-    def smax(self, w):
-        """``sigma_max(G(i w))`` at angular frequencies ``w`` (rad/s): ``G`` for all frequencies as one
-        product ``R @ K`` (``R = 1 / (i w - lam)``, ``K[k] = CV[:, k] WB[k, :]``), in blocks."""
-        w = np.atleast_1d(np.asarray(w, float))
-        p, m = self.D.shape
+    @property
+    def K(self):
+        """The residues ``K[k] = CV[:, k] WB[k, :]`` flattened, (n, p m); computed once."""
         K = getattr(self, "_K", None)
         if K is None:
+            p, m = self.D.shape
             K = (self.CV.T[:, :, None] * self.WB[:, None, :]).reshape(len(self.lam), p * m)
             self._K = K
+        return K
+
+    def smax(self, w):
+        """``sigma_max(G(i w))`` at angular frequencies ``w`` (rad/s): ``G`` for all frequencies as one
+        product ``R @ K`` (``R = 1 / (i w - lam)``, :attr:`K`), in blocks."""
+        w = np.atleast_1d(np.asarray(w, float))
+        p, m = self.D.shape
+        K = self.K
         out = np.empty(len(w))
         step = max(1, 2**21 // max(len(self.lam), 1))
         for a in range(0, len(w), step):
@@ -176,33 +184,32 @@ def hinf_norm(sys_: DescriptorSystem, *, candidates: int = 6, rtol: float = 1e-1
     return best[0], best[1] / (2 * np.pi)
 
 
-MODAL_MARGIN = 1e-2
-"""Peaks located on a modal form get an exact value when their modal value is within this
-fraction of the largest modal one."""
-
-
 def _refine(ev, lo, hi, x0, v0, rtol) -> "Peaks":
-    """The candidate peaks zoomed to ``rtol``. On a modal form: all of them to ``COARSE`` first,
-    then only those within :data:`MODAL_MARGIN` of the largest (the modal form is used only with
-    well-conditioned eigenvectors: it ranks the peaks far better than that), which alone get
-    exact values."""
+    """The candidate peaks zoomed to ``rtol``. On a modal form: those within :data:`GRID_MARGIN` of
+    the largest grid value by safeguarded Newton steps on the form's closed-form derivatives
+    (:func:`reduction.modal_peaks.newton_peaks`, all candidates per step in one evaluation), the
+    value to ``1e-2 rtol``; any not converged (a kink where singular values cross) by sampling
+    (:func:`zoom_peaks`) in the bracket Newton left."""
     if not ev.use_modal or not len(x0) or rtol >= COARSE:
         return zoom_peaks(ev.locate, lo, hi, x0, v0, rtol)
-    vtol = 1e-2 * rtol             # the value to well within rtol: located to about sqrt(vtol) of the peak's width
+    vtol = 1e-2 * rtol             # the value to well within rtol
     # the grid holds every pole's frequency, where a sharp peak is: one below half the largest
     # grid value is not the norm
     keep = v0 >= GRID_MARGIN * v0.max()
-    pk = zoom_peaks(ev.locate, lo[keep], hi[keep], x0[keep], v0[keep], COARSE, vtol=vtol)
-    near = pk.value >= (1 - MODAL_MARGIN) * pk.value.max()
-    lx = np.log(pk.x[near])          # the last bracket, narrower than COARSE, holds the point
-    return zoom_peaks(ev.locate, lx - COARSE, lx + COARSE, pk.x[near], pk.value[near], rtol, vtol=vtol)
+    f = ev.modal
+    x, v, a, b, done = newton_peaks(f.lam, f.K, f.D, np.exp(lo[keep]), np.exp(hi[keep]), x0[keep], v0[keep], vtol)
+    if not np.all(done):
+        rest = ~done
+        pk = zoom_peaks(ev.locate, np.log(a[rest]), np.log(b[rest]), x[rest], v[rest], rtol, vtol=vtol)
+        x[rest], v[rest] = pk.x, pk.value
+    return Peaks(x, v)
 
 
 GRID_MARGIN = 0.5
 """Grid maxima below this fraction of the largest are not refined (on a modal form)."""
 
 COARSE = 1e-6
-"""Width (in log frequency) to which all candidate peaks are zoomed before the far ones are dropped."""
+"""A tolerance (in log frequency) at least this coarse is met by sampling alone, without Newton steps."""
 
 
 class _Evaluators(NamedTuple):

@@ -1,0 +1,98 @@
+r"""Peaks of ``sigma_max(G(i w))`` on a modal form by safeguarded Newton steps, all candidates at once.
+
+On the modal form ``G(i w) = sum_k K_k / (i w - lambda_k) + D`` the derivatives in ``w`` are
+closed form, ``G' = -i sum_k K_k / (i w - lambda_k)^2`` and ``G'' = -2 sum_k K_k / (i w - lambda_k)^3``,
+so the largest eigenvalue ``mu = sigma_max^2`` of ``G^H G`` has (for a simple ``mu``, eigenvectors
+``x_j`` of ``G^H G``)
+
+.. math:: \mu' = x_1^H (G^H G)' x_1, \qquad
+          \mu'' = x_1^H (G^H G)'' x_1 + 2 \sum_{j > 1} \frac{|x_j^H (G^H G)' x_1|^2}{\mu - \mu_j}.
+
+:func:`newton_peaks` takes one batched evaluation of ``(mu, mu', mu'')`` at every candidate per
+step (instead of one call per bracket sample) and steps to ``-mu' / mu''`` inside the candidate's
+bracket (which it shrinks by the sign of ``mu'``; a step that leaves it, or a point where ``mu`` is
+not concave, bisects instead). A candidate is done when the quadratic model says the maximum
+exceeds the value at the evaluated point by at most ``vtol`` of it; candidates not done after a
+few steps (a peak where two singular values cross is not smooth) are returned as such, for the
+caller to refine by sampling.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _h(X):
+    """The conjugate transpose of each matrix of a stack."""
+    return np.conj(np.swapaxes(X, -1, -2))
+
+
+def modal_mu(lam, K, D, w):
+    """``(mu, mu', mu'')`` of ``mu = sigma_max(G(i w))^2`` at the angular frequencies ``w``, for
+    ``G(s) = (1 / (s - lam)) @ K`` (``K`` (n, p m), row ``k`` the residue ``K_k`` flattened) ``+ D``;
+    ``mu''`` is NaN where the largest singular value is (numerically) multiple."""
+    w = np.asarray(w, float)
+    nf, (p, m) = len(w), D.shape
+    R = 1.0 / (1j * w[:, None] - lam[None, :])
+    R2 = R * R
+    S = (np.concatenate([R, R2, R2 * R]) @ K).reshape(3, nf, p, m)
+    H, H1, H2 = S[0] + D, -1j * S[1], -2.0 * S[2]
+    if p < m:                                  # the smaller Gram matrix: work on G^T
+        H, H1, H2 = (np.swapaxes(X, 1, 2) for X in (H, H1, H2))
+    Hh = _h(H)
+    G1 = Hh @ H1
+    G1 = G1 + _h(G1)
+    G2 = Hh @ H2
+    G2 = G2 + _h(G2) + 2.0 * (_h(H1) @ H1)
+    mu, X = np.linalg.eigh(Hh @ H)
+    x = X[:, :, -1]
+    g1 = np.einsum("fi,fij->fj", np.conj(x), G1)           # x_1^H G1
+    d1 = np.einsum("fj,fj->f", g1, x).real
+    d2 = np.einsum("fi,fij,fj->f", np.conj(x), G2, x).real
+    if X.shape[1] > 1:
+        cross = np.einsum("fj,fjk->fk", g1, X[:, :, :-1])   # x_1^H G1 x_j, j > 1
+        gap = mu[:, -1:] - mu[:, :-1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            d2 = d2 + 2.0 * np.sum(np.abs(cross) ** 2 / gap, axis=1)
+        d2 = np.where(np.all(gap > 1e-12 * np.abs(mu[:, -1:]), axis=1), d2, np.nan)
+    return mu[:, -1], d1, d2
+
+
+def newton_peaks(lam, K, D, lo, hi, x0, v0, vtol: float, steps: int = 8):
+    """Maxima of ``sigma_max`` on the modal form in the brackets ``[lo, hi]`` (rad/s) around
+    ``x0`` (values ``v0``, never fallen below).
+
+    Returns
+    -------
+    x, value : ndarrays
+        The best evaluated point of each candidate and ``sigma_max`` there.
+    lo, hi : ndarrays
+        The brackets as shrunk.
+    done : ndarray of bool
+        Whether the quadratic model bounds the maximum to ``vtol`` of ``value``.
+    """
+    a, b = np.array(lo, float), np.array(hi, float)
+    x, bx, bv = np.array(x0, float), np.array(x0, float), np.array(v0, float)
+    done = np.zeros(len(x), bool)
+    for _ in range(steps):
+        act = np.flatnonzero(~done)
+        if not len(act):
+            break
+        xa = x[act]
+        mu, d1, d2 = modal_mu(lam, K, D, xa)
+        s = np.sqrt(np.maximum(mu, 0.0))
+        better = s >= bv[act]
+        bx[act] = np.where(better, xa, bx[act])
+        bv[act] = np.where(better, s, bv[act])
+        rising = d1 > 0
+        a[act] = np.where(rising, np.maximum(a[act], xa), a[act])
+        b[act] = np.where(rising, b[act], np.minimum(b[act], xa))
+        concave = d2 < 0                        # False for NaN
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step = np.where(concave, -d1 / d2, 0.0)
+            gain = np.where(concave, d1 * d1 / (-2.0 * d2), np.inf)
+        done[act] = concave & better & (gain <= vtol * mu)
+        xn = xa + step
+        bisect = ~concave | (xn <= a[act]) | (xn >= b[act])
+        x[act] = np.where(bisect, np.sqrt(a[act] * b[act]), xn)
+    return bx, bv, a, b, done
