@@ -393,7 +393,7 @@ def _achieved(p: _Prepared, m: _Modal, red: DescriptorSystem, hsv, r: int, proj,
         Wr = np.linalg.inv(V_r)
         if np.abs(V_r).sum(axis=0).max() * np.abs(Wr).sum(axis=0).max() < 1e8:
             modal = m.form.combined(ModalForm(parts=(lam_r, red.C @ V_r, Wr @ red.B, red.D)))
-    err_sys = error_system(p.std, red)
+    err_sys = error_system(p.std, red) if modal is None else None     # the modal form and exact solves suffice
     poles = np.concatenate([m.lam, lam_r])
     achieved, f_peak = hinf_norm(err_sys, modal=modal, exact=exact, poles=poles)
     n, D = p.A.shape[0], p.D

@@ -132,7 +132,7 @@ def _largest_eig3(G):
     return q + 2 * pp * np.cos(np.arccos(np.clip(r, -1.0, 1.0)) / 3)
 
 
-def hinf_norm(sys_: DescriptorSystem, *, candidates: int = 6, rtol: float = 1e-10, band=None,
+def hinf_norm(sys_: DescriptorSystem | None, *, candidates: int = 6, rtol: float = 1e-10, band=None,
               modal=None, exact=None, grid=None, poles=None, unstable: str = "raise"):
     """H-infinity norm and peak frequency (Hz) of a stable system.
 
@@ -142,6 +142,8 @@ def hinf_norm(sys_: DescriptorSystem, *, candidates: int = 6, rtol: float = 1e-1
 
     Parameters
     ----------
+    sys_ : DescriptorSystem or None
+        None when ``modal`` (usable) and ``exact`` are given: they are then all that is used.
     band : (fmin, fmax), optional
         Take the supremum over this band (Hz) only.
     modal, exact : optional
@@ -173,7 +175,11 @@ def hinf_norm(sys_: DescriptorSystem, *, candidates: int = 6, rtol: float = 1e-1
     lo = np.log(w[np.maximum(np.array(idx) - 1, 0)])
     hi = np.log(w[np.minimum(np.array(idx) + 1, len(w) - 1)])
     peaks = _refine(ev, lo, hi, w[idx], vals[idx], rtol)
-    ends = [w[0], w[-1]] if band is not None else ([0.0] if sys_.order == 0 or np.all(p != 0) else [])
+    if ev.use_modal and len(peaks.x):      # only those near the largest get exact values
+        near = peaks.value >= (1 - MODAL_MARGIN) * peaks.value.max()
+        peaks = Peaks(peaks.x[near], peaks.value[near])
+    order = sys_.order if sys_ is not None else len(ev.modal.lam)
+    ends = [w[0], w[-1]] if band is not None else ([0.0] if order == 0 or np.all(p != 0) else [])
     at = np.concatenate([peaks.x, ends])
     exact_vals = ev.smax_exact(at) if len(at) else np.zeros(0)
     k = int(np.argmax(exact_vals[:len(peaks.x)])) if len(peaks.x) else 0
@@ -182,6 +188,12 @@ def hinf_norm(sys_: DescriptorSystem, *, candidates: int = 6, rtol: float = 1e-1
         best = _polish(ev, best, w, band, rtol)
     best = max(best, _limits(sys_, ev, band, at[len(peaks.x):], exact_vals[len(peaks.x):]), key=lambda b: b[0])
     return best[0], best[1] / (2 * np.pi)
+
+
+MODAL_MARGIN = 1e-2
+"""Peaks located on a modal form get an exact value when their modal value is within this
+fraction of the largest modal one (the modal form is used only with well-conditioned
+eigenvectors: it ranks the peaks far better than that)."""
 
 
 def _refine(ev, lo, hi, x0, v0, rtol) -> "Peaks":
@@ -225,6 +237,8 @@ class _Evaluators(NamedTuple):
 
 
 def _evaluators(sys_, modal, exact) -> _Evaluators:
+    if sys_ is None and (modal is None or not modal.ok or exact is None):
+        raise ValueError("hinf_norm without a system needs a usable modal form and an exact evaluator")
     if modal is None:
         modal = ModalForm(sys_) if sys_.e_invertible and sys_.order else None
     if exact is None:
@@ -239,15 +253,22 @@ DENSE_ORDER = 200
 structured or banded solve)."""
 
 
+PER_DECADE = 48
+"""Log-spaced grid points per decade (100 to 400 in all) between a tenth of the slowest pole's
+magnitude and ten times the fastest's. Every pole's frequency and magnitude is on the grid as well,
+so a peak narrower than the spacing (4.9 %), which needs a pole damped below about 2.5 %, has a grid
+point at its pole; a broader one has one within its width."""
+
+
 def _peak_grid(p, band, grid_hz):
     """The frequencies (rad/s) to locate peaks on: from the poles, or ``grid_hz``; in ``band``."""
     if grid_hz is not None:
         grid = 2 * np.pi * np.asarray(grid_hz, float)
     else:
         mags = np.abs(p[np.abs(p) > 0]) if len(p) else np.array([1.0])
-        lo, hi = mags.min() / 10, mags.max() * 10
-        grid = np.concatenate([np.logspace(np.log10(lo), np.log10(hi), 400),
-                               np.abs(p.imag[(p.imag > 0)]), mags])
+        lo, hi = np.log10(mags.min() / 10), np.log10(mags.max() * 10)
+        count = int(np.clip(np.ceil(PER_DECADE * (hi - lo)), 100, 400))
+        grid = np.concatenate([np.logspace(lo, hi, count), np.abs(p.imag[(p.imag > 0)]), mags])
     if band is not None:
         wlo, whi = 2 * np.pi * float(band[0]), 2 * np.pi * float(band[1])
         grid = np.concatenate([grid[(grid > wlo) & (grid < whi)], np.geomspace(wlo, whi, 200)])
@@ -261,7 +282,7 @@ def _limits(sys_, ev, band, at, vals):
         return max((float(vals[0]), float(at[0])), (float(vals[1]), float(at[1])))
     best = (float(vals[0]), 0.0) if len(vals) and np.isfinite(vals[0]) else (0.0, 0.0)
     D = ev.modal.D if ev.use_modal else sys_.D
-    dinf = float(np.linalg.svd(D, compute_uv=False)[0]) if sys_.D.size else 0.0
+    dinf = float(np.linalg.svd(D, compute_uv=False)[0]) if D.size else 0.0
     return (dinf, np.inf) if dinf > best[0] else best
 
 
