@@ -388,17 +388,19 @@ def _achieved(p: _Prepared, m: _Modal, red: DescriptorSystem, hsv, r: int, proj,
         raise ReductionError(f"the reduced model of order {r} is unstable (pole at "
                              f"{lam_r[np.argmax(lam_r.real)]:.4g} rad/s)")
     exact = partial(_error_response, p.std, red)
-    modal = None
+    modal = red_modal = None
     if m.form is not None:
         Wr = np.linalg.inv(V_r)
         if np.abs(V_r).sum(axis=0).max() * np.abs(Wr).sum(axis=0).max() < 1e8:
-            modal = m.form.combined(ModalForm(parts=(lam_r, red.C @ V_r, Wr @ red.B, red.D)))
+            red_modal = (V_r, Wr, red.C @ V_r, Wr @ red.B)
+            modal = m.form.combined(ModalForm(parts=(lam_r, *red_modal[2:], red.D)))
     err_sys = error_system(p.std, red) if modal is None else None     # the modal form and exact solves suffice
     poles = np.concatenate([m.lam, lam_r])
     achieved, f_peak = hinf_norm(err_sys, modal=modal, exact=exact, poles=poles)
     n, D = p.A.shape[0], p.D
     g_low = norm if norm is not None else max(hsv[0] if len(hsv) else 0.0, np.linalg.norm(D, 2) if D.size else 0.0)
-    floor = roundoff_floor(red, f_peak, *projection_rounding(p.A, p.B, p.C, proj), n * _EPS * g_low, lam_r)
+    floor = roundoff_floor(red, f_peak, *projection_rounding(p.A, p.B, p.C, proj), n * _EPS * g_low, lam_r,
+                           red_modal)
     band_err = (hinf_norm(err_sys, modal=modal, exact=exact, band=band, poles=poles)[0] if band is not None
                 else achieved)
     return _Errors(float(achieved), float(band_err), floor)

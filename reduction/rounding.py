@@ -67,14 +67,16 @@ def hammarling(T, Z, B, trans):
 
 
 
-def roundoff_floor(red, f_peak, dA, dB, dC, g_floor, poles=None):
+def roundoff_floor(red, f_peak, dA, dB, dC, g_floor, poles=None, modal=None):
     """The error that rounding alone puts into the reduced model, to first order: its
     matrices ``W^T A T``, ``W^T B``, ``C T`` are wrong elementwise by up to ``dA, dB, dC``
     (``n eps |W|^T |A| |T|`` etc.), which moves ``G_r(i w)`` by
     ``|C_r R| dA |R B_r| + |C_r R| dB + dC |R B_r|`` (``R = (i w - A_r)^-1``, large at lightly
     damped poles); taken at the error's peak and at every pole of ``G_r``, never below
     ``g_floor`` (``n eps ||G||_inf``, or ``n eps max(sigma_1, ||D||)`` when the norm was not
-    computed: ``sigma_1 <= ||G||_inf``); ``poles``: those of ``G_r`` when known."""
+    computed: ``sigma_1 <= ||G||_inf``); ``poles``: those of ``G_r`` when known; ``modal``:
+    ``(V, W, C_r V, W B_r)`` of the eigendecomposition ``A_r = V diag(poles) W`` when known (well
+    conditioned), then ``R = V diag(1 / (i w - poles)) W`` instead of two solves."""
     if poles is None:
         poles = np.linalg.eigvals(red.A) if red.order else np.zeros(0)
     w = np.abs(np.asarray(poles).imag)
@@ -83,13 +85,18 @@ def roundoff_floor(red, f_peak, dA, dB, dC, g_floor, poles=None):
     w = np.unique(w)
     if not len(w) or not red.order:
         return float(g_floor)
-    M = 1j * w[:, None, None] * np.eye(red.order) - red.A          # all frequencies at once
-    try:
-        RB = np.abs(np.linalg.solve(M, np.broadcast_to(red.B, (len(w),) + red.B.shape)))
-        CR = np.abs(np.swapaxes(np.linalg.solve(np.swapaxes(M, 1, 2),
-                                                np.broadcast_to(red.C.T, (len(w),) + red.C.T.shape)), 1, 2))
-    except np.linalg.LinAlgError:
-        return np.inf
+    if modal is not None and poles is not None:
+        V, W, CV, WB = modal
+        d = 1.0 / (1j * w[:, None] - np.asarray(poles)[None, :])
+        RB, CR = np.abs(V @ (d[:, :, None] * WB)), np.abs((CV * d[:, None, :]) @ W)
+    else:
+        M = 1j * w[:, None, None] * np.eye(red.order) - red.A          # all frequencies at once
+        try:
+            RB = np.abs(np.linalg.solve(M, np.broadcast_to(red.B, (len(w),) + red.B.shape)))
+            CR = np.abs(np.swapaxes(np.linalg.solve(np.swapaxes(M, 1, 2),
+                                                    np.broadcast_to(red.C.T, (len(w),) + red.C.T.shape)), 1, 2))
+        except np.linalg.LinAlgError:
+            return np.inf
     worst = np.linalg.svd(CR @ dA @ RB + CR @ dB + dC @ RB, compute_uv=False)[:, 0].max()
     return float(max(worst, g_floor))
 
