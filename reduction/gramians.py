@@ -100,14 +100,14 @@ def modal_route(rm: RealModal) -> bool:
 def _to_real(X, pairs, h: float = 1.0):
     """``M X M^H`` for ``M`` the 2 x 2 blocks ``h [[1, 1], [i, -i]]`` on the pairs (identity
     elsewhere): a Hermitian matrix in complex modal coordinates turned into the real ones (real
-    part). ``h = 1`` for a Gramian of the states, ``h = 1/2`` for one of the adjoint (``M^-H``)."""
+    part; symmetric up to rounding, of which the factorization reads the upper triangle only).
+    ``h = 1`` for a Gramian of the states, ``h = 1/2`` for one of the adjoint (``M^-H``)."""
     a, b = pairs, pairs + 1
     Y = X.copy()
     Y[a], Y[b] = h * (X[a] + X[b]), (1j * h) * (X[a] - X[b])
-    Z = Y.copy()
-    Z[:, a], Z[:, b] = h * (Y[:, a] + Y[:, b]), (-1j * h) * (Y[:, a] - Y[:, b])
-    Z = Z.real
-    return 0.5 * (Z + Z.T)
+    Z = Y.real.copy()
+    Z[:, a], Z[:, b] = h * (Y[:, a].real + Y[:, b].real), h * (Y[:, a].imag - Y[:, b].imag)
+    return Z
 
 
 _TINY = np.finfo(float).tiny
@@ -123,7 +123,7 @@ def _pivoted_factor(P):
     U, piv, rank, info = dpstrf(P, lower=0, tol=_TINY)
     if info < 0:
         raise np.linalg.LinAlgError(f"pivoted Cholesky failed (dpstrf info {info})")
-    L = np.zeros((n, rank))
+    L = np.empty((n, rank))                 # piv is a permutation: every row is set
     L[piv - 1] = np.triu(U[:rank]).T
     return L
 

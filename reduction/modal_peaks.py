@@ -12,7 +12,8 @@ so the largest eigenvalue ``mu = sigma_max^2`` of ``G^H G`` has (for a simple ``
 step (instead of one call per bracket sample) and steps to ``-mu' / mu''`` inside the candidate's
 bracket (which it shrinks by the sign of ``mu'``; a step that leaves it, or a point where ``mu`` is
 not concave, bisects instead). A candidate is done when the quadratic model says the maximum
-exceeds the value at the evaluated point by at most ``vtol`` of it; candidates not done after a
+exceeds the value at the evaluated point by at most ``vtol`` of it, or by so little that one more
+Newton step, taken without evaluating, lands within that (:data:`PREDICT`); candidates not done after a
 few steps (a peak where two singular values cross is not smooth) are returned as such, for the
 caller to refine by sampling.
 """
@@ -58,6 +59,12 @@ def modal_mu(lam, K, D, w):
     return mu[:, -1], d1, d2
 
 
+PREDICT = 1e-6
+"""When the quadratic model's gain at an evaluated point is at most this fraction of ``mu``, its
+Newton step is taken without evaluating there: Newton's error squares, so the value at that
+point is the model's to about ``PREDICT^2`` (the caller's exact solve there checks it)."""
+
+
 def newton_peaks(lam, K, D, lo, hi, x0, v0, vtol: float, steps: int = 8):
     """Maxima of ``sigma_max`` on the modal form in the brackets ``[lo, hi]`` (rad/s) around
     ``x0`` (values ``v0``, never fallen below).
@@ -65,7 +72,8 @@ def newton_peaks(lam, K, D, lo, hi, x0, v0, vtol: float, steps: int = 8):
     Returns
     -------
     x, value : ndarrays
-        The best evaluated point of each candidate and ``sigma_max`` there.
+        The best point of each candidate and ``sigma_max`` there (evaluated, or the quadratic
+        model's at a last Newton step, see :data:`PREDICT`).
     lo, hi : ndarrays
         The brackets as shrunk.
     done : ndarray of bool
@@ -91,8 +99,15 @@ def newton_peaks(lam, K, D, lo, hi, x0, v0, vtol: float, steps: int = 8):
         with np.errstate(divide="ignore", invalid="ignore"):
             step = np.where(concave, -d1 / d2, 0.0)
             gain = np.where(concave, d1 * d1 / (-2.0 * d2), np.inf)
-        done[act] = concave & better & (gain <= vtol * mu)
         xn = xa + step
         bisect = ~concave | (xn <= a[act]) | (xn >= b[act])
+        settled = concave & better
+        done_here = settled & (gain <= vtol * mu)
+        # close enough for the next step to land within vtol (quadratic convergence): take it,
+        # with the quadratic model's value, unevaluated
+        jump = settled & ~done_here & ~bisect & (gain <= PREDICT * mu)
+        bx[act] = np.where(jump, xn, bx[act])
+        bv[act] = np.where(jump, np.sqrt(mu + gain), bv[act])
+        done[act] = done_here | jump
         x[act] = np.where(bisect, np.sqrt(a[act] * b[act]), xn)
     return bx, bv, a, b, done
