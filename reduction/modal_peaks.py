@@ -40,18 +40,14 @@ def modal_mu(lam, K, D, w):
     H, H1, H2 = S[0] + D, -1j * S[1], -2.0 * S[2]
     if p < m:                                  # the smaller Gram matrix: work on G^T
         H, H1, H2 = (np.swapaxes(X, 1, 2) for X in (H, H1, H2))
-    Hh = _h(H)
-    G1 = Hh @ H1
-    G1 = G1 + _h(G1)
-    G2 = Hh @ H2
-    G2 = G2 + _h(G2) + 2.0 * (_h(H1) @ H1)
-    mu, X = np.linalg.eigh(Hh @ H)
-    x = X[:, :, -1]
-    g1 = np.einsum("fi,fij->fj", np.conj(x), G1)           # x_1^H G1
-    d1 = np.einsum("fj,fj->f", g1, x).real
-    d2 = np.einsum("fi,fij,fj->f", np.conj(x), G2, x).real
+    mu, X = np.linalg.eigh(_h(H) @ H)
+    x = X[:, :, -1:]
+    y, y1, y2 = H @ x, H1 @ x, H2 @ x         # (nf, p, 1) each: G x_1 and its derivatives
+    d1 = 2.0 * np.sum(np.conj(y) * y1, axis=(1, 2)).real
+    d2 = 2.0 * (np.sum(np.conj(y) * y2, axis=(1, 2)).real + np.sum(np.abs(y1) ** 2, axis=(1, 2)))
     if X.shape[1] > 1:
-        cross = np.einsum("fj,fjk->fk", g1, X[:, :, :-1])   # x_1^H G1 x_j, j > 1
+        Xo = X[:, :, :-1]                     # x_j^H (G^H G)' x_1, j > 1
+        cross = (_h(H @ Xo) @ y1 + _h(H1 @ Xo) @ y)[:, :, 0]
         gap = mu[:, -1:] - mu[:, :-1]
         with np.errstate(divide="ignore", invalid="ignore"):
             d2 = d2 + 2.0 * np.sum(np.abs(cross) ** 2 / gap, axis=1)
