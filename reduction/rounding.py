@@ -170,16 +170,18 @@ def bound_uncertainty(form, V, W, A, B, C, r: int, factors: float) -> float:
     if n == 0 or r >= n:
         return 0.0
     lam = form.lam
-    cv = np.linalg.norm(form.CV, axis=0) * np.linalg.norm(W, axis=1)
-    wb = np.linalg.norm(form.WB, axis=1) * np.linalg.norm(V, axis=0)
+    cv = np.sqrt(np.sum(np.abs(form.CV) ** 2, axis=0) * np.sum(np.abs(W) ** 2, axis=1))
+    wb = np.sqrt(np.sum(np.abs(form.WB) ** 2, axis=1) * np.sum(np.abs(V) ** 2, axis=0))
     mags = np.abs(lam[np.abs(lam) > 0])
     w = np.unique(np.concatenate([np.abs(lam.imag), mags, [0.0],
                                   np.geomspace(mags.min() / 10, mags.max() * 10, 200) if len(mags) else []]))
     worst = 0.0
     c = n * _EPS
-    dA, dB, dC = c * np.linalg.norm(A), c * np.linalg.norm(B), c * np.linalg.norm(C)
+    dA, dB, dC = c * np.sqrt(np.sum(A * A)), c * np.sqrt(np.sum(B * B)), c * np.sqrt(np.sum(C * C))
+    re2, im = lam.real ** 2, lam.imag
     for k in range(0, len(w), 512):                          # frequencies in blocks: bounded memory
-        inv = 1.0 / np.abs(1j * w[k:k + 512, None] - lam[None, :])
+        di = w[k:k + 512, None] - im[None, :]
+        inv = 1.0 / np.sqrt(re2 + di * di)                   # 1 / |i w - lam|
         a, b = inv @ cv, inv @ wb
-        worst = max(worst, float(np.max(a * b * dA + a * dB + b * dC)))
+        worst = max(worst, float(np.max(a * (b * dA + dB) + b * dC)))
     return float(worst + 2 * (n - r) * c * factors)
