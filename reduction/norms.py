@@ -22,6 +22,7 @@ import scipy.linalg
 from scipy.optimize import minimize_scalar
 
 from .descriptor import DescriptorSystem
+from .modal_peaks import newton_peaks
 
 
 class ModalForm:
@@ -61,15 +62,22 @@ class ModalForm:
         return ModalForm(parts=(np.concatenate([self.lam, other.lam]), np.hstack([self.CV, sign * other.CV]),
                                 np.vstack([self.WB, other.WB]), self.D + sign * other.D))
 
-    def smax(self, w):
-        """``sigma_max(G(i w))`` at angular frequencies ``w`` (rad/s): ``G`` for all frequencies as one
-        product ``R @ K`` (``R = 1 / (i w - lam)``, ``K[k] = CV[:, k] WB[k, :]``), in blocks."""
-        w = np.atleast_1d(np.asarray(w, float))
-        p, m = self.D.shape
+    @property
+    def K(self):
+        """The residues ``K[k] = CV[:, k] WB[k, :]`` flattened, (n, p m); computed once."""
         K = getattr(self, "_K", None)
         if K is None:
+            p, m = self.D.shape
             K = (self.CV.T[:, :, None] * self.WB[:, None, :]).reshape(len(self.lam), p * m)
             self._K = K
+        return K
+
+    def smax(self, w):
+        """``sigma_max(G(i w))`` at angular frequencies ``w`` (rad/s): ``G`` for all frequencies as one
+        product ``R @ K`` (``R = 1 / (i w - lam)``, :attr:`K`), in blocks."""
+        w = np.atleast_1d(np.asarray(w, float))
+        p, m = self.D.shape
+        K = self.K
         out = np.empty(len(w))
         step = max(1, 2**21 // max(len(self.lam), 1))
         for a in range(0, len(w), step):
@@ -124,7 +132,7 @@ def _largest_eig3(G):
     return q + 2 * pp * np.cos(np.arccos(np.clip(r, -1.0, 1.0)) / 3)
 
 
-def hinf_norm(sys_: DescriptorSystem, *, candidates: int = 6, rtol: float = 1e-10, band=None,
+def hinf_norm(sys_: DescriptorSystem | None, *, candidates: int = 6, rtol: float = 1e-10, band=None,
               modal=None, exact=None, grid=None, poles=None, unstable: str = "raise"):
     """H-infinity norm and peak frequency (Hz) of a stable system.
 
@@ -134,6 +142,8 @@ def hinf_norm(sys_: DescriptorSystem, *, candidates: int = 6, rtol: float = 1e-1
 
     Parameters
     ----------
+    sys_ : DescriptorSystem or None
+        None when ``modal`` (usable) and ``exact`` are given: they are then all that is used.
     band : (fmin, fmax), optional
         Take the supremum over this band (Hz) only.
     modal, exact : optional
@@ -165,7 +175,11 @@ def hinf_norm(sys_: DescriptorSystem, *, candidates: int = 6, rtol: float = 1e-1
     lo = np.log(w[np.maximum(np.array(idx) - 1, 0)])
     hi = np.log(w[np.minimum(np.array(idx) + 1, len(w) - 1)])
     peaks = _refine(ev, lo, hi, w[idx], vals[idx], rtol)
-    ends = [w[0], w[-1]] if band is not None else ([0.0] if sys_.order == 0 or np.all(p != 0) else [])
+    if ev.use_modal and len(peaks.x):      # only those near the largest get exact values
+        near = peaks.value >= (1 - MODAL_MARGIN) * peaks.value.max()
+        peaks = Peaks(peaks.x[near], peaks.value[near])
+    order = sys_.order if sys_ is not None else len(ev.modal.lam)
+    ends = [w[0], w[-1]] if band is not None else ([0.0] if order == 0 or np.all(p != 0) else [])
     at = np.concatenate([peaks.x, ends])
     exact_vals = ev.smax_exact(at) if len(at) else np.zeros(0)
     k = int(np.argmax(exact_vals[:len(peaks.x)])) if len(peaks.x) else 0
@@ -178,31 +192,36 @@ def hinf_norm(sys_: DescriptorSystem, *, candidates: int = 6, rtol: float = 1e-1
 
 MODAL_MARGIN = 1e-2
 """Peaks located on a modal form get an exact value when their modal value is within this
-fraction of the largest modal one."""
+fraction of the largest modal one (the modal form is used only with well-conditioned
+eigenvectors: it ranks the peaks far better than that)."""
 
 
 def _refine(ev, lo, hi, x0, v0, rtol) -> "Peaks":
-    """The candidate peaks zoomed to ``rtol``. On a modal form: all of them to ``COARSE`` first,
-    then only those within :data:`MODAL_MARGIN` of the largest (the modal form is used only with
-    well-conditioned eigenvectors: it ranks the peaks far better than that), which alone get
-    exact values."""
+    """The candidate peaks zoomed to ``rtol``. On a modal form: those within :data:`GRID_MARGIN` of
+    the largest grid value by safeguarded Newton steps on the form's closed-form derivatives
+    (:func:`reduction.modal_peaks.newton_peaks`, all candidates per step in one evaluation), the
+    value to ``1e-2 rtol``; any not converged (a kink where singular values cross) by sampling
+    (:func:`zoom_peaks`) in the bracket Newton left."""
     if not ev.use_modal or not len(x0) or rtol >= COARSE:
         return zoom_peaks(ev.locate, lo, hi, x0, v0, rtol)
-    vtol = 1e-2 * rtol             # the value to well within rtol: located to about sqrt(vtol) of the peak's width
+    vtol = 1e-2 * rtol             # the value to well within rtol
     # the grid holds every pole's frequency, where a sharp peak is: one below half the largest
     # grid value is not the norm
     keep = v0 >= GRID_MARGIN * v0.max()
-    pk = zoom_peaks(ev.locate, lo[keep], hi[keep], x0[keep], v0[keep], COARSE, vtol=vtol)
-    near = pk.value >= (1 - MODAL_MARGIN) * pk.value.max()
-    lx = np.log(pk.x[near])          # the last bracket, narrower than COARSE, holds the point
-    return zoom_peaks(ev.locate, lx - COARSE, lx + COARSE, pk.x[near], pk.value[near], rtol, vtol=vtol)
+    f = ev.modal
+    x, v, a, b, done = newton_peaks(f.lam, f.K, f.D, np.exp(lo[keep]), np.exp(hi[keep]), x0[keep], v0[keep], vtol)
+    if not np.all(done):
+        rest = ~done
+        pk = zoom_peaks(ev.locate, np.log(a[rest]), np.log(b[rest]), x[rest], v[rest], rtol, vtol=vtol)
+        x[rest], v[rest] = pk.x, pk.value
+    return Peaks(x, v)
 
 
 GRID_MARGIN = 0.5
 """Grid maxima below this fraction of the largest are not refined (on a modal form)."""
 
 COARSE = 1e-6
-"""Width (in log frequency) to which all candidate peaks are zoomed before the far ones are dropped."""
+"""A tolerance (in log frequency) at least this coarse is met by sampling alone, without Newton steps."""
 
 
 class _Evaluators(NamedTuple):
@@ -218,6 +237,8 @@ class _Evaluators(NamedTuple):
 
 
 def _evaluators(sys_, modal, exact) -> _Evaluators:
+    if sys_ is None and (modal is None or not modal.ok or exact is None):
+        raise ValueError("hinf_norm without a system needs a usable modal form and an exact evaluator")
     if modal is None:
         modal = ModalForm(sys_) if sys_.e_invertible and sys_.order else None
     if exact is None:
@@ -232,15 +253,22 @@ DENSE_ORDER = 200
 structured or banded solve)."""
 
 
+PER_DECADE = 48
+"""Log-spaced grid points per decade (100 to 400 in all) between a tenth of the slowest pole's
+magnitude and ten times the fastest's. Every pole's frequency and magnitude is on the grid as well,
+so a peak narrower than the spacing (4.9 %), which needs a pole damped below about 2.5 %, has a grid
+point at its pole; a broader one has one within its width."""
+
+
 def _peak_grid(p, band, grid_hz):
     """The frequencies (rad/s) to locate peaks on: from the poles, or ``grid_hz``; in ``band``."""
     if grid_hz is not None:
         grid = 2 * np.pi * np.asarray(grid_hz, float)
     else:
         mags = np.abs(p[np.abs(p) > 0]) if len(p) else np.array([1.0])
-        lo, hi = mags.min() / 10, mags.max() * 10
-        grid = np.concatenate([np.logspace(np.log10(lo), np.log10(hi), 400),
-                               np.abs(p.imag[(p.imag > 0)]), mags])
+        lo, hi = np.log10(mags.min() / 10), np.log10(mags.max() * 10)
+        count = int(np.clip(np.ceil(PER_DECADE * (hi - lo)), 100, 400))
+        grid = np.concatenate([np.logspace(lo, hi, count), np.abs(p.imag[(p.imag > 0)]), mags])
     if band is not None:
         wlo, whi = 2 * np.pi * float(band[0]), 2 * np.pi * float(band[1])
         grid = np.concatenate([grid[(grid > wlo) & (grid < whi)], np.geomspace(wlo, whi, 200)])
@@ -254,7 +282,7 @@ def _limits(sys_, ev, band, at, vals):
         return max((float(vals[0]), float(at[0])), (float(vals[1]), float(at[1])))
     best = (float(vals[0]), 0.0) if len(vals) and np.isfinite(vals[0]) else (0.0, 0.0)
     D = ev.modal.D if ev.use_modal else sys_.D
-    dinf = float(np.linalg.svd(D, compute_uv=False)[0]) if sys_.D.size else 0.0
+    dinf = float(np.linalg.svd(D, compute_uv=False)[0]) if D.size else 0.0
     return (dinf, np.inf) if dinf > best[0] else best
 
 

@@ -1,0 +1,109 @@
+r"""Peaks of ``sigma_max(G(i w))`` on a modal form by safeguarded Newton steps, all candidates at once.
+
+On the modal form ``G(i w) = sum_k K_k / (i w - lambda_k) + D`` the derivatives in ``w`` are
+closed form, ``G' = -i sum_k K_k / (i w - lambda_k)^2`` and ``G'' = -2 sum_k K_k / (i w - lambda_k)^3``,
+so the largest eigenvalue ``mu = sigma_max^2`` of ``G^H G`` has (for a simple ``mu``, eigenvectors
+``x_j`` of ``G^H G``)
+
+.. math:: \mu' = x_1^H (G^H G)' x_1, \qquad
+          \mu'' = x_1^H (G^H G)'' x_1 + 2 \sum_{j > 1} \frac{|x_j^H (G^H G)' x_1|^2}{\mu - \mu_j}.
+
+:func:`newton_peaks` takes one batched evaluation of ``(mu, mu', mu'')`` at every candidate per
+step (instead of one call per bracket sample) and steps to ``-mu' / mu''`` inside the candidate's
+bracket (which it shrinks by the sign of ``mu'``; a step that leaves it, or a point where ``mu`` is
+not concave, bisects instead). A candidate is done when the quadratic model says the maximum
+exceeds the value at the evaluated point by at most ``vtol`` of it, or by so little that one more
+Newton step, taken without evaluating, lands within that (:data:`PREDICT`); candidates not done after a
+few steps (a peak where two singular values cross is not smooth) are returned as such, for the
+caller to refine by sampling.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _h(X):
+    """The conjugate transpose of each matrix of a stack."""
+    return np.conj(np.swapaxes(X, -1, -2))
+
+
+def modal_mu(lam, K, D, w):
+    """``(mu, mu', mu'')`` of ``mu = sigma_max(G(i w))^2`` at the angular frequencies ``w``, for
+    ``G(s) = (1 / (s - lam)) @ K`` (``K`` (n, p m), row ``k`` the residue ``K_k`` flattened) ``+ D``;
+    ``mu''`` is NaN where the largest singular value is (numerically) multiple."""
+    w = np.asarray(w, float)
+    nf, (p, m) = len(w), D.shape
+    R = 1.0 / (1j * w[:, None] - lam[None, :])
+    R2 = R * R
+    S = (np.concatenate([R, R2, R2 * R]) @ K).reshape(3, nf, p, m)
+    H, H1, H2 = S[0] + D, -1j * S[1], -2.0 * S[2]
+    if p < m:                                  # the smaller Gram matrix: work on G^T
+        H, H1, H2 = (np.swapaxes(X, 1, 2) for X in (H, H1, H2))
+    mu, X = np.linalg.eigh(_h(H) @ H)
+    x = X[:, :, -1:]
+    y, y1, y2 = H @ x, H1 @ x, H2 @ x         # (nf, p, 1) each: G x_1 and its derivatives
+    d1 = 2.0 * np.sum(np.conj(y) * y1, axis=(1, 2)).real
+    d2 = 2.0 * (np.sum(np.conj(y) * y2, axis=(1, 2)).real + np.sum(np.abs(y1) ** 2, axis=(1, 2)))
+    if X.shape[1] > 1:
+        Xo = X[:, :, :-1]                     # x_j^H (G^H G)' x_1, j > 1
+        cross = (_h(H @ Xo) @ y1 + _h(H1 @ Xo) @ y)[:, :, 0]
+        gap = mu[:, -1:] - mu[:, :-1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            d2 = d2 + 2.0 * np.sum(np.abs(cross) ** 2 / gap, axis=1)
+        d2 = np.where(np.all(gap > 1e-12 * np.abs(mu[:, -1:]), axis=1), d2, np.nan)
+    return mu[:, -1], d1, d2
+
+
+PREDICT = 1e-6
+"""When the quadratic model's gain at an evaluated point is at most this fraction of ``mu``, its
+Newton step is taken without evaluating there: Newton's error squares, so the value at that
+point is the model's to about ``PREDICT^2`` (the caller's exact solve there checks it)."""
+
+
+def newton_peaks(lam, K, D, lo, hi, x0, v0, vtol: float, steps: int = 8):
+    """Maxima of ``sigma_max`` on the modal form in the brackets ``[lo, hi]`` (rad/s) around
+    ``x0`` (values ``v0``, never fallen below).
+
+    Returns
+    -------
+    x, value : ndarrays
+        The best point of each candidate and ``sigma_max`` there (evaluated, or the quadratic
+        model's at a last Newton step, see :data:`PREDICT`).
+    lo, hi : ndarrays
+        The brackets as shrunk.
+    done : ndarray of bool
+        Whether the quadratic model bounds the maximum to ``vtol`` of ``value``.
+    """
+    a, b = np.array(lo, float), np.array(hi, float)
+    x, bx, bv = np.array(x0, float), np.array(x0, float), np.array(v0, float)
+    done = np.zeros(len(x), bool)
+    for _ in range(steps):
+        act = np.flatnonzero(~done)
+        if not len(act):
+            break
+        xa = x[act]
+        mu, d1, d2 = modal_mu(lam, K, D, xa)
+        s = np.sqrt(np.maximum(mu, 0.0))
+        better = s >= bv[act]
+        bx[act] = np.where(better, xa, bx[act])
+        bv[act] = np.where(better, s, bv[act])
+        rising = d1 > 0
+        a[act] = np.where(rising, np.maximum(a[act], xa), a[act])
+        b[act] = np.where(rising, b[act], np.minimum(b[act], xa))
+        concave = d2 < 0                        # False for NaN
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step = np.where(concave, -d1 / d2, 0.0)
+            gain = np.where(concave, d1 * d1 / (-2.0 * d2), np.inf)
+        xn = xa + step
+        bisect = ~concave | (xn <= a[act]) | (xn >= b[act])
+        settled = concave & better
+        done_here = settled & (gain <= vtol * mu)
+        # close enough for the next step to land within vtol (quadratic convergence): take it,
+        # with the quadratic model's value, unevaluated
+        jump = settled & ~done_here & ~bisect & (gain <= PREDICT * mu)
+        bx[act] = np.where(jump, xn, bx[act])
+        bv[act] = np.where(jump, np.sqrt(mu + gain), bv[act])
+        done[act] = done_here | jump
+        x[act] = np.where(bisect, np.sqrt(a[act] * b[act]), xn)
+    return bx, bv, a, b, done
