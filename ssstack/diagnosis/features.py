@@ -133,6 +133,11 @@ def features(prob: Problem, pred: Prediction, noise_db: float, stack: Stack | No
 
 
 def noise_db(res: Residuals) -> float:
-    """Point-to-point scatter of the residual (robust), an estimate of the measurement noise."""
-    d = np.concatenate([np.diff(v.db) for v in res.values() if len(v.db) > 2])
+    """Point-to-point scatter of the residual (robust), an estimate of the measurement noise,
+    over the points both the data and the model resolve (where the residual has a phase): a TF
+    both keep at zero by symmetry has no scatter, and its points must not pull the estimate
+    to zero (which would make every small misfit look significant)."""
+    d = [np.diff(v.db[v.phase != 0]) for v in res.values()]
+    d = [x for x in d if len(x) > 1] or [np.diff(v.db) for v in res.values() if len(v.db) > 2]
+    d = np.concatenate(d) if d else np.zeros(0)
     return float(1.4826 * np.median(np.abs(d - np.median(d))) / np.sqrt(2)) if len(d) else 0.0

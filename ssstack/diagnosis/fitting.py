@@ -234,7 +234,7 @@ def _screen_modes(prob, stack, applied, modes, fmask, cache, keep: int = 6):
     return out
 
 
-def _placed(prob, stack, applied, scored, fmask, cache, n: int = 3):
+def _placed(prob, stack, applied, scored, fmask, cache, n: int = 6):
     """The best ``n`` screened candidates with alternatives elsewhere (an internal mode at its
     body's other candidate points) moved to the point where their screened value fits best."""
     withalt = sorted((s for s in scored if s.cand.alternatives), key=lambda s: s.cost)[:n]

@@ -85,6 +85,41 @@ def visible_db(stack: Stack, truth: Stack, tfs, f) -> float:
     return float(np.sqrt(np.mean(np.concatenate(r) ** 2)))
 
 
+def visibility(stack: Stack, truth: Stack, tfs, f, noise: float, measure_kw=None, holdout_every: int = 4) -> float:
+    """What the data can see of a hidden effect: the chi-square (in noise units) of the change
+    of the noise-free TFs from ``stack`` to ``truth`` (measured with ``measure_kw``: pickup,
+    gains, drive errors) on the held-out quarter of the frequencies, magnitude and phase
+    (relative noise ``noise`` is ``8.69 noise / sqrt 2`` dB on each). A magnitude below 1e-10
+    of the largest TF of its excitation reads as zero (a TF zero by symmetry in both sees
+    nothing; one the model has zero and the truth does not sees up to 200 dB); phase counts
+    where both are resolved."""
+    a = syn.measure(stack, tfs, f, noise=0.0, rng=0)
+    b = syn.measure(truth, tfs, f, noise=0.0, rng=0, **(measure_kw or {}))
+    sigma = 20 / np.log(10) * noise / np.sqrt(2)
+    held = np.arange(len(f)) % holdout_every == holdout_every // 2
+    chi2 = 0.0
+    for u, v in zip(a.tfs, b.tfs):
+        eps = 1e-10 * max(float(np.max(np.abs(t.values))) for t in a.tfs if t.excitation == u.excitation)
+        uh, vh = u.values[held], v.values[held]
+        mag = 20 * np.log10((np.abs(vh) + eps) / (np.abs(uh) + eps))
+        ph = np.where((np.abs(uh) > 10 * eps) & (np.abs(vh) > 10 * eps),
+                      np.angle(vh / np.where(uh == 0, 1, uh)) * 20 / np.log(10), 0.0)
+        chi2 += float(np.sum(mag ** 2 + ph ** 2)) / sigma ** 2
+    return chi2
+
+
+SEEN = 25 + 5 * 3
+"""A hidden effect is visible when its held-out chi-square (:func:`visibility`) exceeds this:
+what the diagnosis requires of a finding of three parameters (a drop above ``25 + 5 p``)."""
+
+
+def _shown(stack: Stack, tfs, f) -> set:
+    """The TFs the data show: not zero by symmetry (above 1e-6 of the largest)."""
+    clean = syn.measure(stack, tfs, f, noise=0.0, rng=0)
+    big = max(float(np.max(np.abs(t.values))) for t in clean.tfs)
+    return {t.name for t in clean.tfs if np.max(np.abs(t.values)) > 1e-6 * big}
+
+
 def _top_level(stack, tfs, f):
     data = syn.measure(stack, tfs, f, noise=0.0, rng=0)
     top = f >= f[int(0.75 * len(f))]
@@ -109,7 +144,7 @@ def _physics_truth(stack: Stack, cause: str, rng, tfs, f):
         d = "xyz"[int(rng.integers(3))]
         t = syn.rattler(stack, b.name, f0, float(rng.uniform(0.005, 0.02)), float(rng.uniform(0.03, 0.08)) * b.mass,
                         d, point=p)
-        return t, {}, (lambda q: q["body"] == b.name and _near(q["frequency_hz"], f0, 0.02)), {"body": b.name, "f": f0}
+        return t, {}, (lambda q: q["body"] == b.name and _near(q["frequency_hz"], f0, 0.02)), {"body": b.name, "f": f0, "direction": d, "at": [float(v) for v in p]}
     if cause in ("stiffness_scale", "damping_scale", "spring_nonuniformity"):
         lo_hi = ((0.4, 0.7), (1.4, 2.8)) if cause == "spring_nonuniformity" else ((0.3, 0.8), (1.25, 3.0))
         k = float(rng.uniform(*lo_hi[int(rng.random() < 0.5)]))
@@ -152,9 +187,16 @@ def _measurement_truth(stack: Stack, cause: str, rng, tfs, f):
             g = 1.5
         names = sorted({n.split("/")[0] for n in tfs})
         sensor = names[int(rng.integers(len(names)))]
-        return stack, {"gain": {sensor: g}}, (lambda q: q.get("sensor") == sensor and _near(q["factor"], g, 0.1)), \
-            {"sensor": sensor, "factor": g}
-    trans = [e for e in grounds if e in ("x_g", "y_g", "z_g")]
+        seen = _shown(stack, tfs, f)
+        scaled = {n for n in seen if n.split("/")[0] == sensor}
+
+        def check(q):      # the TFs the found gain scales, of those the data show, are the sensor's
+            hit = {n for n in seen if n.split("/")[0] == q.get("sensor") or n.split("/")[1] == q.get("excitation")
+                   or not (q.get("sensor") or q.get("excitation"))}
+            return hit == scaled and _near(q["factor"], g, 0.1)
+        return stack, {"gain": {sensor: g}}, check, {"sensor": sensor, "factor": g}
+    driven = {n.split("/")[1] for n in tfs}
+    trans = [e for e in grounds if e in ("x_g", "y_g", "z_g") and e in driven]     # a drive the data measure
     e = trans[int(rng.integers(len(trans)))]
     if cause == "drive_cross_coupling":
         into = [x for x in ("x_g", "y_g", "z_g") if x != e][int(rng.integers(2))]
@@ -180,8 +222,12 @@ def case(stack: Stack, cause: str, seed: int, tfs=None, n_freq: int = 600) -> Ca
         tfs = [f"{s.name}/{e}" for e in grounds for s in stack.sensors if s.kind == "point"][:8]
     f = np.geomspace(*band(stack), n_freq)
     truth, kw, check, params = _truth(stack, cause, rng, tfs, f)
-    data = syn.measure(truth, tfs, f, noise=float(rng.uniform(0.01, 0.03)), rng=rng, **kw)
-    return Case(data, cause, check, params)
+    noise = float(rng.uniform(0.01, 0.03))
+    seen = visibility(stack, truth, tfs, f, noise, kw)
+    data = syn.measure(truth, tfs, f, noise=noise, rng=rng, **kw)
+    if seen < SEEN:             # the data cannot see it (not measured, by symmetry, under the noise)
+        return Case(data, None, lambda q: True, dict(params, visibility=seen))
+    return Case(data, cause, check, dict(params, visibility=seen))
 
 
 def invisible_case(stack: Stack, kind: str, seed: int, n_freq: int = 600) -> Case:

@@ -156,14 +156,17 @@ def screen_factor(lin: Linearization, cand, floors, factors, at: float = 2.0):
     return best
 
 
-def screen_linear(lin: Linearization, cand, floors, step: float = 1e-3):
+def screen_linear(lin: Linearization, cand, floors, step: float = 1e-3, iterations: int = 8):
     """The step and misfit of ``cand`` (a physics candidate whose parameters keep the stack's
     DOFs) on the linear response around ``cand.x0``: ``(cost, x)``.
 
     The sensitivities come from :meth:`Linearization.delta` at ``x0 + step`` along each
-    parameter (in the candidate's own parameters, logs for factors). The Gauss-Newton step of
-    the dB residual of ``H0 + sum dH_i (x_i - x0_i) / step``, kept within the candidate's range,
-    is the screened value; the misfit is that of the linear response there (no solves).
+    parameter (in the candidate's own parameters, logs for factors). The response is then
+    linear, ``H0 + sum dH_i (x_i - x0_i) / step``, but its dB residual is not (a TF the model
+    keeps zero by symmetry grows as the log of the offset): from the best of ``x0`` and the
+    candidate's probes, Gauss-Newton steps of that residual (halved while they do not lower
+    it), kept within the candidate's range, give the screened value; the misfit is that of
+    the linear response there (no solves).
     """
     x0 = np.asarray(cand.x0, float)
     dY = []
@@ -172,9 +175,25 @@ def screen_linear(lin: Linearization, cand, floors, step: float = 1e-3):
         x[i] += step
         changed = stack_for(lin.base, lin.applied + [cand.make(x)])
         dY.append(lin.delta(changed) / step)
-    r0 = lin.residual_vec(lin.Y0, floors)
-    J = np.column_stack([(lin.residual_vec(lin.Y0 + step * d, floors) - r0) / step for d in dY])
-    dx = np.linalg.lstsq(J, -r0, rcond=None)[0]
-    dx = np.clip(dx, cand.lower - x0, cand.upper - x0)
-    r1 = lin.residual_vec(lin.Y0 + sum(d * v for d, v in zip(dY, dx)), floors)
-    return float(np.sum(r1 ** 2)), x0 + dx
+
+    def res(x):
+        return lin.residual_vec(lin.Y0 + sum(d * v for d, v in zip(dY, x - x0)), floors)
+    starts = [x0] + [np.clip(np.asarray(p, float), cand.lower, cand.upper) for p in cand.probes]
+    x, r = min(((p, res(p)) for p in starts), key=lambda t: float(np.sum(t[1] ** 2)))
+    h = step * max(1.0, float(np.max(np.abs(cand.upper - cand.lower))) * 1e-2)
+    for _ in range(iterations):
+        J = np.column_stack([(res(x + h * e) - r) / h for e in np.eye(len(x0))])
+        dx = np.linalg.lstsq(J, -r, rcond=None)[0]
+        for _ in range(4):
+            x1 = np.clip(x + dx, cand.lower, cand.upper)
+            r1 = res(x1)
+            if np.sum(r1 ** 2) < np.sum(r ** 2):
+                break
+            dx = dx / 2
+        else:
+            break
+        done = np.sum(r1 ** 2) > 0.999 * np.sum(r ** 2)
+        x, r = x1, r1
+        if done:
+            break
+    return float(np.sum(r ** 2)), x
