@@ -20,6 +20,7 @@ from ..model.stack import Stack
 from .candidates import Candidate, cand_str
 from .problem import Problem, base_columns, columns, floor_levels, predict_on, residuals, stack_for, sum_sq, vec
 from .candidates import FACTOR_RANGE, log_probes
+from .modescreen import ModeProbe, place
 from .sensitivity import Linearization, screen_factor, screen_linear
 
 FAILED = (SsstackError, ValueError, np.linalg.LinAlgError)
@@ -111,7 +112,17 @@ def fit(prob: Problem, base: Stack, applied: Sequence[fx.Effect], cand: Candidat
         except FAILED:
             return np.full(n0, 1e3)
     return least_squares(fun, cand.x0, bounds=(cand.lower, cand.upper), x_scale="jac", max_nfev=max_nfev,
-                         diff_step=1e-3, method="trf")
+                         diff_step=diff_steps(cand, cand.x0), method="trf")
+
+
+def diff_steps(cand: Candidate, x) -> np.ndarray:
+    """Relative finite-difference steps (``least_squares`` steps by ``diff_step max(1, |x|)``):
+    1e-4 of a log parameter whatever its size (a relative change of 0.01%: a resonance of 0.5%
+    damping is resolved, where 1e-3 of log f, 0.6% at 300 Hz, is wider than its peak), 1e-3 of
+    the others (offsets in metres, signed factors)."""
+    x = np.abs(np.asarray(x, float))
+    logs = np.asarray(cand.logs, bool) if len(cand.logs) == len(x) else np.zeros(len(x), bool)
+    return np.where(logs, 1e-4 / np.maximum(1.0, x), 1e-3)
 
 
 def stderr(sol, cand: Candidate, n_pts: int) -> dict:
@@ -215,22 +226,30 @@ def _rescore(prob, stack, applied, scored, fmask, cache):
 
 
 def _screen_modes(prob, stack, applied, modes, fmask, cache, keep: int = 6):
-    """Internal modes in two passes: every body and direction at its first probe, then the best
-    ``keep`` at all their probes (a solve each)."""
-    first = [s for s in (_screen_one(prob, stack, applied, replace(c, probes=c.probes[:1]), fmask, cache)
-                         for c in modes) if s is not None]
-    best = {id(s.cand) for s in sorted(first, key=lambda s: s.cost)[:keep]}
-    out = []
-    by_key = {s.cand.key: s for s in first}
+    """Internal modes at every candidate point of their body and every probe, by rank-one
+    changes of the current model factorized on each mode's band (:mod:`.modescreen`); each
+    candidate moved to its best point, the best ``keep`` then judged by a full solve."""
+    floors = floor_levels(applied, prob.data.names)
+    got, probes = [], {}
     for c in modes:
-        s = by_key.get(c.key)
-        if s is None:
+        m = _screen_mask(prob, c, fmask)
+        key = m.tobytes()
+        try:
+            if key not in probes:
+                probes[key] = (ModeProbe(Linearization(prob, stack, applied, m), floors), m)
+            cost, at, x = place(probes[key][0], c)
+            base = _base_cost(prob, stack, applied, m, cache)
+        except FAILED:
             continue
-        if id(s.cand) in best and len(c.probes) > 1:
-            s2 = _screen_one(prob, stack, applied, replace(c, probes=c.probes[1:]), fmask, cache)
-            if s2 is not None and s2.cost < s.cost:
-                s = s2
-        out.append(s._replace(cand=c))
+        got.append((cost - base, c, at, x, m))
+    out = []
+    for cost, c, at, x, m in sorted(got, key=lambda t: t[0])[:keep]:
+        try:
+            full = sum_sq(Evaluator(prob, stack, applied, m).residual(at.make(x))) - _base_cost(prob, stack, applied,
+                                                                                              m, cache)
+        except FAILED:
+            continue
+        out.append(Scored(full, at, x))
     return out
 
 
@@ -439,7 +458,8 @@ def joint_refit(prob: Problem, stack: Stack, applied: list, findings: list, fits
     x0 = joint.x0()
     lo = np.concatenate([f.cand.lower for _, f in free])
     hi = np.concatenate([f.cand.upper for _, f in free])
-    sol = least_squares(joint, x0, bounds=(lo, hi), x_scale="jac", max_nfev=10, diff_step=1e-3, method="trf")
+    steps = np.concatenate([diff_steps(f.cand, f.x) for _, f in free])
+    sol = least_squares(joint, x0, bounds=(lo, hi), x_scale="jac", max_nfev=10, diff_step=steps, method="trf")
     if sol.cost >= 0.5 * float(np.sum(joint(x0) ** 2)):
         return applied, findings
     new = joint.effects_at(sol.x)

@@ -142,9 +142,10 @@ def _physics_truth(stack: Stack, cause: str, rng, tfs, f):
         p = pts[int(rng.integers(len(pts)))]
         f0 = float(rng.uniform(1.5 * f_hi, f[-1] / 2))
         d = "xyz"[int(rng.integers(3))]
-        t = syn.rattler(stack, b.name, f0, float(rng.uniform(0.005, 0.02)), float(rng.uniform(0.03, 0.08)) * b.mass,
-                        d, point=p)
-        return t, {}, (lambda q: q["body"] == b.name and _near(q["frequency_hz"], f0, 0.02)), {"body": b.name, "f": f0, "direction": d, "at": [float(v) for v in p]}
+        zeta, mass = float(rng.uniform(0.005, 0.02)), float(rng.uniform(0.03, 0.08)) * b.mass
+        t = syn.rattler(stack, b.name, f0, zeta, mass, d, point=p)
+        return t, {}, (lambda q: q["body"] == b.name and _near(q["frequency_hz"], f0, 0.02)), {"body": b.name, "f": f0, "direction": d, "at": [float(v) for v in p],
+                                                                       "zeta": zeta, "mass": mass}
     if cause in ("stiffness_scale", "damping_scale", "spring_nonuniformity"):
         lo_hi = ((0.4, 0.7), (1.4, 2.8)) if cause == "spring_nonuniformity" else ((0.3, 0.8), (1.25, 3.0))
         k = float(rng.uniform(*lo_hi[int(rng.random() < 0.5)]))
