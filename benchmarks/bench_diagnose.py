@@ -6,8 +6,11 @@ stack, made by :mod:`ssstack.diagnosis.synthetic`, independent of the diagnosis'
 code), 600 frequencies over the stack's band, its point sensors by its excitations (at most
 8 TFs), noise 1-3%. A case is *named* when the hidden cause is among the findings, *in
 tolerance* when its parameter is (frequencies 2%, factors and levels 10%, offsets 25% of the
-part the finding reports), and *extra* counts the other findings. Invisible effects (a floor
-60 dB under the data, a mode four times above the band) and clean data must give none.
+part the finding reports), and *extra* counts the other findings. A case whose effect the
+data cannot see (its held-out chi-square, computed by :func:`ssstack.diagnosis.hidden.visibility`,
+below what a finding needs) is *named* and *in tolerance* when it gives no finding (``*`` after
+its cause). Invisible effects (a floor 60 dB under the data, a mode four times above the band)
+and clean data must give none.
 
 Run: ``python benchmarks/bench_diagnose.py [cases per cause, default 1] [stack ...] [causes=a,b]``
 """
@@ -30,6 +33,8 @@ def run(st, c):
     t = time.process_time()         # CPU time: the machine is shared, wall time is not this run's
     d = diagnose(st, c.data)
     dt = time.process_time() - t
+    if c.cause is None:        # the data cannot see it (computed by the generator): right is no finding
+        return not d.findings, not d.findings, len(d.findings), dt
     hit = [f for f in d.findings if f.cause == c.cause]
     ok = bool(hit) and c.check(hit[0].parameters)
     extra = len(d.findings) - (1 if hit else 0)
@@ -48,16 +53,17 @@ def main():
         st = example(name)
         for cause in [c for c in causes if c in hidden.CAUSES]:
             ci = hidden.CAUSES.index(cause)
-            tot = [0, 0, 0, []]
+            tot, unseen = [0, 0, 0, []], ""
             for k in range(n):
                 c = hidden.case(st, cause, 10000 * si + 100 * ci + k)
+                unseen = unseen or ("*" if c.cause is None else "")
                 named, ok, extra, dt = run(st, c)
                 tot[0] += named
                 tot[1] += ok
                 tot[2] += extra
                 tot[3].append(dt)
             times.setdefault(name, []).extend(tot[3])
-            print(f"{name:20s} {cause:22s} {tot[0]:>3d}/{n:<2d} {tot[1]:>3d}/{n:<2d} {tot[2]:>5d} {max(tot[3]):9.2f}",
+            print(f"{name:20s} {cause + unseen:22s} {tot[0]:>3d}/{n:<2d} {tot[1]:>3d}/{n:<2d} {tot[2]:>5d} {max(tot[3]):9.2f}",
                   flush=True)
         for kind in ("deep floor", "mode above") if not only or "invisible" in causes else ():
             c = hidden.invisible_case(st, kind, 10000 * si + 99)

@@ -353,15 +353,80 @@ def test_effects_the_data_cannot_see_give_no_finding(kind):
     _only_hidden(st, hidden.invisible_case(st, kind, 186))
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("name", ["40m-cubes", "40m-cars", "single-stage-viton", "mit-stack-a"])
-@pytest.mark.parametrize("cause", hidden.CAUSES)
-def test_hidden_effect_on_every_bundled_stack(name, cause):
-    """Every cause on every bundled stack, ranges proportional to the stack (minutes: slow; the
-    same cases, one per stack and cause, are the benchmark's)."""
+STACKS = ("40m-cubes", "40m-cars", "single-stage-viton", "mit-stack-a")
+
+
+def _stack_case(name, cause, k=0):
+    """The seeded case ``k`` of ``cause`` on a bundled stack (the benchmark's seeds)."""
     st = example(name)
-    si, ci = ("40m-cubes", "40m-cars", "single-stage-viton", "mit-stack-a").index(name), hidden.CAUSES.index(cause)
-    _only_hidden(st, hidden.case(st, cause, 10000 * si + 100 * ci))
+    return st, hidden.case(st, cause, 10000 * STACKS.index(name) + 100 * hidden.CAUSES.index(cause) + k)
+
+
+@pytest.mark.parametrize("cause", hidden.CAUSES)
+def test_hidden_effect_on_the_table(cause):
+    """Every cause hidden on single-stage-viton (force-driven receptances and ground drives),
+    ranges proportional to the table: the hidden cause the only finding, its parameter in
+    tolerance (or no finding when the data cannot see it)."""
+    _only_hidden(*_stack_case("single-stage-viton", cause))
+
+
+@pytest.mark.parametrize("name,cause", [("40m-cars", "drive_cross_coupling"), ("40m-cubes", "internal_resonance"),
+                                        ("40m-cars", "base_rocking"), ("mit-stack-a", "cm_offset")])
+def test_hidden_effect_on_the_multi_stage_stacks(name, cause):
+    """A few of the every-stack cases in the default suite, among them the ones that once
+    failed: a drive error on a drive the data measure, a mode at a pad point of the top, a CM
+    offset of one leg mass of the ten-body stack (whose zero-by-symmetry TFs once pulled the
+    noise estimate to zero)."""
+    _only_hidden(*_stack_case(name, cause))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("k", [0, 1, 2])
+@pytest.mark.parametrize("name", STACKS)
+@pytest.mark.parametrize("cause", hidden.CAUSES)
+def test_hidden_effect_on_every_bundled_stack(name, cause, k):
+    """Every cause on every bundled stack, three seeds, ranges proportional to the stack
+    (minutes: slow; seed 0 of each is the benchmark's case)."""
+    _only_hidden(*_stack_case(name, cause, k))
+
+
+def test_effects_the_data_do_not_measure_are_known_invisible():
+    """The generator computes what the data can see: a drive error of a drive no TF measures,
+    or a sensor offset along the sensor's own direction, has zero visibility (the case then
+    expects no finding); the same drive error on a measured drive is visible."""
+    st = example("40m-cars")
+    f = np.geomspace(*hidden.band(st), 200)
+    tfs = ["x_cm/x_g", "z_cm/x_g"]
+    assert hidden.visibility(st, st, tfs, f, 0.02, {"cross": [("z_g", "y_g", 0.1)]}) == 0.0
+    assert hidden.visibility(st, st, tfs, f, 0.02, {"cross": [("x_g", "z_g", 0.1)]}) > 1e3
+    along = syn.moved_sensor(st, "x_cm", (0.05, 0.0, 0.0))        # along its own direction: measures the same
+    assert hidden.visibility(st, along, tfs, f, 0.02) < 1e-12
+
+
+def test_a_rank_one_mode_matches_the_direct_solve():
+    """An internal mode at a pad point of the 40 m top by the rank-one (Sherman-Morrison) change
+    of one factorization equals the direct solve of the stack with the mode, to the
+    modelling difference of the mode's stiff cross springs (0.5%) on every TF that is not
+    zero by symmetry."""
+    from ssstack.diagnosis.modescreen import ModeProbe
+    from ssstack.diagnosis.predict import responses
+    from ssstack.diagnosis.problem import build_problem
+    from ssstack.diagnosis.sensitivity import Linearization
+    st = example("40m-cubes")
+    f = np.geomspace(200, 500, 40)
+    prob = build_problem(st, syn.measure(st, hidden.default_tfs(st), f, noise=0.0, rng=1))
+    lin = Linearization(prob, st, [], np.ones(len(prob.f), bool))
+    eff = fx.InternalResonance("top", 329.0, 0.01, 0.4, "x", (0.12065, -0.12065, 0.1016))
+    Y = ModeProbe(lin, {}).responses(eff)
+    direct = responses(eff.apply(st), prob.f, list(lin.sensors), tuple(lin.exc))
+    moved = 0.0
+    for i, s in enumerate(lin.sensors):
+        for j, e in enumerate(lin.exc[:3]):
+            ref = direct[(s, e)]
+            if np.max(np.abs(ref)) > 1e-3 * np.max(np.abs(direct[("x_cm", "x_g")])):
+                assert np.max(np.abs(Y[:, i, j] - ref)) <= 5e-3 * np.max(np.abs(ref)), (s, e)
+                moved = max(moved, np.max(np.abs(lin.Y0[:, i, j] - ref)) / np.max(np.abs(ref)))
+    assert moved > 0.3          # the mode changes the responses: the comparison is not vacuous
 
 
 def test_body_size_and_offset_ranges_come_from_the_stack():

@@ -309,7 +309,14 @@ def _screen_linear(prob, stack, applied, lin, cands, fmask, cache):
     out = []
     for s in sorted(got, key=lambda s: s.cost)[:KEEP]:
         try:
-            out.append(s._replace(cost=sum_sq(ev.residual(s.cand.make(s.x))) - base))
+            if s.cand.cause == "spring_nonuniformity":      # exact at its screened factor (Woodbury)
+                out.append(s._replace(cost=sum_sq(ev.residual(s.cand.make(s.x))) - base))
+                continue
+            # an offset's effect is not linear over the body's size (its inertia moves with it): a
+            # short fit by full solves from the screened value
+            sol = fit(prob, stack, applied, replace(s.cand, x0=np.clip(s.x, s.cand.lower, s.cand.upper)), fmask,
+                      max_nfev=4)
+            out.append(Scored(2 * float(sol.cost) - base, s.cand, sol.x))
         except FAILED:
             continue
     return out
