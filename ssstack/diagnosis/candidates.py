@@ -80,8 +80,11 @@ def _internal(stack, body, direction, f0, band, point=None, others=True):
                                     at)
     alts = tuple(_internal(stack, body, direction, f0, band, p, others=False)
                  for p in candidate_points(stack, body)[1:]) if others else ()
-    probes = tuple(np.array([np.log(f0 * a), x1, np.log(mr * b.mass)])   # the first: the middle one
-                   for a, mr in ((1.0, 0.03), (0.93, 0.01), (0.93, 0.05), (1.0, 0.01), (1.0, 0.05)))
+    # probes (cheap: rank-one changes, :mod:`.modescreen`) over the frequency range, whose peak
+    # a heavy mode moves far from its own frequency, and over modal masses in log; the first
+    # (every point is tried at it) the middle one
+    probes = tuple(np.array([np.log(f0 * a), x1, np.log(mr * b.mass)])
+                   for a in (1.0, 0.93, 0.86, 0.79, 0.72, 1.08, 1.17, 1.26) for mr in (0.03, 0.01, 0.08))
     return Candidate("internal_resonance", make, np.array([x0, x1, x2]), np.array([l0, l1, l2]),
                      np.array([u0, u1, u2]), ("frequency_hz", "damping_ratio", "modal_mass_kg"),
                      lambda x: dict(zip(("frequency_hz", "damping_ratio", "modal_mass_kg"), np.exp(x))), band,

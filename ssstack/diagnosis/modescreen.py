@@ -24,6 +24,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
+from scipy.optimize import least_squares
 
 from ..frequency.flexible import point_blocks
 from .sensitivity import Linearization
@@ -77,21 +78,35 @@ class ModeProbe:
         return float(np.sum(self.lin.residual_vec(self.responses(eff), self.floors) ** 2))
 
 
-def place(probe: ModeProbe, cand, n_points: int = 3, tie: float = 1e-3):
+def refine(probe: ModeProbe, cand, x, max_nfev: int = 20):
+    """``(cost, x)``: a least-squares fit of the mode ``cand`` from ``x`` on its rank-one
+    responses (no solves): a sharp mode's misfit is too narrow in frequency for probes alone."""
+    def fun(v):
+        return probe.lin.residual_vec(probe.responses(cand.make(v)), probe.floors)
+    x = np.clip(np.asarray(x, float), cand.lower, cand.upper)
+    sol = least_squares(fun, x, bounds=(cand.lower, cand.upper), x_scale="jac", max_nfev=max_nfev,
+                        diff_step=1e-4 / np.maximum(1.0, np.abs(x)), method="trf")
+    return 2 * float(sol.cost), sol.x
+
+
+def place(probe: ModeProbe, cand, n_points: int = 3, n_refined: int = 2, tie: float = 1e-3):
     """``(cost, candidate, x)``: of ``cand`` and its alternatives (the same mode at its body's
-    other candidate points), the one at the point that fits best, at its best probe. Every
-    point is tried at the first probe, the best ``n_points`` at every probe. The candidate
-    keeps as alternatives the points that fit as well within ``tie`` (relative): points on
-    one line of action along the mode's direction, which the rank-one change cannot tell
-    apart and the full model (which moves the modal mass there) may."""
+    other candidate points), the one at the point that fits best, at its best parameters.
+    Every point is tried at the first probe, the best ``n_points`` at every probe, and the
+    best ``n_refined`` of those fitted (:func:`refine`). The candidate keeps as alternatives
+    the points that fit as well within ``tie`` (relative): points on one line of action along
+    the mode's direction, which the rank-one change cannot tell apart and the full model
+    (which moves the modal mass there) may."""
     opts = (cand,) + tuple(cand.alternatives)
     first = sorted(((probe.cost(c.make(cand.probes[0])), i) for i, c in enumerate(opts)))
-    best = (first[0][0], first[0][1], np.asarray(cand.probes[0], float))
+    tried = []
     for _, i in first[:n_points]:
-        for x in cand.probes[1:]:
-            k = probe.cost(opts[i].make(x))
-            if k < best[0]:
-                best = (k, i, np.asarray(x, float))
+        tried += [(probe.cost(opts[i].make(x)), i, np.asarray(x, float)) for x in cand.probes]
+    best = None
+    for _, i, x in sorted(tried, key=lambda t: t[0])[:n_refined]:
+        k, x1 = refine(probe, opts[i], x)
+        if best is None or k < best[0]:
+            best = (k, i, x1)
     cost, i, x = best
     ties = tuple(c for j, c in enumerate(opts) if j != i and probe.cost(c.make(x)) <= cost + tie * abs(cost))
     return cost, replace(opts[i], alternatives=ties), x
