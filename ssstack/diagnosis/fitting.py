@@ -20,7 +20,7 @@ from ..model.stack import Stack
 from .candidates import Candidate, cand_str
 from .problem import Problem, base_columns, columns, floor_levels, predict_on, residuals, stack_for, sum_sq, vec
 from .candidates import FACTOR_RANGE, log_probes
-from .modescreen import ModeProbe, place
+from .modescreen import ModeProbe, place, probed
 from .sensitivity import Linearization, screen_factor, screen_linear
 
 FAILED = (SsstackError, ValueError, np.linalg.LinAlgError)
@@ -227,8 +227,9 @@ def _rescore(prob, stack, applied, scored, fmask, cache):
 
 def _screen_modes(prob, stack, applied, modes, fmask, cache, keep: int = 6):
     """Internal modes at every candidate point of their body and every probe, by rank-one
-    changes of the current model factorized on each mode's band (:mod:`.modescreen`); each
-    candidate moved to its best point, the best ``keep`` then judged by a full solve."""
+    changes of the current model factorized on each mode's band (:mod:`.modescreen`); the best
+    ``keep`` fitted at their best points on those responses, moved to the best, and judged by
+    a full solve."""
     floors = floor_levels(applied, prob.data.names)
     got, probes = [], {}
     for c in modes:
@@ -236,15 +237,15 @@ def _screen_modes(prob, stack, applied, modes, fmask, cache, keep: int = 6):
         key = m.tobytes()
         try:
             if key not in probes:
-                probes[key] = (ModeProbe(Linearization(prob, stack, applied, m), floors), m)
-            cost, at, x = place(probes[key][0], c)
-            base = _base_cost(prob, stack, applied, m, cache)
+                probes[key] = ModeProbe(Linearization(prob, stack, applied, m), floors)
+            pts = probed(probes[key], c)
         except FAILED:
             continue
-        got.append((cost - base, c, at, x, m))
+        got.append((pts[0][0] - _base_cost(prob, stack, applied, m, cache), c, pts, m))
     out = []
-    for cost, c, at, x, m in sorted(got, key=lambda t: t[0])[:keep]:
+    for _, c, pts, m in sorted(got, key=lambda t: t[0])[:keep]:
         try:
+            _, at, x = place(probes[m.tobytes()], c, pts)
             full = sum_sq(Evaluator(prob, stack, applied, m).residual(at.make(x))) - _base_cost(prob, stack, applied,
                                                                                               m, cache)
         except FAILED:

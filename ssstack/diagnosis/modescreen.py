@@ -89,21 +89,28 @@ def refine(probe: ModeProbe, cand, x, max_nfev: int = 20):
     return 2 * float(sol.cost), sol.x
 
 
-def place(probe: ModeProbe, cand, n_points: int = 3, n_refined: int = 2, tie: float = 1e-3):
-    """``(cost, candidate, x)``: of ``cand`` and its alternatives (the same mode at its body's
-    other candidate points), the one at the point that fits best, at its best parameters.
-    Every point is tried at the first probe, the best ``n_points`` at every probe, and the
-    best ``n_refined`` of those fitted (:func:`refine`). The candidate keeps as alternatives
-    the points that fit as well within ``tie`` (relative): points on one line of action along
-    the mode's direction, which the rank-one change cannot tell apart and the full model
-    (which moves the modal mass there) may."""
+def probed(probe: ModeProbe, cand, n_points: int = 4) -> list:
+    """``[(cost, point index, x), ...]``, best first: of ``cand`` and its alternatives (the same
+    mode at its body's other candidate points), the best ``n_points`` points at their best
+    probe. Every point is tried at the first probe, the best ``n_points`` at every probe."""
     opts = (cand,) + tuple(cand.alternatives)
     first = sorted(((probe.cost(c.make(cand.probes[0])), i) for i, c in enumerate(opts)))
-    tried = []
+    out = []
     for _, i in first[:n_points]:
-        tried += [(probe.cost(opts[i].make(x)), i, np.asarray(x, float)) for x in cand.probes]
+        out.append(min(((probe.cost(opts[i].make(x)), i, np.asarray(x, float)) for x in cand.probes),
+                       key=lambda t: t[0]))
+    return sorted(out, key=lambda t: t[0])
+
+
+def place(probe: ModeProbe, cand, points: list, tie: float = 1e-3):
+    """``(cost, candidate, x)``: the mode ``cand`` moved to the one of ``points`` (from
+    :func:`probed`) that fits best once each is fitted (:func:`refine`). The candidate keeps as
+    alternatives the points that fit as well within ``tie`` (relative): points on one line of
+    action along the mode's direction, which the rank-one change cannot tell apart and the
+    full model (which moves the modal mass there) may."""
+    opts = (cand,) + tuple(cand.alternatives)
     best = None
-    for _, i, x in sorted(tried, key=lambda t: t[0])[:n_refined]:
+    for _, i, x in points:
         k, x1 = refine(probe, opts[i], x)
         if best is None or k < best[0]:
             best = (k, i, x1)
