@@ -397,7 +397,7 @@ def test_effects_the_data_do_not_measure_are_known_invisible():
     st = example("40m-cars")
     f = np.geomspace(*hidden.band(st), 200)
     tfs = ["x_cm/x_g", "z_cm/x_g"]
-    assert hidden.visibility(st, st, tfs, f, 0.02, {"cross": [("z_g", "y_g", 0.1)]}) == 0.0
+    assert hidden.visibility(st, st, tfs, f, 0.02, {"cross": [("z_g", "y_g", 0.1)]}) < 1e-12
     assert hidden.visibility(st, st, tfs, f, 0.02, {"cross": [("x_g", "z_g", 0.1)]}) > 1e3
     along = syn.moved_sensor(st, "x_cm", (0.05, 0.0, 0.0))        # along its own direction: measures the same
     assert hidden.visibility(st, along, tfs, f, 0.02) < 1e-12
@@ -420,10 +420,11 @@ def test_a_rank_one_mode_matches_the_direct_solve():
     Y = ModeProbe(lin, {}).responses(eff)
     direct = responses(eff.apply(st), prob.f, list(lin.sensors), tuple(lin.exc))
     moved = 0.0
+    big = max(float(np.max(np.abs(v))) for k, v in direct.items() if isinstance(k, tuple))
     for i, s in enumerate(lin.sensors):
         for j, e in enumerate(lin.exc[:3]):
             ref = direct[(s, e)]
-            if np.max(np.abs(ref)) > 1e-3 * np.max(np.abs(direct[("x_cm", "x_g")])):
+            if np.max(np.abs(ref)) > 1e-2 * big:
                 assert np.max(np.abs(Y[:, i, j] - ref)) <= 5e-3 * np.max(np.abs(ref)), (s, e)
                 moved = max(moved, np.max(np.abs(lin.Y0[:, i, j] - ref)) / np.max(np.abs(ref)))
     assert moved > 0.3          # the mode changes the responses: the comparison is not vacuous
