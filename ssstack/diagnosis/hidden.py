@@ -90,16 +90,18 @@ def visibility(stack: Stack, truth: Stack, tfs, f, noise: float, measure_kw=None
     of the noise-free TFs from ``stack`` to ``truth`` (measured with ``measure_kw``: pickup,
     gains, drive errors) on the held-out quarter of the frequencies, magnitude and phase
     (relative noise ``noise`` is ``8.69 noise / sqrt 2`` dB on each). A magnitude below 1e-10
-    of the largest TF of its excitation reads as zero (a TF zero by symmetry in both sees
+    of the largest TF of its kind of excitation reads as zero (a TF zero by symmetry in both sees
     nothing; one the model has zero and the truth does not sees up to 200 dB); phase counts
     where both are resolved."""
     a = syn.measure(stack, tfs, f, noise=0.0, rng=0)
     b = syn.measure(truth, tfs, f, noise=0.0, rng=0, **(measure_kw or {}))
     sigma = 20 / np.log(10) * noise / np.sqrt(2)
+    kinds = {e.name: (type(e).__name__, str(getattr(e, "dof", "")).startswith("r")) for e in stack.excitations}
     held = np.arange(len(f)) % holdout_every == holdout_every // 2
     chi2 = 0.0
     for u, v in zip(a.tfs, b.tfs):
-        eps = 1e-10 * max(float(np.max(np.abs(t.values))) for t in a.tfs if t.excitation == u.excitation)
+        same = [t for t in a.tfs if kinds[t.excitation] == kinds[u.excitation]]
+        eps = 1e-10 * max(float(np.max(np.abs(t.values))) for t in same)
         uh, vh = u.values[held], v.values[held]
         mag = 20 * np.log10((np.abs(vh) + eps) / (np.abs(uh) + eps))
         ph = np.where((np.abs(uh) > 10 * eps) & (np.abs(vh) > 10 * eps),

@@ -101,12 +101,25 @@ def build_problem(stack: Stack, data: MeasuredData, holdout_every: int = 4) -> P
         held[t.name] = (k % holdout_every) == holdout_every // 2
         train[t.name] = ~held[t.name]
         w[t.name] = t.weights()
-    # magnitudes below 1e-10 of the largest measured TF of the same excitation are zero
-    # (a TF the model keeps zero by symmetry must not give +-300 dB)
+    # magnitudes below 1e-10 of the largest measured TF of the same units are zero (a TF the
+    # model keeps zero by symmetry must not give +-300 dB, nor one whose drive the data show
+    # only through such TFs: the largest of its own excitation is then rounding error)
     for t in data.tfs:
-        big = max(float(np.max(np.abs(u.values))) for u in data.tfs if u.excitation == t.excitation)
+        big = max(float(np.max(np.abs(u.values))) for u in data.tfs if _units(stack, u) == _units(stack, t))
         floor[t.name] = 1e-10 * big
     return Problem(stack, data, f, tuple(sorted({t.sensor for t in data.tfs})), idx, train, held, w, floor)
+
+
+def _units(stack: Stack, t) -> tuple:
+    """What sets a TF's units: its excitation's kind (a ground translation or rotation, a force
+    or moment) and its sensor's kind and quantity (an excitation or sensor the stack does not
+    have: its own name)."""
+    e = next((x for x in stack.excitations if x.name == t.excitation), None)
+    s = next((x for x in stack.sensors if x.name == t.sensor), None)
+    ek = t.excitation if e is None else (type(e).__name__, getattr(e, "kind", None),
+                                         str(getattr(e, "dof", "")).startswith("r"))
+    sk = t.sensor if s is None else (s.kind, s.quantity)
+    return ek, sk
 
 
 def floor_levels(effects: Iterable[fx.Effect], names) -> dict:
