@@ -255,13 +255,15 @@ def _screen_modes(prob, stack, applied, modes, fmask, cache, keep: int = 6):
 
 
 def _placed(prob, stack, applied, scored, fmask, cache, n: int = 6):
-    """The best ``n`` screened candidates with alternatives elsewhere (an internal mode at its
-    body's other candidate points) moved to the point where their screened value fits best."""
+    """The best ``n`` screened candidates with alternatives elsewhere (an internal mode at
+    points its band cannot tell apart: mirror images, one line of action) moved to the point
+    where their screened value fits best on every screening frequency (a mirror image differs
+    in the sign of TFs that are small in the band)."""
     withalt = sorted((s for s in scored if s.cand.alternatives), key=lambda s: s.cost)[:n]
     moved = {}
     for s in withalt:
         m = _screen_mask(prob, s.cand, fmask)
-        c = where_best(prob, stack, applied, s.cand, s.x, m)
+        c = where_best(prob, stack, applied, s.cand, s.x, fmask)
         if c is not s.cand:
             try:
                 base = _base_cost(prob, stack, applied, m, cache)
@@ -398,8 +400,8 @@ def fit_candidate(prob: Problem, stack: Stack, applied: Sequence[fx.Effect], s: 
     m = fit_mask
     if c.cause in ("internal_resonance", "support_resonance"):
         m = (prob.f >= c.band[0]) & (prob.f <= c.band[1])
-    if c.alternatives:
-        c = where_best(prob, stack, applied, c, s.x, m)
+    if c.alternatives:          # on every fit frequency: the band may not tell them apart
+        c = where_best(prob, stack, applied, c, s.x, fit_mask)
     c2 = replace(c, x0=np.clip(s.x, c.lower, c.upper))
     sol = fit(prob, stack, applied, c2, m, max_nfev=15)
     if c.cause == "support_resonance":
