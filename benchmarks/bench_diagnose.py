@@ -69,7 +69,8 @@ def main():
             c = hidden.invisible_case(st, kind, 10000 * si + 99)
             _, _, extra, dt = run(st, c)
             times.setdefault(name, []).append(dt)
-            print(f"{name:20s} {'(' + kind + ')':22s} {'':>6s} {'':>6s} {extra:>5d} {dt:9.2f}", flush=True)
+            seen = "" if c.truth["visibility"] < hidden.SEEN else "!"    # the data see it after all
+            print(f"{name:20s} {'(' + kind + ')' + seen:22s} {'':>6s} {'':>6s} {extra:>5d} {dt:9.2f}", flush=True)
     for name, ts in times.items():
         print(f"{name}: CPU time per data set median {np.median(ts):.2f} s, max {max(ts):.2f} s")
 

@@ -251,5 +251,7 @@ def invisible_case(stack: Stack, kind: str, seed: int, n_freq: int = 600) -> Cas
         truth, kw = syn.rattler(stack, b.name, 4 * f[-1], 0.01, 0.01 * b.mass, "z"), {}
     else:
         raise ValueError(kind)
-    data = syn.measure(truth, tfs, f, noise=float(rng.uniform(0.01, 0.03)), rng=rng, **kw)
-    return Case(data, None, lambda q: True, {"kind": kind})
+    noise = float(rng.uniform(0.01, 0.03))
+    seen = visibility(stack, truth, tfs, f, noise, kw)      # reported: what the data can see of it after all
+    data = syn.measure(truth, tfs, f, noise=noise, rng=rng, **kw)
+    return Case(data, None, lambda q: True, {"kind": kind, "visibility": seen})
