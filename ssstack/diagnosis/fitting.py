@@ -20,6 +20,7 @@ from ..model.stack import Stack
 from .candidates import Candidate, cand_str
 from .problem import Problem, base_columns, floor_levels, predict_on, residuals, stack_for, sum_sq, vec
 from .candidates import FACTOR_RANGE, log_probes
+from .modescreen import ModeProbe, place, probed
 from .parallel import pmap
 from .sensitivity import Linearization, screen_factor, screen_linear, updated_columns
 
@@ -115,7 +116,17 @@ def fit(prob: Problem, base: Stack, applied: Sequence[fx.Effect], cand: Candidat
         except FAILED:
             return np.full(n0, 1e3)
     return least_squares(fun, cand.x0, bounds=(cand.lower, cand.upper), x_scale="jac", max_nfev=max_nfev,
-                         diff_step=1e-3, method="trf")
+                         diff_step=diff_steps(cand, cand.x0), method="trf")
+
+
+def diff_steps(cand: Candidate, x) -> np.ndarray:
+    """Relative finite-difference steps (``least_squares`` steps by ``diff_step max(1, |x|)``):
+    1e-4 of a log parameter whatever its size (a relative change of 0.01%: a resonance of 0.5%
+    damping is resolved, where 1e-3 of log f, 0.6% at 300 Hz, is wider than its peak), 1e-3 of
+    the others (offsets in metres, signed factors)."""
+    x = np.abs(np.asarray(x, float))
+    logs = np.asarray(cand.logs, bool) if len(cand.logs) == len(x) else np.zeros(len(x), bool)
+    return np.where(logs, 1e-4 / np.maximum(1.0, x), 1e-3)
 
 
 def stderr(sol, cand: Candidate, n_pts: int) -> dict:
@@ -218,24 +229,32 @@ def _rescore(prob, stack, applied, scored, fmask, cache):
     return out
 
 
-def _screen_modes(prob, stack, applied, modes, first, fmask, cache, keep: int = 6):
-    """Internal modes in two passes: every body and direction at its first probe (``first``, the
-    :class:`Scored` or ``None`` of each of ``modes``), then the best ``keep`` at all their probes
-    (a solve each)."""
-    ok = [s for s in first if s is not None]
-    best = {id(s.cand) for s in sorted(ok, key=lambda s: s.cost)[:keep]}
-    again = [i for i, s in enumerate(first) if s is not None and id(s.cand) in best and len(modes[i].probes) > 1]
-    more = _screened(prob, stack, applied, [replace(modes[i], probes=modes[i].probes[1:]) for i in again], fmask,
-                     cache)
-    more = dict(zip(again, more))
-    out = []
-    for i, (c, s) in enumerate(zip(modes, first)):
-        if s is None:
+def _screen_modes(prob, stack, applied, modes, fmask, cache, keep: int = 6):
+    """Internal modes at every candidate point of their body and every probe, by rank-one
+    changes of the current model factorized on each mode's band (:mod:`.modescreen`); the best
+    ``keep`` fitted at their best points on those responses, moved to the best, and judged by
+    a full solve."""
+    floors = floor_levels(applied, prob.data.names)
+    got, probes = [], {}
+    for c in modes:
+        m = _screen_mask(prob, c, fmask)
+        key = m.tobytes()
+        try:
+            if key not in probes:
+                probes[key] = ModeProbe(Linearization(prob, stack, applied, m), floors)
+            pts = probed(probes[key], c)
+        except FAILED:
             continue
-        s2 = more.get(i)
-        if s2 is not None and s2.cost < s.cost:
-            s = s2
-        out.append(s._replace(cand=c))
+        got.append((pts[0][0] - _base_cost(prob, stack, applied, m, cache), c, pts, m))
+    out = []
+    for _, c, pts, m in sorted(got, key=lambda t: t[0])[:keep]:
+        try:
+            _, at, x = place(probes[m.tobytes()], c, pts)
+            full = sum_sq(Evaluator(prob, stack, applied, m).residual(at.make(x))) - _base_cost(prob, stack, applied,
+                                                                                              m, cache)
+        except FAILED:
+            continue
+        out.append(Scored(full, at, x))
     return out
 
 
@@ -255,14 +274,16 @@ def _screened(prob, stack, applied, cands, fmask, cache, lin=None) -> list:
     return [None if g is None else Scored(g[0], c, g[1]) for c, g in zip(cands, got)]
 
 
-def _placed(prob, stack, applied, scored, fmask, cache, n: int = 3):
-    """The best ``n`` screened candidates with alternatives elsewhere (an internal mode at its
-    body's other candidate points) moved to the point where their screened value fits best."""
+def _placed(prob, stack, applied, scored, fmask, cache, n: int = 6):
+    """The best ``n`` screened candidates with alternatives elsewhere (an internal mode at
+    points its band cannot tell apart: mirror images, one line of action) moved to the point
+    where their screened value fits best on every screening frequency (a mirror image differs
+    in the sign of TFs that are small in the band)."""
     withalt = sorted((s for s in scored if s.cand.alternatives), key=lambda s: s.cost)[:n]
     moved = {}
     for s in withalt:
         m = _screen_mask(prob, s.cand, fmask)
-        c = where_best(prob, stack, applied, s.cand, s.x, m)
+        c = where_best(prob, stack, applied, s.cand, s.x, fmask)
         if c is not s.cand:
             try:
                 base = _base_cost(prob, stack, applied, m, cache)
@@ -289,7 +310,6 @@ KEEP = 4
 """How many of the sensitivity-screened candidates are solved in full (the best ones)."""
 FACTOR_PROBES = tuple(k for k in log_probes(*FACTOR_RANGE, 11) if abs(np.log(k)) > 1e-9)
 """One pad's factors tried (exactly, from the current model's factorization): log-spread over the range."""
-"""How many of the sensitivity-screened candidates are solved in full (the best ones)."""
 
 
 def _first_order(prob, stack, applied, lin, c, fmask, cache, floors):
@@ -314,7 +334,14 @@ def _screen_linear(prob, stack, applied, got, fmask, cache):
     out = []
     for s in sorted(got, key=lambda s: s.cost)[:KEEP]:
         try:
-            out.append(s._replace(cost=sum_sq(ev.residual(s.cand.make(s.x))) - base))
+            if s.cand.cause == "spring_nonuniformity":      # exact at its screened factor (Woodbury)
+                out.append(s._replace(cost=sum_sq(ev.residual(s.cand.make(s.x))) - base))
+                continue
+            # an offset's effect is not linear over the body's size (its inertia moves with it): a
+            # short fit by full solves from the screened value
+            sol = fit(prob, stack, applied, replace(s.cand, x0=np.clip(s.x, s.cand.lower, s.cand.upper)), fmask,
+                      max_nfev=4)
+            out.append(Scored(2 * float(sol.cost) - base, s.cand, sol.x))
         except FAILED:
             continue
     return out
@@ -331,13 +358,12 @@ def screen(prob: Problem, stack: Stack, applied: Sequence[fx.Effect], cands, fma
     rest = [c for c in cands if c.cause not in LINEAR_CAUSES and c.cause != "internal_resonance"]
     lin = Linearization(prob, stack, applied, fmask) if linear else None
     _base_cost(prob, stack, applied, fmask, cache)           # (once, before the candidates run side by side)
-    got = _screened(prob, stack, applied, rest + [replace(c, probes=c.probes[:1]) for c in modes] + linear, fmask,
-                    cache, lin)
-    a, b = len(rest), len(rest) + len(modes)
+    got = _screened(prob, stack, applied, rest + linear, fmask, cache, lin)
+    a = len(rest)
     scored = [s for s in got[:a] if s is not None]
-    scored += _screen_modes(prob, stack, applied, modes, got[a:b], fmask, cache)
+    scored += _screen_modes(prob, stack, applied, modes, fmask, cache)
     if linear:
-        scored += _screen_linear(prob, stack, applied, [s for s in got[b:] if s is not None], fmask, cache)
+        scored += _screen_linear(prob, stack, applied, [s for s in got[a:] if s is not None], fmask, cache)
     if not scored:
         return []
     scored = _placed(prob, stack, applied, scored, fmask, cache)
@@ -399,8 +425,8 @@ def fit_candidate(prob: Problem, stack: Stack, applied: Sequence[fx.Effect], s: 
     m = fit_mask
     if c.cause in ("internal_resonance", "support_resonance"):
         m = (prob.f >= c.band[0]) & (prob.f <= c.band[1])
-    if c.alternatives:
-        c = where_best(prob, stack, applied, c, s.x, m)
+    if c.alternatives:          # on every fit frequency: the band may not tell them apart
+        c = where_best(prob, stack, applied, c, s.x, fit_mask)
     c2 = replace(c, x0=np.clip(s.x, c.lower, c.upper))
     sol = fit(prob, stack, applied, c2, m, max_nfev=15)
     if c.cause == "support_resonance":
@@ -468,7 +494,8 @@ def joint_refit(prob: Problem, stack: Stack, applied: list, findings: list, fits
     x0 = joint.x0()
     lo = np.concatenate([f.cand.lower for _, f in free])
     hi = np.concatenate([f.cand.upper for _, f in free])
-    sol = least_squares(joint, x0, bounds=(lo, hi), x_scale="jac", max_nfev=10, diff_step=1e-3, method="trf")
+    steps = np.concatenate([diff_steps(f.cand, f.x) for _, f in free])
+    sol = least_squares(joint, x0, bounds=(lo, hi), x_scale="jac", max_nfev=10, diff_step=steps, method="trf")
     if sol.cost >= 0.5 * float(np.sum(joint(x0) ** 2)):
         return applied, findings
     new = joint.effects_at(sol.x)

@@ -9,8 +9,13 @@ available, or other threads run (forking them is unsafe), or there is one core o
 the items are evaluated in process, in order. Either way the results are those of the same
 functions on the same inputs, in the same order.
 
-The number of workers is ``SSSTACK_WORKERS`` if set (``1``: in process), else the cores this
-process may use, at most :data:`MAX_WORKERS`.
+The number of workers is ``SSSTACK_WORKERS`` if set (``0`` or ``auto``: the cores this process
+may use, at most :data:`MAX_WORKERS`); by default ``1``, in process. The pool is opt-in because a
+worker's caches do not flow back: which candidates are evaluated by a low-rank update of a kept
+factorization and which by a direct solve then depends on the split, and the two differ at
+round-off, which a data set whose TFs are zero by symmetry can amplify into a different local
+minimum of a fit (seen on a sensor offset of 40m-cubes). In process the path is one and the
+results repeat exactly.
 """
 
 from __future__ import annotations
@@ -28,10 +33,10 @@ _TASK: tuple | None = None          # (function, items, counter) of the running 
 
 def workers() -> int:
     """How many workers :func:`pmap` uses (see the module's description)."""
-    env = os.environ.get("SSSTACK_WORKERS", "").strip()
-    if env:
+    env = os.environ.get("SSSTACK_WORKERS", "").strip().lower()
+    if env not in ("0", "auto"):
         try:
-            return max(1, int(env))
+            return max(1, int(env)) if env else 1
         except ValueError:
             return 1
     try:
