@@ -29,6 +29,8 @@ from scipy.linalg.lapack import zgbtrf, zgbtrs, zgetrf, zgetrs
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
+from .threads import one_blas_thread
+
 CHUNK_BYTES = 2 * 2**20
 #: From this size on a dense system is factored once per point and the factors reused by the refinement
 #: (a Python loop over points; below it the batched solves, factoring twice, are faster: measured crossover
@@ -132,6 +134,7 @@ def _prepared(sys_: SumSystem) -> _System:
     return _System(mats, coeffs, get, sys_.labels, mats[0].shape[0], get(0, 1).shape[2], coeffs.shape[1])
 
 
+@one_blas_thread
 def solve_sums(systems, method: str = "auto", *, refine: int = 1) -> list[np.ndarray]:
     """:func:`solve_sum` for several systems (:class:`SumSystem`) at once.
 

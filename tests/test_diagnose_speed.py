@@ -27,11 +27,13 @@ def _relative_error(got: dict, ref: dict) -> float:
 
 
 @pytest.mark.parametrize("name", ["40m-cars", "mit-stack-a"])
-def test_low_rank_updates_equal_the_direct_solve(name):
+def test_low_rank_updates_equal_the_direct_solve(name, monkeypatch):
     """The current model (a mode and a calibration already found) changed by a mode at a corner of
     another body (6 DOFs added), one pad x2.3, a CM offset and a sensor offset: the responses from
     the current factorization equal the changed stack's direct solve (the Woodbury and Schur
     identities are exact: round-off only), and each change is assembled from its sub-stack."""
+    import ssstack.diagnosis.sensitivity as sensitivity
+    monkeypatch.setattr(sensitivity, "ADDED_DOFS", True)     # (off in diagnoses; the identity is tested)
     st = example(name)
     tfs = [f"{s.name}/{e.name}" for e in st.excitations for s in st.sensors if s.kind == "point"][:6]
     data = syn.measure(st, tfs, np.geomspace(1, 300, 120), noise=0.0, rng=1)

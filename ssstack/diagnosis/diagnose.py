@@ -40,6 +40,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from reduction.threads import one_blas_thread
+
 from ..io.measured import MeasuredData
 from ..model import extensions as fx
 from ..model.stack import Stack
@@ -310,6 +312,7 @@ def _finish(prob: Problem, stack: Stack, model: Model, fits: dict, fit_mask, n_t
     return model_of(prob, stack, [f.effect for f in findings], findings)
 
 
+@one_blas_thread
 def diagnose(stack: Stack, data: MeasuredData, *, max_findings: int = 6, min_gain: float = 0.02,
              screen_points: int = 250, verbose: bool = False) -> Diagnosis:
     """Find what ``stack`` gets wrong about ``data``, name causes, fit and choose them.

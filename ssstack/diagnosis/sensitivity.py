@@ -195,6 +195,16 @@ SMALL = 30
 that size cost less than the direct solve's assembly and factorization."""
 
 
+ADDED_DOFS = False
+"""Whether changes that add DOFs (an internal or support resonance) are condensed onto the current
+factorization too. Off, because with it on, a hidden 0.9 %-damped leg mode of ``mit-stack-a``
+(187 Hz, leg3_m1) was fitted on the mirror leg at 158 Hz with a damping ratio at the range's
+floor, where direct solves find it exactly; the condensed responses of the true mode agree with
+the direct solve to 3e-12 of the largest TF, so the difference is in the fit's path through
+lightly damped candidates (suspected: the condensed block ``Z_NN`` near an added mode's own
+frequency), not yet pinned down."""
+
+
 def low_rank_responses(lin: Linearization, ch: Change) -> np.ndarray:
     r"""Exact responses of the current model changed by ``ch`` from the factorization of ``lin``.
 
@@ -211,6 +221,8 @@ def low_rank_responses(lin: Linearization, ch: Change) -> np.ndarray:
     P = ch.P
     if len(P) > max(lin.asm.n // 2, SMALL):
         raise ValueError("the change touches most DOFs: no low-rank update")
+    if ch.ZNN is not None and not ADDED_DOFS:
+        raise ValueError("the change adds DOFs: solved directly (see ADDED_DOFS)")
     same_s = ch.S is lin.asm.S
     SX = lin.SX if same_s else ch.S @ lin.X
     if not len(P):
