@@ -81,37 +81,44 @@ class FreeModes:
             dist = np.minimum(d, dist)
         return best
 
-    def interpolation(self, points):
-        """The sparse map from FE DOFs to the displacement at each point (3 n, ndof),
-        rows ``x(p1..pn), y(p1..pn), z(p1..pn)``, at the solid's point nearest each point: the
-        triquadratic shape functions of the box element holding it (tensor products of 1D ones)."""
-        import scipy.sparse as sp
-
+    def point_weights(self, points):
+        """The FE DOFs and weights of the displacement at each point, at the solid's point nearest it:
+        ``(dofs, w)``, (n, 27, 3) DOF indices (x, y, z of the 27 nodes of the box element holding the point)
+        and (n, 27) triquadratic shape-function values (tensor products of 1D ones)."""
         p = self.nearest_material_point(points)
         order, lo, h = self.elements
-        rows, cols, vals = [], [], []
+        dofs = np.empty((len(p), 27, 3), dtype=np.int64)
+        ws = np.empty((len(p), 27))
         for k, x in enumerate(p):
             inside = np.all((x >= lo - 1e-12 * h) & (x <= lo + h + 1e-12 * h), axis=1)
             e = int(np.nonzero(inside)[0][0])
             xi = (x - lo[e]) / h[e]
             w = [np.array([2 * (t - 0.5) * (t - 1), -4 * t * (t - 1), 2 * t * (t - 0.5)]) for t in xi]
-            ws = np.einsum("i,j,k->ijk", *w).ravel()                  # 27, tensor order (x slowest)
-            dofs = order[:, e].reshape(27, 3)
-            for c in range(3):
-                rows += [c * len(p) + k] * 27
-                cols += list(dofs[:, c])
-                vals += list(ws)
-        return sp.csr_matrix((vals, (rows, cols)), shape=(3 * len(p), self.n_dofs))
+            ws[k] = np.einsum("i,j,k->ijk", *w).ravel()                  # 27, tensor order (x slowest)
+            dofs[k] = order[:, e].reshape(27, 3)
+        return dofs, ws
+
+    def interpolation(self, points):
+        """The sparse map from FE DOFs to the displacement at each point (3 n, ndof),
+        rows ``x(p1..pn), y(p1..pn), z(p1..pn)`` (:meth:`point_weights`)."""
+        import scipy.sparse as sp
+
+        dofs, ws = self.point_weights(points)
+        n = len(ws)
+        rows = (np.arange(3)[:, None, None] * n + np.arange(n)[None, :, None]) + np.zeros((1, 1, 27), dtype=np.int64)
+        cols = dofs.transpose(2, 0, 1)
+        vals = np.broadcast_to(ws, (3, n, 27))
+        return sp.csr_matrix((vals.ravel(), (rows.ravel(), cols.ravel())), shape=(3 * n, self.n_dofs))
 
     def mesh_points(self) -> np.ndarray:
         """The FE nodes in global coordinates (n, 3)."""
         return self.basis.doflocs[:, 0::3].T + np.asarray(self.offset)
 
     def at(self, points) -> np.ndarray:
-        """Elastic shapes at points: (n, 3, q); a point off the solid takes its nearest point's."""
-        p = np.atleast_2d(np.asarray(points, float))
-        vals = self.interpolation(p) @ self.shapes          # (3 n, q)
-        return vals.reshape(3, len(p), -1).transpose(1, 0, 2)
+        """Elastic shapes at points: (n, 3, q); a point off the solid takes its nearest point's
+        (the 27 nodes' shapes gathered and weighted: no copy of the whole shape matrix)."""
+        dofs, ws = self.point_weights(np.atleast_2d(np.asarray(points, float)))
+        return np.einsum("nk,nkcq->ncq", ws, self.shapes[dofs])
 
 
 def rigid_fields(doflocs: np.ndarray, cm) -> np.ndarray:

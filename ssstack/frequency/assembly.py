@@ -137,19 +137,24 @@ def spring_rows(stack: Stack, spring, offsets: dict | None = None):
     index = {b.name: i for i, b in enumerate(stack.bodies)}
     R = spring.axis_vectors
     ref = np.asarray(stack.ground_reference)
+    ends = []                   # each end's point maps, once for the three axes
+    for end, point, sign in ((spring.body_a, spring.point_a, -1.0), (spring.body_b, spring.point_b, 1.0)):
+        if end == GROUND:
+            ends.append((sign, None, point_kinematics(np.asarray(point) - ref)))
+        elif end in nodes:
+            ends.append((sign, [(offsets[end], np.eye(3))], None))
+        else:
+            ends.append((sign, point_blocks(stack, index[end], point), None))
     rows = []
     for j in range(3):
         e = R[:, j]
         v = np.zeros(n)
         h = np.zeros(6)
-        for end, point, sign in ((spring.body_a, spring.point_a, -1.0), (spring.body_b, spring.point_b, 1.0)):
-            if end == GROUND:
-                h += sign * e @ point_kinematics(np.asarray(point) - ref)
-            elif end in nodes:
-                o = offsets[end]
-                v[o:o + 3] += sign * e
+        for sign, blocks, ground in ends:
+            if blocks is None:
+                h += sign * e @ ground
             else:
-                for o, B in point_blocks(stack, index[end], point):
+                for o, B in blocks:
                     v[o:o + B.shape[1]] += sign * e @ B
         rows.append((v, h))
     return rows
