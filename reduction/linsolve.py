@@ -115,6 +115,41 @@ def solve_sum(mats, coeffs, rhs, method: str = "auto", *, labels=None, refine: i
     return solve_sums([SumSystem(mats, coeffs, rhs, labels)], method, refine=refine)[0]
 
 
+class _Terms(NamedTuple):
+    """How ``Z = sum_j c_j M_j`` is built, worked out once per system: the diagonal terms by their diagonals
+    (``dcoef`` (Jd, nf), ``dvals`` (Jd, n)), the others (``coef`` (Jo, nf)) on the union ``idx`` of their
+    patterns (``vals`` (Jo, len(idx)); ``idx`` None for every entry), all-zero terms dropped."""
+
+    dcoef: np.ndarray
+    dvals: np.ndarray
+    coef: np.ndarray
+    idx: object
+    vals: np.ndarray
+
+
+def _term_plan(mats, coeffs) -> _Terms:
+    n = mats[0].shape[0] if mats else 0
+    diag, other = [], []
+    for A, c in zip(mats, coeffs):
+        nz = A != 0
+        if not nz.any():
+            continue
+        if n and not (nz.sum() - np.count_nonzero(np.diagonal(A))):
+            diag.append((np.diagonal(A), c))
+        else:
+            other.append((A.ravel(), c))
+    dtype = np.result_type(complex, *[np.asarray(A).dtype for A in mats]) if mats else complex
+    nf = np.shape(coeffs)[1]
+    dvals = np.array([d for d, _ in diag], dtype=dtype).reshape(len(diag), n)
+    dcoef = np.array([c for _, c in diag], dtype=complex).reshape(len(diag), nf)
+    coef = np.array([c for _, c in other], dtype=complex).reshape(len(other), nf)
+    flat = np.array([f for f, _ in other], dtype=dtype).reshape(len(other), n * n)
+    idx = np.flatnonzero(np.any(flat != 0, axis=0))
+    if len(idx) > n * n // 2:
+        return _Terms(dcoef, dvals, coef, None, flat)
+    return _Terms(dcoef, dvals, coef, idx, np.ascontiguousarray(flat[:, idx]))
+
+
 class _System(NamedTuple):
     mats: list
     coeffs: np.ndarray
@@ -123,6 +158,7 @@ class _System(NamedTuple):
     n: int
     m: int
     nf: int
+    terms: _Terms | None = None     # set for the dense systems (:func:`_term_plan`)
 
 
 def _prepared(sys_: SumSystem) -> _System:
@@ -164,8 +200,11 @@ def solve_sums(systems, method: str = "auto", *, refine: int = 1) -> list[np.nda
     for i in todo:
         if methods[i] == "banded":
             out[i] = _solve_banded(prepared[i], refine)
+    dense = [i for i in todo if methods[i] == "dense"]
+    for i in dense:
+        prepared[i] = prepared[i]._replace(terms=_term_plan(prepared[i].mats, prepared[i].coeffs))
     scratch: dict = {}          # the batches' system matrices reuse one buffer (no fresh pages per batch)
-    for batch in _dense_batches(prepared, [i for i in todo if methods[i] == "dense"]):
+    for batch in _dense_batches(prepared, dense):
         _solve_dense_batch(prepared, batch, out, refine, scratch)
     return out
 
@@ -198,23 +237,23 @@ def _dense_batches(prepared, dense) -> list[list[_Piece]]:
 
 
 def _add_sum(p: _System, a: int, b: int, Z: np.ndarray, tmp: np.ndarray) -> None:
-    """``Z = sum_j coeffs[j, a:b] mats[j]`` (``Z`` zero on entry): on the union of the matrices' patterns only, as one
-    product ``coeffs^T @ values`` (``tmp``, a scratch array of Z's shape, is not needed then; a
-    dense pattern is added term by term through it)."""
-    flat = [np.asarray(A).ravel() for A in p.mats]
-    idx = np.flatnonzero(np.any(np.array(flat) != 0, axis=0)) if flat else np.zeros(0, int)
-    if len(idx) > Z[0].size // 2 and len(flat) * Z[0].size * 16 <= CHUNK_BYTES:
-        # small matrices of a dense pattern: one product over every entry (fewer passes than term by term)
-        np.matmul(p.coeffs[:, a:b].T, np.array(flat), out=Z.reshape(b - a, -1))
-        return
-    if len(idx) > Z[0].size // 2:
-        for A, c in zip(p.mats, p.coeffs):
-            if np.any(A):
-                np.multiply(c[a:b, None, None], A, out=tmp)
+    """``Z = sum_j coeffs[j, a:b] mats[j]`` (``Z`` zero on entry), by the system's :class:`_Terms`: the
+    non-diagonal terms on the union of their patterns only, as one product ``coeffs^T @ values`` (a dense
+    pattern of large matrices term by term through ``tmp``, a scratch array of Z's shape), then the
+    diagonal terms on the diagonal (a modal mass, damping or stiffness costs ``n``, not ``n^2``, per point)."""
+    t, n = p.terms, p.n
+    flat = Z.reshape(b - a, -1)
+    if len(t.coef) and t.idx is None:
+        if len(t.coef) * n * n * 16 <= CHUNK_BYTES:
+            np.matmul(t.coef[:, a:b].T, t.vals, out=flat)
+        else:
+            for v, c in zip(t.vals, t.coef):
+                np.multiply(c[a:b, None], v, out=tmp.reshape(b - a, -1))
                 Z += tmp
-        return
-    vals = p.coeffs[:, a:b].T @ np.array([f[idx] for f in flat])
-    Z.reshape(b - a, -1)[:, idx] = vals       # Z is zero on entry (a contiguous block: a view)
+    elif len(t.coef):
+        flat[:, t.idx] = t.coef[:, a:b].T @ t.vals     # Z is zero on entry (a contiguous block: a view)
+    if len(t.dcoef):
+        flat[:, ::n + 1] += t.dcoef[:, a:b].T @ t.dvals
 
 
 def _dense_sum(p: _System, a: int, b: int) -> np.ndarray:
@@ -264,18 +303,22 @@ def _batched_solves(Z: np.ndarray, R: np.ndarray, refine: int) -> np.ndarray:
 
 
 def _factored_solves(Z: np.ndarray, R: np.ndarray, refine: int) -> np.ndarray:
-    """One LU per point (``zgetrf``), reused by the refinement (``zgetrs``): the same LAPACK factors and
-    results as :func:`_batched_solves`, a factorization fewer per refinement step."""
+    """One LU per point (``zgetrf``), reused by the refinement (``zgetrs``): the same LAPACK factors as
+    :func:`_batched_solves`, a factorization fewer per refinement step; the residuals of all points in one
+    batched product."""
     X = np.empty(R.shape, dtype=complex)
+    factors = []
     for k in range(Z.shape[0]):
         lu, piv, info = zgetrf(Z[k])
         if info != 0:
             raise np.linalg.LinAlgError("singular")
-        x, _ = zgetrs(lu, piv, R[k])
-        for _ in range(refine):
-            d, _ = zgetrs(lu, piv, R[k] - Z[k] @ x)
-            x += d
-        X[k] = x
+        X[k], _ = zgetrs(lu, piv, R[k])
+        factors.append((lu, piv))
+    for _ in range(refine):
+        res = R - Z @ X
+        for k, (lu, piv) in enumerate(factors):
+            d, _ = zgetrs(lu, piv, res[k])
+            X[k] += d
     return X
 
 

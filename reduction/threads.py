@@ -13,13 +13,20 @@ from __future__ import annotations
 
 import functools
 
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
+
+
+@functools.lru_cache(maxsize=1)
+def _controller() -> ThreadpoolController:
+    """The thread pools of the process, found once: listing them reads the loaded libraries (a fraction of a
+    millisecond to a millisecond and a half per call, more than a small stack's whole solve takes)."""
+    return ThreadpoolController()
 
 
 def one_blas_thread(fn):
     """Decorate ``fn`` to run with the BLAS libraries limited to one thread (restored after)."""
     @functools.wraps(fn)
     def wrapped(*args, **kwargs):
-        with threadpool_limits(limits=1, user_api="blas"):
+        with _controller().limit(limits=1, user_api="blas"):
             return fn(*args, **kwargs)
     return wrapped

@@ -97,7 +97,7 @@ def _frequencies(f_hz) -> np.ndarray:
 
 def _frf(stack: Stack, asm: Assembly, f: np.ndarray, X: np.ndarray) -> FRF:
     """The sensors' responses from the DOF responses ``X``."""
-    Y = np.einsum("sn,fne->fse", asm.S, X)
+    Y = asm.S @ X                      # (nf, n_sensors, n_exc): one product per frequency
     iw = 2j * np.pi * f
     Y *= iw[:, None, None] ** asm.sensor_power[None, :, None]
     check_finite_response(stack, f, Y)
