@@ -240,3 +240,28 @@ def test_velocity_sensor_and_moment_excitation():
     np.testing.assert_allclose(frf.tf("rz/mz"), 1 / (K_rz - w * w * Izz), rtol=1e-11)
     assert frf.units("rz/mz") == "rad/(N m)" and frf.units("v_z/fz") == "(m/s)/N"
     assert frf.units("z/z_g") == "m/m"
+
+
+@pytest.mark.parametrize("n", [9, 30])
+def test_sum_of_diagonal_sparse_and_dense_terms_equals_the_explicit_solve(n):
+    """``solve_sum`` builds Z from its terms by kind (diagonal terms on the diagonal, zero terms dropped,
+    the others on their pattern); against LAPACK on the explicitly summed Z (below and above
+    FACTOR_ONCE_N, i.e. the batched and the factor-once paths), and the refined solution's residual."""
+    from reduction.linsolve import solve_sum
+
+    rng = np.random.default_rng(n)
+    nf, m = 40, 3
+    A = rng.standard_normal((n, n))
+    sparse = np.zeros((n, n))
+    sparse[0, 1] = sparse[1, 0] = 2.0
+    mats = [np.diag(rng.uniform(1, 2, n)), np.zeros((n, n)), A + A.T, np.diag(rng.standard_normal(n)) * 1j,
+            sparse]
+    coeffs = rng.standard_normal((len(mats), nf)) + 1j * rng.standard_normal((len(mats), nf))
+    coeffs[2] *= 0.1                                   # keep Z diagonally heavy: well conditioned
+    R = rng.standard_normal((n, m)) + 0j
+    Z = np.einsum("jk,jab->kab", coeffs, np.array(mats, dtype=complex))
+    X = solve_sum(mats, coeffs, R, "dense")
+    ref = np.linalg.solve(Z, np.broadcast_to(R, (nf, n, m)))
+    assert np.max(np.abs(X - ref)) <= 1e-12 * np.max(np.abs(ref))
+    res = np.linalg.norm(Z @ X - R, axis=(1, 2)) / (np.linalg.norm(Z, axis=(1, 2)) * np.linalg.norm(X, axis=(1, 2)))
+    assert np.all(res < 1e-14)
