@@ -7,7 +7,9 @@
 2. The flexible stack's FRF (500 frequencies, every excitation) against the rigid 40m-cubes', given the
    model (matrices assembled), and separately the model build (stack file to matrices: with the body FE
    cached by geometry, as every build after the first in a session, and the first build solving it),
-   interleaved repeat by repeat; and the floor of the dense solve: one batched LU of the flexible size.
+   interleaved repeat by repeat, with the ratio and the solve path each stack took; the floor of the dense
+   solve (one batched LU of the flexible size) and that of body-block elimination (the evaluated alternative,
+   :func:`block_chain_floor`: why the direct solve stays dense).
 
 Run: ``OPENBLAS_NUM_THREADS=1 python benchmarks/bench_flexible.py`` (a few minutes; on a loaded
 machine BLAS threads oversubscribe the cores and Lanczos slows 2-3x).
@@ -21,8 +23,10 @@ from dataclasses import replace
 import numpy as np
 
 from _common import median_time
+from reduction.linsolve import FACTOR_ONCE_N
 from ssstack import example, frequency_response
 from ssstack.frequency.assembly import assemble
+from ssstack.frequency.solve import choose_method, solve_dofs
 
 IN = 0.0254
 
@@ -72,11 +76,12 @@ def frf_table(repeats: int = 5):
         _build(n, True)
         t[n, "fresh"].append(time.perf_counter() - t0)
     med = {k: float(np.median(v)) for k, v in t.items()}
-    print(f"\n| stack | DOFs | FRF given the model s (500 freq., median of {repeats}) | model build s (FE cached) "
-          "| first build s (FE solved) |")
-    print("|---|---|---|---|---|")
+    print(f"\n| stack | DOFs | solve path | FRF given the model s (500 freq., median of {repeats}) "
+          "| model build s (FE cached) | first build s (FE solved) |")
+    print("|---|---|---|---|---|---|")
     for n in names:
-        print(f"| {n} | {built[n][0].n_dofs} | {med[n, 'frf']:.4f} | {med[n, 'build']:.4f} | {med[n, 'fresh']:.2f} |")
+        print(f"| {n} | {built[n][0].n_dofs} | {solve_path(built[n][1])} | {med[n, 'frf']:.4f} | {med[n, 'build']:.4f} "
+              f"| {med[n, 'fresh']:.2f} |")
     r = med[names[1], "frf"] / med[names[0], "frf"]
     print(f"\nFRF flexible / rigid: {r:.1f}x (target <= 2x); model build (cached) flexible / rigid: "
           f"{med[names[1], 'build'] / med[names[0], 'build']:.1f}x")
@@ -86,6 +91,63 @@ def frf_table(repeats: int = 5):
     _, lu = median_time(lambda: np.linalg.solve(Z, R), repeats)
     print(f"one batched dense LU solve of {len(f)} {n1}x{n1} complex systems alone: {lu:.4f} s "
           f"({lu / med[names[0], 'frf']:.1f}x the rigid stack's whole FRF)")
+    st, asm = built[names[1]]
+    X, tb = median_time(lambda: block_chain_floor(st, asm, f), repeats)
+    Xd = solve_dofs(asm, f)
+    print(f"body-block elimination (chain, low-rank couplings, no refinement step) of {names[1]}: {tb:.4f} s "
+          f"({tb / med[names[0], 'frf']:.1f}x the rigid FRF; differs from the direct solve by "
+          f"{np.max(np.abs(X - Xd)) / np.max(np.abs(Xd)):.1e} of its largest response)")
+
+
+def solve_path(asm) -> str:
+    """The direct solve's path for these matrices (:func:`ssstack.frequency.solve.choose_method`)."""
+    m = choose_method(asm)
+    if m == "banded":
+        return "banded (zgbsv after RCM)"
+    return "dense, " + ("one LU per frequency, reused by the refinement" if asm.n >= FACTOR_ONCE_N
+                        else "batched LAPACK solves")
+
+
+def _basis(A: np.ndarray) -> np.ndarray:
+    """An orthonormal basis of the column space of ``A`` (SVD, round-off singular values dropped)."""
+    u, s, _ = np.linalg.svd(A, full_matrices=False)
+    return u[:, s > s[0] * 1e-13 * max(A.shape)] if len(s) and s[0] > 0 else u[:, :0]
+
+
+def block_chain_floor(stack, asm, f):
+    """The evaluated alternative to the dense solve: block elimination along a chain of bodies (the top
+    body first), each body's block (6 rigid + its elastic DOFs) solved by one batched LAPACK call for all
+    frequencies together with its coupling to the body below, compressed to its rank (an SVD of the terms'
+    coupling blocks). Without the refinement step the direct solve makes (which would need a second pass):
+    the floor of that approach. Chains only (each body coupled to the next one only)."""
+    w = 2 * np.pi * f
+    mats = [asm.M, asm.C, asm.K0, *asm.Km]
+    C = np.array([-(w * w), 1j * w, np.ones_like(w), *[m.at(f) for m in asm.models]], dtype=complex).T
+    groups = [np.r_[6 * i:6 * i + 6, stack.elastic_offset.get(b.name, 0) + np.arange(b.n_modes)]
+              for i, b in enumerate(stack.bodies)]
+    R, nf = asm.excitation_force(f), len(f)
+
+    def block(a, b):
+        return (C @ np.array([A[np.ix_(a, b)].ravel() for A in mats])).reshape(nf, len(a), len(b))
+
+    W, cpl = [], []               # eliminated blocks' solutions [Z_bb^-1 V, Z_bb^-1 R_b], couplings (U, B, V)
+    Zs, Rs = block(groups[-1], groups[-1]), R[:, groups[-1]]
+    for k in range(len(groups) - 1, 0, -1):
+        lo, hi = groups[k - 1], groups[k]
+        U = _basis(np.hstack([A[np.ix_(lo, hi)] for A in mats]))
+        V = _basis(np.hstack([A[np.ix_(lo, hi)].T for A in mats]))
+        B = (C @ np.array([(U.T @ A[np.ix_(lo, hi)] @ V).ravel() for A in mats])).reshape(nf, U.shape[1], -1)
+        Wk = np.linalg.solve(Zs, np.concatenate([np.broadcast_to(V, (nf,) + V.shape), Rs], axis=2))
+        WV, WR = Wk[:, :, :V.shape[1]], Wk[:, :, V.shape[1]:]
+        Zs = block(lo, lo) - U @ (B @ (V.T @ WV) @ B.transpose(0, 2, 1)) @ U.T
+        Rs = R[:, lo] - U @ (B @ (V.T @ WR))
+        W.append((WV, WR))
+        cpl.append((U, B))
+    X = np.empty((nf, asm.n, R.shape[2]), dtype=complex)
+    X[:, groups[0]] = np.linalg.solve(Zs, Rs)
+    for k, ((WV, WR), (U, B)) in enumerate(zip(W[::-1], cpl[::-1]), start=1):
+        X[:, groups[k]] = WR - WV @ (B.transpose(0, 2, 1) @ (U.T @ X[:, groups[k - 1]]))
+    return X
 
 
 if __name__ == "__main__":
