@@ -1,7 +1,9 @@
 r"""Solving :math:`Z_k X_k = R_k` at many frequencies, with :math:`Z_k = \sum_j c_{jk} M_j`.
 
 * ``"dense"`` — batched LAPACK over all frequencies (chunked to bound memory); from
-  :data:`FACTOR_ONCE_N` unknowns, one LU per frequency reused by the refinement.
+  :data:`FACTOR_ONCE_N` unknowns, one LU per frequency reused by the refinement. ``Z`` is
+  summed by the terms' kind, worked out once per system: diagonal terms (a modal mass,
+  damping or stiffness) on the diagonal only, the others on the union of their patterns.
 * ``"banded"`` — the pattern of all ``M_j`` is ordered by reverse Cuthill–McKee,
   which makes ``Z`` banded with bandwidth ``b`` when the system is a chain or a
   tree of small blocks (as isolation stacks are); ``Z`` is then built directly
