@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from scipy.linalg.lapack import zgbtrf, zgbtrs, zgetrf, zgetrs
+from scipy.linalg.lapack import zgbtrf, zgbtrs, zgesv, zgetrs
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
@@ -305,16 +305,15 @@ def _batched_solves(Z: np.ndarray, R: np.ndarray, refine: int) -> np.ndarray:
 
 
 def _factored_solves(Z: np.ndarray, R: np.ndarray, refine: int) -> np.ndarray:
-    """One LU per point (``zgetrf``), reused by the refinement (``zgetrs``): the same LAPACK factors as
-    :func:`_batched_solves`, a factorization fewer per refinement step; the residuals of all points in one
-    batched product."""
+    """One LU per point (``zgesv``: ``zgetrf`` and the first ``zgetrs`` in one call), reused by the refinement
+    (``zgetrs``): the same LAPACK factors as :func:`_batched_solves`, a factorization fewer per refinement
+    step; the residuals of all points in one batched product."""
     X = np.empty(R.shape, dtype=complex)
     factors = []
     for k in range(Z.shape[0]):
-        lu, piv, info = zgetrf(Z[k])
+        lu, piv, X[k], info = zgesv(Z[k], R[k])          # zgetrf + zgetrs in one call
         if info != 0:
             raise np.linalg.LinAlgError("singular")
-        X[k], _ = zgetrs(lu, piv, R[k])
         factors.append((lu, piv))
     for _ in range(refine):
         res = R - Z @ X
