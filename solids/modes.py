@@ -15,7 +15,7 @@ made exactly M-orthogonal to those fields and mass-normalised, so a body moving 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 
 import numpy as np
@@ -61,6 +61,9 @@ class FreeModes:
     elements: tuple = ()
     offset: tuple = (0.0, 0.0, 0.0)
     K_scale: float = 1.0
+    #: :meth:`point_weights` by point and placement (shared by the solids :func:`dataclasses.replace` derives:
+    #: keyed by the offset and checked against the elements it was computed on)
+    weights_memo: dict = field(default_factory=dict, compare=False, repr=False)
 
     def stiffness_matrix(self):
         """The FE stiffness matrix at this solid's E: ``K`` (of the solve it shares) times ``K_scale``."""
@@ -85,6 +88,20 @@ class FreeModes:
         """The FE DOFs and weights of the displacement at each point, at the solid's point nearest it:
         ``(dofs, w)``, (n, 27, 3) DOF indices (x, y, z of the 27 nodes of the box element holding the point)
         and (n, 27) triquadratic shape-function values (tensor products of 1D ones)."""
+        pts = np.ascontiguousarray(np.atleast_2d(np.asarray(points, float)))
+        key = (tuple(self.offset), pts.shape, pts.tobytes())
+        hit = self.weights_memo.get(key)
+        if hit is not None and hit[0] is self.elements:
+            return hit[1], hit[2]
+        dofs, ws = self._weights(pts)
+        dofs.setflags(write=False)
+        ws.setflags(write=False)
+        if len(self.weights_memo) < 4096:
+            self.weights_memo[key] = (self.elements, dofs, ws)
+        return dofs, ws
+
+    def _weights(self, points):
+        """:meth:`point_weights` computed."""
         p = self.nearest_material_point(points)
         order, lo, h = self.elements
         dofs = np.empty((len(p), 27, 3), dtype=np.int64)
