@@ -18,8 +18,10 @@ from threadpoolctl import ThreadpoolController
 
 @functools.lru_cache(maxsize=1)
 def _controller() -> ThreadpoolController:
-    """The thread pools of the process, found once: listing them reads the loaded libraries (a fraction of a
-    millisecond to a millisecond and a half per call, more than a small stack's whole solve takes)."""
+    """The thread pools of the process, found at the first limited call: listing them reads the loaded
+    libraries (a fraction of a millisecond to a millisecond and a half per call, a fifth of a small stack's
+    whole FRF). numpy's and scipy's BLAS are loaded by then (this package imports both); a BLAS loaded later
+    still would keep its own setting."""
     return ThreadpoolController()
 
 
