@@ -303,12 +303,11 @@ class _Prepared(NamedTuple):
 
 
 class _Modal(NamedTuple):
-    """The eigendecomposition ``A = V diag(lam) W`` (``W = V^-1``) and, when its eigenvectors are
-    well conditioned (1-norm condition below 1e8), the modal form of the full proper part."""
+    """The eigenvalues of ``A`` and, when its eigenvectors are well conditioned (1-norm condition
+    below 1e8), the modal form of the full proper part (the complex eigenvectors themselves are
+    formed only where needed: a band's Gramians, :meth:`RealModal.complex`)."""
 
     lam: np.ndarray
-    V: np.ndarray
-    Wm: np.ndarray
     cond: float
     form: ModalForm | None
 
@@ -339,11 +338,9 @@ def _modal(p: _Prepared) -> _Modal:
     """The modal form of the full proper part, from the eigendecomposition :func:`_prepare` made
     (the one the modal route of the Gramians uses: never computed twice)."""
     rm = p.rm
-    if rm.Wr is None:
-        return _Modal(rm.lam, None, None, np.inf, None)
-    V, W = rm.complex()
-    form = ModalForm(parts=(rm.lam, rm.right(p.C @ rm.Vr), rm.left(rm.Wr @ p.B), p.D)) if rm.cond < 1e8 else None
-    return _Modal(rm.lam, V, W, rm.cond, form)
+    if rm.Wr is None or not rm.cond < 1e8:
+        return _Modal(rm.lam, rm.cond, None)
+    return _Modal(rm.lam, rm.cond, ModalForm(parts=(rm.lam, rm.right(p.C @ rm.Vr), rm.left(rm.Wr @ p.B), p.D)))
 
 
 def _reduce(p: _Prepared, order, tol, norm, method: str, band, m: _Modal | None):
@@ -353,7 +350,8 @@ def _reduce(p: _Prepared, order, tol, norm, method: str, band, m: _Modal | None)
     if band is None:
         basis = None
         if modal_route(p.rm):           # closed-form modal Gramians (well-conditioned eigenvectors)
-            LP, LQ = modal_factors(p.rm, B, C)
+            known = {} if m is None or m.form is None else {"WB": m.form.WB, "CV": m.form.CV}
+            LP, LQ = modal_factors(p.rm, B, C, **known)
             basis = (p.rm.Vr, p.rm.Wr.T)
         else:                           # real Schur form and Hammarling's method
             T, Zs, _ = schur_form(A)
@@ -363,13 +361,14 @@ def _reduce(p: _Prepared, order, tol, norm, method: str, band, m: _Modal | None)
     if m.form is None:
         raise ReductionError(f"frequency-limited truncation needs diagonalizable A (eigenvector condition {m.cond:.2g})")
     bw = (2 * np.pi * band[0], 2 * np.pi * band[1])
+    V, W = p.rm.complex()
     # observability: the same integral for the dual system (A^T, C^T), eigenvectors W^T
-    LP, LQ = _band_factor(m.lam, m.V, m.Wm, B, bw), _band_factor(m.lam, m.Wm.T, m.V.T, C.T, bw)
+    LP, LQ = _band_factor(m.lam, V, W, B, bw), _band_factor(m.lam, W.T, V.T, C.T, bw)
     red, hsv, r, proj = _project(A, B, C, D, LP, LQ, order, tol, norm, method, p.std)
     if np.all(np.linalg.eigvals(red.A).real < 0):
         return red, hsv, r, proj, "gawronski-juang", float("nan")
     T, Zs, _ = schur_form(A)
-    LP, LQ = _band_factors_stable(A, T, Zs, m.lam, m.V, m.Wm, B, C, bw)
+    LP, LQ = _band_factors_stable(A, T, Zs, m.lam, V, W, B, C, bw)
     return (*_project(A, B, C, D, LP, LQ, order, tol, norm, method, p.std), "gugercin-antoulas", float("nan"))
 
 
@@ -398,7 +397,7 @@ def _achieved(p: _Prepared, m: _Modal, red: DescriptorSystem, hsv, r: int, proj,
     poles = np.concatenate([m.lam, lam_r])
     achieved, f_peak = hinf_norm(err_sys, modal=modal, exact=exact, poles=poles)
     n, D = p.A.shape[0], p.D
-    g_low = norm if norm is not None else max(hsv[0] if len(hsv) else 0.0, np.linalg.norm(D, 2) if D.size else 0.0)
+    g_low = norm if norm is not None else max(hsv[0] if len(hsv) else 0.0, np.linalg.norm(D, 2) if np.any(D) else 0.0)
     floor = roundoff_floor(red, f_peak, *projection_rounding(p.A, p.B, p.C, proj), n * _EPS * g_low, lam_r,
                            red_modal)
     band_err = (hinf_norm(err_sys, modal=modal, exact=exact, band=band, poles=poles)[0] if band is not None
@@ -408,15 +407,21 @@ def _achieved(p: _Prepared, m: _Modal, red: DescriptorSystem, hsv, r: int, proj,
 
 def _error_response(full: DescriptorSystem, reduced: DescriptorSystem, f_hz):
     """``G(f) - G_r(f)``, each by its own exact solve (small systems by one dense batched LAPACK
-    solve without refinement: it has no setup cost, and ``sigma_max`` needs only normwise accuracy)."""
+    solve without refinement: it has no setup cost, and ``sigma_max`` needs only normwise accuracy;
+    at ``f = 0`` a real one, ``-A x = B``)."""
     if full.order > _DENSE_ORDER:
         return full.freqresp(f_hz) - reduced.freqresp(f_hz, "dense")
-    s = 2j * np.pi * np.atleast_1d(np.asarray(f_hz, float))
-    out = []
-    for sys_ in (full, reduced):       # a few frequencies: one batched LAPACK call each
-        X = np.linalg.solve(s[:, None, None] * sys_.E - sys_.A, np.broadcast_to(sys_.B, (len(s),) + sys_.B.shape))
-        out.append(np.einsum("pn,fnm->fpm", sys_.C, X) + sys_.D)
-    return out[0] - out[1]
+    f = np.atleast_1d(np.asarray(f_hz, float))
+    dc = f == 0
+    s = 2j * np.pi * f[~dc]
+    out = np.zeros((len(f),) + full.D.shape, complex)
+    for sign, sys_ in ((1.0, full), (-1.0, reduced)):       # a few frequencies: one batched LAPACK call each
+        if len(s):
+            X = np.linalg.solve(s[:, None, None] * sys_.E - sys_.A, np.broadcast_to(sys_.B, (len(s),) + sys_.B.shape))
+            out[~dc] += sign * (sys_.C @ X + sys_.D)
+        if dc.any():
+            out[dc] += sign * (sys_.C @ np.linalg.solve(-sys_.A, sys_.B) + sys_.D)
+    return out
 
 
 _DENSE_ORDER = 200
@@ -478,7 +483,7 @@ def balanced_truncation(sys_: DescriptorSystem, order: int | None = None, tol: f
     err = _achieved(p, m, red, hsv, r, proj, norm, band)
     unc = float("nan")                  # not computed for a band: no claim to qualify
     if band is None:
-        unc = (bound_uncertainty(m.form, m.V, m.Wm, p.A, p.B, p.C, r, factors) if m.form is not None
+        unc = (bound_uncertainty(m.form, *p.rm.vector_norms(), p.A, p.B, p.C, r, factors) if m.form is not None
                else float(2 * np.abs(hsv_perturbed(p.A, p.B, p.C)[r:] - hsv[r:]).sum()))
         reason = bound_reason(bound, err.achieved, err.floor, unc)
     else:

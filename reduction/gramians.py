@@ -70,6 +70,17 @@ class RealModal(NamedTuple):
         Y[a], Y[b] = 0.5 * (X[a] - 1j * X[b]), 0.5 * (X[a] + 1j * X[b])
         return Y
 
+    def vector_norms(self):
+        """``(||v_k||, ||w_k||)``: the 2-norms of the complex eigenvectors (columns of ``V``) and of
+        the rows of ``W = V^-1``, from the real ones (``v = Re v + i Im v``: ``||v||^2`` is the sum of
+        the pair's squared norms; ``w = (Re w - i Im w) / 2``: a quarter of it), without forming
+        ``V`` or ``W``."""
+        a, b = self.pairs, self.pairs + 1
+        v2, w2 = np.sum(self.Vr * self.Vr, axis=0), np.sum(self.Wr * self.Wr, axis=1)
+        v2[a] = v2[b] = v2[a] + v2[b]
+        w2[a] = w2[b] = 0.25 * (w2[a] + w2[b])
+        return np.sqrt(v2), np.sqrt(w2)
+
 
 def real_modal(A) -> RealModal:
     """The eigendecomposition of ``A`` in real and complex form (one ``dgeev``, optimal workspace)."""
@@ -128,11 +139,13 @@ def _pivoted_factor(P):
     return L
 
 
-def modal_factors(rm: RealModal, B, C):
+def modal_factors(rm: RealModal, B, C, WB=None, CV=None):
     """Factors ``(L_P, L_Q)`` of the Gramians in the real modal coordinates ``x_r = Wr x``:
-    ``P = Vr L_P L_P^T Vr^T`` and ``Q = Wr^T L_Q L_Q^T Wr``."""
+    ``P = Vr L_P L_P^T Vr^T`` and ``Q = Wr^T L_Q L_Q^T Wr``; ``WB = W B`` and ``CV = C V`` (the
+    modal form's) when already computed."""
     lam = rm.lam
-    WB, CV = rm.left(rm.Wr @ B), rm.right(C @ rm.Vr)
+    WB = rm.left(rm.Wr @ B) if WB is None else WB
+    CV = rm.right(C @ rm.Vr) if CV is None else CV
     den = lam[:, None] + np.conj(lam)[None, :]
     Pt = -(WB @ WB.conj().T) / den
     Qt = -(CV.conj().T @ CV) / np.conj(den)

@@ -255,9 +255,11 @@ structured or banded solve)."""
 
 PER_DECADE = 48
 """Log-spaced grid points per decade (100 to 400 in all) between a tenth of the slowest pole's
-magnitude and ten times the fastest's. Every pole's frequency and magnitude is on the grid as well,
-so a peak narrower than the spacing (4.9 %), which needs a pole damped below about 2.5 %, has a grid
-point at its pole; a broader one has one within its width."""
+magnitude and ten times the fastest's. Every pole's frequency is on the grid as well (and its
+magnitude, when that is more than one spacing above the frequency: a real pole, or one damped above
+about 30 %; else the two points lie within one spacing of each other and of the peak), so a peak
+narrower than the spacing (4.9 %), which needs a pole damped below about 2.5 %, has a grid point at
+its pole; a broader one has one within its width."""
 
 
 def _peak_grid(p, band, grid_hz):
@@ -265,10 +267,13 @@ def _peak_grid(p, band, grid_hz):
     if grid_hz is not None:
         grid = 2 * np.pi * np.asarray(grid_hz, float)
     else:
-        mags = np.abs(p[np.abs(p) > 0]) if len(p) else np.array([1.0])
+        mag = np.abs(p)
+        mags = mag[mag > 0] if len(p) else np.array([1.0])
         lo, hi = np.log10(mags.min() / 10), np.log10(mags.max() * 10)
         count = int(np.clip(np.ceil(PER_DECADE * (hi - lo)), 100, 400))
-        grid = np.concatenate([np.logspace(lo, hi, count), np.abs(p.imag[(p.imag > 0)]), mags])
+        im = np.abs(p.imag)
+        apart = mag > im * 10 ** (1 / PER_DECADE)         # magnitude more than one spacing above
+        grid = np.concatenate([np.logspace(lo, hi, count), im[p.imag > 0], mag[apart]])
     if band is not None:
         wlo, whi = 2 * np.pi * float(band[0]), 2 * np.pi * float(band[1])
         grid = np.concatenate([grid[(grid > wlo) & (grid < whi)], np.geomspace(wlo, whi, 200)])
@@ -282,7 +287,7 @@ def _limits(sys_, ev, band, at, vals):
         return max((float(vals[0]), float(at[0])), (float(vals[1]), float(at[1])))
     best = (float(vals[0]), 0.0) if len(vals) and np.isfinite(vals[0]) else (0.0, 0.0)
     D = ev.modal.D if ev.use_modal else sys_.D
-    dinf = float(np.linalg.svd(D, compute_uv=False)[0]) if D.size else 0.0
+    dinf = float(np.linalg.svd(D, compute_uv=False)[0]) if np.any(D) else 0.0
     return (dinf, np.inf) if dinf > best[0] else best
 
 

@@ -145,7 +145,7 @@ def bound_reason(bound, achieved, floor, unc):
     return ""
 
 
-def bound_uncertainty(form, V, W, A, B, C, r: int, factors: float) -> float:
+def bound_uncertainty(form, vnorm, wnorm, A, B, C, r: int, factors: float) -> float:
     """How much rounding makes ``2 sum_{i > r} sigma_i`` uncertain as a bound on ``||G - G_r||_inf``:
     ``u + 2 (n - r) n eps ||L_P||_F ||L_Q||_F``.
 
@@ -154,15 +154,19 @@ def bound_uncertainty(form, V, W, A, B, C, r: int, factors: float) -> float:
     alike), so ``||G - G_r|| <= ||G - G~|| + 2 sum_{i > r} sigma_i(G~)``. The first term is at most
     ``u``, a first-order bound of ``||C R dA R B + C R dB + dC R B||`` (``R = (i w - A)^-1``) on the
     modal form, ``||C R(i w)|| <= sum_k ||C v_k|| ||w_k|| / |i w - lam_k|`` (``w_k`` the rows of
-    ``V^-1``: eigenvalue condition numbers included) and ``||R(i w) B||`` alike, at the largest over
-    a grid holding every pole's frequency. The second differs from the computed bound by the
+    ``V^-1``: eigenvalue condition numbers included) and ``||R(i w) B||`` alike, bounded for all
+    ``w`` at once by ``|i w - lam_k| >= |Re lam_k|`` (a sum of every mode's peak: no grid, so no
+    frequency between grid points escapes it; on the SLICOT models and the stacks 4-20x the largest
+    value on a pole-anchored grid, which the margin exceeds by orders of magnitude). The second
+    differs from the computed bound by the
     rounding of the Hammarling factors and of their SVD, at most ``n eps ||L_P|| ||L_Q||`` per value.
 
     Parameters
     ----------
     form : ModalForm
         Of ``(A, B, C)``: ``lam``, ``CV = C V``, ``WB = V^-1 B``.
-    V, W : eigenvectors and their inverse.
+    vnorm, wnorm : ndarrays
+        The 2-norms of the eigenvectors ``v_k`` (columns of ``V``) and of the rows ``w_k`` of ``V^-1``.
     factors : float
         ``||L_P||_F ||L_Q||_F`` of the Gramian factors.
     """
@@ -170,18 +174,12 @@ def bound_uncertainty(form, V, W, A, B, C, r: int, factors: float) -> float:
     if n == 0 or r >= n:
         return 0.0
     lam = form.lam
-    cv = np.sqrt(np.sum(np.abs(form.CV) ** 2, axis=0) * np.sum(np.abs(W) ** 2, axis=1))
-    wb = np.sqrt(np.sum(np.abs(form.WB) ** 2, axis=1) * np.sum(np.abs(V) ** 2, axis=0))
-    mags = np.abs(lam[np.abs(lam) > 0])
-    w = np.unique(np.concatenate([np.abs(lam.imag), mags, [0.0],
-                                  np.geomspace(mags.min() / 10, mags.max() * 10, 200) if len(mags) else []]))
-    worst = 0.0
+    cv = np.sqrt(np.sum(form.CV.real ** 2 + form.CV.imag ** 2, axis=0)) * wnorm
+    wb = np.sqrt(np.sum(form.WB.real ** 2 + form.WB.imag ** 2, axis=1)) * vnorm
     c = n * _EPS
-    dA, dB, dC = c * np.sqrt(np.sum(A * A)), c * np.sqrt(np.sum(B * B)), c * np.sqrt(np.sum(C * C))
-    re2, im = lam.real ** 2, lam.imag
-    for k in range(0, len(w), 512):                          # frequencies in blocks: bounded memory
-        di = w[k:k + 512, None] - im[None, :]
-        inv = 1.0 / np.sqrt(re2 + di * di)                   # 1 / |i w - lam|
-        a, b = inv @ cv, inv @ wb
-        worst = max(worst, float(np.max(a * (b * dA + dB) + b * dC)))
+    dA, dB, dC = c * np.linalg.norm(A), c * np.linalg.norm(B), c * np.linalg.norm(C)
+    # sup over all w at once: |i w - lam_k| >= |Re lam_k| (> 0, the system is stable)
+    re = np.abs(lam.real)
+    a, b = float(np.sum(cv / re)), float(np.sum(wb / re))
+    worst = a * (b * dA + dB) + b * dC
     return float(worst + 2 * (n - r) * c * factors)
