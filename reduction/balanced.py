@@ -50,10 +50,10 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse
 import scipy.sparse.linalg
-from scipy.linalg.lapack import dgebal
+from scipy.linalg.lapack import dgebal, dgesv, zgesv
 
 from .descriptor import DescriptorSystem
-from .gramians import RealModal, modal_factors, modal_route, real_modal
+from .gramians import RealModal, inverse, modal_factors, modal_route, real_modal
 from .norms import ModalForm, hinf_norm
 from .rounding import (bound_reason, bound_uncertainty, hammarling, hsv_perturbed, projection_rounding,
                        roundoff_floor, schur_form)
@@ -389,8 +389,8 @@ def _achieved(p: _Prepared, m: _Modal, red: DescriptorSystem, hsv, r: int, proj,
     exact = partial(_error_response, p.std, red)
     modal = red_modal = None
     if m.form is not None:
-        Wr = np.linalg.inv(V_r)
-        if np.abs(V_r).sum(axis=0).max() * np.abs(Wr).sum(axis=0).max() < 1e8:
+        Wr = inverse(V_r)
+        if Wr is not None and np.abs(V_r).sum(axis=0).max() * np.abs(Wr).sum(axis=0).max() < 1e8:
             red_modal = (V_r, Wr, red.C @ V_r, Wr @ red.B)
             modal = m.form.combined(ModalForm(parts=(lam_r, *red_modal[2:], red.D)))
     err_sys = error_system(p.std, red) if modal is None else None     # the modal form and exact solves suffice
@@ -406,22 +406,28 @@ def _achieved(p: _Prepared, m: _Modal, red: DescriptorSystem, hsv, r: int, proj,
 
 
 def _error_response(full: DescriptorSystem, reduced: DescriptorSystem, f_hz):
-    """``G(f) - G_r(f)``, each by its own exact solve (small systems by one dense batched LAPACK
-    solve without refinement: it has no setup cost, and ``sigma_max`` needs only normwise accuracy;
-    at ``f = 0`` a real one, ``-A x = B``)."""
+    """``G(f) - G_r(f)``, each by its own exact solve (small systems by one dense LAPACK solve per
+    frequency without refinement: it has no setup cost, and ``sigma_max`` needs only normwise
+    accuracy; at ``f = 0`` a real one, ``-A x = B``)."""
     if full.order > _DENSE_ORDER:
         return full.freqresp(f_hz) - reduced.freqresp(f_hz, "dense")
     f = np.atleast_1d(np.asarray(f_hz, float))
-    dc = f == 0
-    s = 2j * np.pi * f[~dc]
-    out = np.zeros((len(f),) + full.D.shape, complex)
-    for sign, sys_ in ((1.0, full), (-1.0, reduced)):       # a few frequencies: one batched LAPACK call each
-        if len(s):
-            X = np.linalg.solve(s[:, None, None] * sys_.E - sys_.A, np.broadcast_to(sys_.B, (len(s),) + sys_.B.shape))
-            out[~dc] += sign * (sys_.C @ X + sys_.D)
-        if dc.any():
-            out[dc] += sign * (sys_.C @ np.linalg.solve(-sys_.A, sys_.B) + sys_.D)
+    out = np.empty((len(f),) + full.D.shape, complex)
+    D = full.D - reduced.D
+    for i, fi in enumerate(f):            # a few frequencies: LAPACK directly, no wrapper overhead
+        out[i] = D + _solved(full, fi) - _solved(reduced, fi)
     return out
+
+
+def _solved(sys_: DescriptorSystem, f: float):
+    """``C (i w E - A)^-1 B`` at one frequency by one LAPACK solve (a real one at ``f = 0``)."""
+    if f == 0:
+        lu, piv, X, info = dgesv(-sys_.A, sys_.B)
+    else:
+        lu, piv, X, info = zgesv((2j * np.pi * f) * sys_.E - sys_.A, sys_.B)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"singular pencil at {f:.6g} Hz (LAPACK gesv info {info})")
+    return sys_.C @ X
 
 
 _DENSE_ORDER = 200

@@ -25,7 +25,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from scipy.linalg.lapack import dgeev, dgeev_lwork, dpstrf
+from scipy.linalg.lapack import dgeev, dgeev_lwork, dpstrf, get_lapack_funcs
 
 _EPS = np.finfo(float).eps
 
@@ -93,12 +93,22 @@ def real_modal(A) -> RealModal:
         raise np.linalg.LinAlgError(f"the eigendecomposition did not converge (dgeev info {info})")
     lam = wr + 1j * wi
     pairs = np.flatnonzero(wi > 0)
-    try:
-        Wr = np.linalg.inv(Vr)
-    except np.linalg.LinAlgError:
+    Wr = inverse(Vr)
+    if Wr is None:
         return RealModal(lam, Vr, None, pairs, np.inf)
     cond = float(np.abs(Vr).sum(axis=0).max() * np.abs(Wr).sum(axis=0).max())
     return RealModal(lam, Vr, Wr, pairs, cond if np.isfinite(cond) else np.inf)
+
+
+def inverse(V):
+    """``V^-1`` by LAPACK's LU and ``getri`` (a third fewer operations than solving against the
+    identity), None when ``V`` is singular."""
+    getrf, getri = get_lapack_funcs(("getrf", "getri"), (V,))
+    lu, piv, info = getrf(V)
+    if info != 0:
+        return None
+    inv, info = getri(lu, piv)
+    return inv if info == 0 else None
 
 
 def modal_route(rm: RealModal) -> bool:
@@ -146,7 +156,8 @@ def modal_factors(rm: RealModal, B, C, WB=None, CV=None):
     lam = rm.lam
     WB = rm.left(rm.Wr @ B) if WB is None else WB
     CV = rm.right(C @ rm.Vr) if CV is None else CV
-    den = lam[:, None] + np.conj(lam)[None, :]
-    Pt = -(WB @ WB.conj().T) / den
-    Qt = -(CV.conj().T @ CV) / np.conj(den)
+    inv = np.add.outer(-lam, -np.conj(lam))
+    np.reciprocal(inv, out=inv)              # -1 / (lam_i + conj lam_j), once for both
+    Pt = (WB @ WB.conj().T) * inv
+    Qt = (CV.conj().T @ CV) * np.conj(inv)
     return _pivoted_factor(_to_real(Pt, rm.pairs)), _pivoted_factor(_to_real(Qt, rm.pairs, 0.5))

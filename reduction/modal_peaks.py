@@ -36,22 +36,25 @@ def modal_mu(lam, K, D, w):
     nf, (p, m) = len(w), D.shape
     R = 1.0 / (1j * w[:, None] - lam[None, :])
     R2 = R * R
-    S = (np.concatenate([R, R2, R2 * R]) @ K).reshape(3, nf, p, m)
-    H, H1, H2 = S[0] + D, -1j * S[1], -2.0 * S[2]
+    # G - D, G' = -i sum_k K_k R^2 and G'' = -2 sum_k K_k R^3 as one product
+    S = (np.concatenate([R, -1j * R2, -2.0 * (R2 * R)]) @ K).reshape(3, nf, p, m)
+    S[0] += D
     if p < m:                                  # the smaller Gram matrix: work on G^T
-        H, H1, H2 = (np.swapaxes(X, 1, 2) for X in (H, H1, H2))
+        S = np.swapaxes(S, 2, 3)
+    H = S[0]
     mu, X = np.linalg.eigh(_h(H) @ H)
-    x = X[:, :, -1:]
-    y, y1, y2 = H @ x, H1 @ x, H2 @ x         # (nf, p, 1) each: G x_1 and its derivatives
-    d1 = 2.0 * np.sum(np.conj(y) * y1, axis=(1, 2)).real
-    d2 = 2.0 * (np.sum(np.conj(y) * y2, axis=(1, 2)).real + np.sum(np.abs(y1) ** 2, axis=(1, 2)))
+    Y = S @ X[:, :, -1:]                      # (3, nf, p, 1): G x_1 and its derivatives
+    y, y1 = Y[0], Y[1]
+    yc = np.conj(y)
+    d1 = 2.0 * (yc * y1).sum(axis=(1, 2)).real
+    d2 = 2.0 * ((yc * Y[2]).sum(axis=(1, 2)).real + (y1.real ** 2 + y1.imag ** 2).sum(axis=(1, 2)))
     if X.shape[1] > 1:
-        Xo = X[:, :, :-1]                     # x_j^H (G^H G)' x_1, j > 1
-        cross = (_h(H @ Xo) @ y1 + _h(H1 @ Xo) @ y)[:, :, 0]
+        HX = S[:2] @ X[:, :, :-1]             # x_j^H (G^H G)' x_1, j > 1
+        cross = (_h(HX[0]) @ y1 + _h(HX[1]) @ y)[:, :, 0]
         gap = mu[:, -1:] - mu[:, :-1]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            d2 = d2 + 2.0 * np.sum(np.abs(cross) ** 2 / gap, axis=1)
-        d2 = np.where(np.all(gap > 1e-12 * np.abs(mu[:, -1:]), axis=1), d2, np.nan)
+        simple = (gap > 1e-12 * np.abs(mu[:, -1:])).all(axis=1)
+        gap = np.where(simple[:, None], gap, 1.0)
+        d2 = np.where(simple, d2 + 2.0 * (np.abs(cross) ** 2 / gap).sum(axis=1), np.nan)
     return mu[:, -1], d1, d2
 
 
@@ -78,32 +81,32 @@ def newton_peaks(lam, K, D, lo, hi, x0, v0, vtol: float, steps: int = 8):
     a, b = np.array(lo, float), np.array(hi, float)
     x, bx, bv = np.array(x0, float), np.array(x0, float), np.array(v0, float)
     done = np.zeros(len(x), bool)
+    act = np.arange(len(x))
     for _ in range(steps):
-        act = np.flatnonzero(~done)
         if not len(act):
             break
-        xa = x[act]
+        xa, aa, ba, bxa, bva = x[act], a[act], b[act], bx[act], bv[act]
         mu, d1, d2 = modal_mu(lam, K, D, xa)
         s = np.sqrt(np.maximum(mu, 0.0))
-        better = s >= bv[act]
-        bx[act] = np.where(better, xa, bx[act])
-        bv[act] = np.where(better, s, bv[act])
+        better = s >= bva
+        bxa, bva = np.where(better, xa, bxa), np.where(better, s, bva)
         rising = d1 > 0
-        a[act] = np.where(rising, np.maximum(a[act], xa), a[act])
-        b[act] = np.where(rising, b[act], np.minimum(b[act], xa))
+        aa, ba = np.where(rising, np.maximum(aa, xa), aa), np.where(rising, ba, np.minimum(ba, xa))
         concave = d2 < 0                        # False for NaN
-        with np.errstate(divide="ignore", invalid="ignore"):
-            step = np.where(concave, -d1 / d2, 0.0)
-            gain = np.where(concave, d1 * d1 / (-2.0 * d2), np.inf)
+        safe = np.where(concave, d2, -1.0)
+        step = np.where(concave, -d1 / safe, 0.0)
+        gain = np.where(concave, d1 * d1 / (-2.0 * safe), np.inf)
         xn = xa + step
-        bisect = ~concave | (xn <= a[act]) | (xn >= b[act])
+        bisect = ~concave | (xn <= aa) | (xn >= ba)
         settled = concave & better
         done_here = settled & (gain <= vtol * mu)
         # close enough for the next step to land within vtol (quadratic convergence): take it,
         # with the quadratic model's value, unevaluated
         jump = settled & ~done_here & ~bisect & (gain <= PREDICT * mu)
-        bx[act] = np.where(jump, xn, bx[act])
-        bv[act] = np.where(jump, np.sqrt(mu + gain), bv[act])
-        done[act] = done_here | jump
-        x[act] = np.where(bisect, np.sqrt(a[act] * b[act]), xn)
+        bx[act], bv[act] = np.where(jump, xn, bxa), np.where(jump, np.sqrt(mu + gain), bva)
+        a[act], b[act] = aa, ba
+        x[act] = np.where(bisect, np.sqrt(aa * ba), xn)
+        finished = done_here | jump
+        done[act] = finished
+        act = act[~finished]
     return bx, bv, a, b, done

@@ -86,14 +86,9 @@ class ModalForm:
 
 
 def _resolvent(w, lam):
-    """``1 / (i w - lam)`` (nf, n) in real arithmetic: ``(-Re lam - i (w - Im lam)) / |i w - lam|^2``."""
-    dr = -lam.real[None, :]
-    di = w[:, None] - lam.imag[None, :]
-    inv = 1.0 / (dr * dr + di * di)
-    R = np.empty(di.shape, dtype=complex)
-    R.real = dr * inv
-    R.imag = -di * inv
-    return R
+    """``1 / (i w - lam)`` (nf, n), one complex reciprocal in place."""
+    R = np.subtract.outer(1j * w, lam)
+    return np.reciprocal(R, out=R)
 
 
 def sigma_max(H) -> np.ndarray:
@@ -255,11 +250,11 @@ structured or banded solve)."""
 
 PER_DECADE = 48
 """Log-spaced grid points per decade (100 to 400 in all) between a tenth of the slowest pole's
-magnitude and ten times the fastest's. Every pole's frequency is on the grid as well (and its
-magnitude, when that is more than one spacing above the frequency: a real pole, or one damped above
-about 30 %; else the two points lie within one spacing of each other and of the peak), so a peak
-narrower than the spacing (4.9 %), which needs a pole damped below about 2.5 %, has a grid point at
-its pole; a broader one has one within its width."""
+magnitude and ten times the fastest's. Every complex pole's frequency ``Im lambda`` is on the grid
+as well, so a peak narrower than the spacing (4.9 %), which needs a pole damped below about 2.5 %,
+has a grid point at its pole; a broader one has one within its width. (A pole's magnitude is not
+added: for a pole damped below 30 % it lies within one spacing of its frequency, and a real or
+more damped pole makes no feature narrower than the spacing.)"""
 
 
 def _peak_grid(p, band, grid_hz):
@@ -269,11 +264,9 @@ def _peak_grid(p, band, grid_hz):
     else:
         mag = np.abs(p)
         mags = mag[mag > 0] if len(p) else np.array([1.0])
-        lo, hi = np.log10(mags.min() / 10), np.log10(mags.max() * 10)
-        count = int(np.clip(np.ceil(PER_DECADE * (hi - lo)), 100, 400))
-        im = np.abs(p.imag)
-        apart = mag > im * 10 ** (1 / PER_DECADE)         # magnitude more than one spacing above
-        grid = np.concatenate([np.logspace(lo, hi, count), im[p.imag > 0], mag[apart]])
+        lo, hi = np.log(mags.min() / 10), np.log(mags.max() * 10)
+        count = int(np.clip(np.ceil(PER_DECADE * (hi - lo) / np.log(10)), 100, 400))
+        grid = np.concatenate([np.exp(np.linspace(lo, hi, count)), p.imag[p.imag > 0]])
     if band is not None:
         wlo, whi = 2 * np.pi * float(band[0]), 2 * np.pi * float(band[1])
         grid = np.concatenate([grid[(grid > wlo) & (grid < whi)], np.geomspace(wlo, whi, 200)])

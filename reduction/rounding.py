@@ -22,6 +22,8 @@ import numpy as np
 import scipy.linalg
 from scipy.linalg.lapack import dgees
 
+from .norms import sigma_max
+
 _EPS = np.finfo(float).eps
 
 
@@ -97,7 +99,7 @@ def roundoff_floor(red, f_peak, dA, dB, dC, g_floor, poles=None, modal=None):
                                                     np.broadcast_to(red.C.T, (len(w),) + red.C.T.shape)), 1, 2))
         except np.linalg.LinAlgError:
             return np.inf
-    worst = np.linalg.svd(CR @ dA @ RB + CR @ dB + dC @ RB, compute_uv=False)[:, 0].max()
+    worst = sigma_max(CR @ (dA @ RB + dB) + dC @ RB).max()     # a first-order size: closed form suffices
     return float(max(worst, g_floor))
 
 
