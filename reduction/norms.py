@@ -165,16 +165,23 @@ def hinf_norm(sys_: DescriptorSystem | None, *, candidates: int = 6, rtol: float
             return float("inf"), float("nan")
         raise ValueError("the H-infinity norm of an unstable system is infinite")
     w = _peak_grid(p, band, grid)
-    vals = ev.locate(w)
+    order = sys_.order if sys_ is not None else len(ev.modal.lam)
+    dc = band is None and (order == 0 or np.all(p != 0))          # G(0) is finite: a candidate
+    if dc and ev.use_modal:               # located with the grid (one evaluation), exact only if near
+        vals = ev.locate(np.concatenate([[0.0], w]))
+        dc_modal, vals = vals[0], vals[1:]
+    else:
+        vals = ev.locate(w)
     idx = local_maxima(vals, candidates)
     lo = np.log(w[np.maximum(np.array(idx) - 1, 0)])
     hi = np.log(w[np.minimum(np.array(idx) + 1, len(w) - 1)])
     peaks = _refine(ev, lo, hi, w[idx], vals[idx], rtol)
-    if ev.use_modal and len(peaks.x):      # only those near the largest get exact values
-        near = peaks.value >= (1 - MODAL_MARGIN) * peaks.value.max()
+    if ev.use_modal and len(peaks.x):      # only those near the largest get exact values (DC too)
+        top = max(peaks.value.max(), dc_modal) if dc else peaks.value.max()
+        near = peaks.value >= (1 - MODAL_MARGIN) * top
         peaks = Peaks(peaks.x[near], peaks.value[near])
-    order = sys_.order if sys_ is not None else len(ev.modal.lam)
-    ends = [w[0], w[-1]] if band is not None else ([0.0] if order == 0 or np.all(p != 0) else [])
+        dc = dc and dc_modal >= (1 - MODAL_MARGIN) * top
+    ends = [w[0], w[-1]] if band is not None else ([0.0] if dc else [])
     at = np.concatenate([peaks.x, ends])
     exact_vals = ev.smax_exact(at) if len(at) else np.zeros(0)
     k = int(np.argmax(exact_vals[:len(peaks.x)])) if len(peaks.x) else 0
