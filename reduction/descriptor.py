@@ -95,7 +95,7 @@ def _frozen(a, shape, name):
     a = np.array(a, dtype=float)
     if a.shape != shape:
         raise ValueError(f"{name} must have shape {shape}, got {a.shape}")
-    if not np.all(np.isfinite(a)):
+    if not np.isfinite(a).all():
         raise ValueError(f"{name} must be finite")
     a.setflags(write=False)
     return a

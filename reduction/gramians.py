@@ -139,7 +139,7 @@ def _pivoted_factor(P):
     not positive (no rank tolerance: a Gramian's eigenvalue ``eps ||P||`` is a Hankel singular
     value ``sqrt(eps)`` of the largest, which a residualization (``matchdc``) must keep)."""
     n = P.shape[0]
-    if not n or not np.any(P):
+    if not n or not P.diagonal().any():        # a semidefinite P with a zero diagonal is zero
         return np.zeros((n, 0))
     U, piv, rank, info = dpstrf(P, lower=0, tol=_TINY)
     if info < 0:

@@ -14,6 +14,7 @@ r"""System norms and worst-case gains of descriptor systems.
 
 from __future__ import annotations
 
+import math
 from functools import partial
 from typing import NamedTuple
 
@@ -271,8 +272,8 @@ def _peak_grid(p, band, grid_hz):
     else:
         mag = np.abs(p)
         mags = mag[mag > 0] if len(p) else np.array([1.0])
-        lo, hi = np.log(mags.min() / 10), np.log(mags.max() * 10)
-        count = int(np.clip(np.ceil(PER_DECADE * (hi - lo) / np.log(10)), 100, 400))
+        lo, hi = math.log(mags.min() / 10), math.log(mags.max() * 10)
+        count = min(max(math.ceil(PER_DECADE * (hi - lo) / math.log(10)), 100), 400)
         grid = np.concatenate([np.exp(np.linspace(lo, hi, count)), p.imag[p.imag > 0]])
     if band is not None:
         wlo, whi = 2 * np.pi * float(band[0]), 2 * np.pi * float(band[1])
