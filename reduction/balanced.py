@@ -50,10 +50,10 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse
 import scipy.sparse.linalg
-from scipy.linalg.lapack import dgebal
+from scipy.linalg.lapack import dgebal, dgesv, zgesv
 
 from .descriptor import DescriptorSystem
-from .gramians import RealModal, modal_factors, modal_route, real_modal
+from .gramians import RealModal, inverse, modal_factors, modal_route, real_modal
 from .norms import ModalForm, hinf_norm
 from .rounding import (bound_reason, bound_uncertainty, hammarling, hsv_perturbed, projection_rounding,
                        roundoff_floor, schur_form)
@@ -303,12 +303,11 @@ class _Prepared(NamedTuple):
 
 
 class _Modal(NamedTuple):
-    """The eigendecomposition ``A = V diag(lam) W`` (``W = V^-1``) and, when its eigenvectors are
-    well conditioned (1-norm condition below 1e8), the modal form of the full proper part."""
+    """The eigenvalues of ``A`` and, when its eigenvectors are well conditioned (1-norm condition
+    below 1e8), the modal form of the full proper part (the complex eigenvectors themselves are
+    formed only where needed: a band's Gramians, :meth:`RealModal.complex`)."""
 
     lam: np.ndarray
-    V: np.ndarray
-    Wm: np.ndarray
     cond: float
     form: ModalForm | None
 
@@ -339,11 +338,9 @@ def _modal(p: _Prepared) -> _Modal:
     """The modal form of the full proper part, from the eigendecomposition :func:`_prepare` made
     (the one the modal route of the Gramians uses: never computed twice)."""
     rm = p.rm
-    if rm.Wr is None:
-        return _Modal(rm.lam, None, None, np.inf, None)
-    V, W = rm.complex()
-    form = ModalForm(parts=(rm.lam, rm.right(p.C @ rm.Vr), rm.left(rm.Wr @ p.B), p.D)) if rm.cond < 1e8 else None
-    return _Modal(rm.lam, V, W, rm.cond, form)
+    if rm.Wr is None or not rm.cond < 1e8:
+        return _Modal(rm.lam, rm.cond, None)
+    return _Modal(rm.lam, rm.cond, ModalForm(parts=(rm.lam, rm.right(p.C @ rm.Vr), rm.left(rm.Wr @ p.B), p.D)))
 
 
 def _reduce(p: _Prepared, order, tol, norm, method: str, band, m: _Modal | None):
@@ -353,7 +350,8 @@ def _reduce(p: _Prepared, order, tol, norm, method: str, band, m: _Modal | None)
     if band is None:
         basis = None
         if modal_route(p.rm):           # closed-form modal Gramians (well-conditioned eigenvectors)
-            LP, LQ = modal_factors(p.rm, B, C)
+            known = {} if m is None or m.form is None else {"WB": m.form.WB, "CV": m.form.CV}
+            LP, LQ = modal_factors(p.rm, B, C, **known)
             basis = (p.rm.Vr, p.rm.Wr.T)
         else:                           # real Schur form and Hammarling's method
             T, Zs, _ = schur_form(A)
@@ -363,13 +361,14 @@ def _reduce(p: _Prepared, order, tol, norm, method: str, band, m: _Modal | None)
     if m.form is None:
         raise ReductionError(f"frequency-limited truncation needs diagonalizable A (eigenvector condition {m.cond:.2g})")
     bw = (2 * np.pi * band[0], 2 * np.pi * band[1])
+    V, W = p.rm.complex()
     # observability: the same integral for the dual system (A^T, C^T), eigenvectors W^T
-    LP, LQ = _band_factor(m.lam, m.V, m.Wm, B, bw), _band_factor(m.lam, m.Wm.T, m.V.T, C.T, bw)
+    LP, LQ = _band_factor(m.lam, V, W, B, bw), _band_factor(m.lam, W.T, V.T, C.T, bw)
     red, hsv, r, proj = _project(A, B, C, D, LP, LQ, order, tol, norm, method, p.std)
     if np.all(np.linalg.eigvals(red.A).real < 0):
         return red, hsv, r, proj, "gawronski-juang", float("nan")
     T, Zs, _ = schur_form(A)
-    LP, LQ = _band_factors_stable(A, T, Zs, m.lam, m.V, m.Wm, B, C, bw)
+    LP, LQ = _band_factors_stable(A, T, Zs, m.lam, V, W, B, C, bw)
     return (*_project(A, B, C, D, LP, LQ, order, tol, norm, method, p.std), "gugercin-antoulas", float("nan"))
 
 
@@ -390,15 +389,15 @@ def _achieved(p: _Prepared, m: _Modal, red: DescriptorSystem, hsv, r: int, proj,
     exact = partial(_error_response, p.std, red)
     modal = red_modal = None
     if m.form is not None:
-        Wr = np.linalg.inv(V_r)
-        if np.abs(V_r).sum(axis=0).max() * np.abs(Wr).sum(axis=0).max() < 1e8:
+        Wr = inverse(V_r)
+        if Wr is not None and np.abs(V_r).sum(axis=0).max() * np.abs(Wr).sum(axis=0).max() < 1e8:
             red_modal = (V_r, Wr, red.C @ V_r, Wr @ red.B)
             modal = m.form.combined(ModalForm(parts=(lam_r, *red_modal[2:], red.D)))
     err_sys = error_system(p.std, red) if modal is None else None     # the modal form and exact solves suffice
     poles = np.concatenate([m.lam, lam_r])
     achieved, f_peak = hinf_norm(err_sys, modal=modal, exact=exact, poles=poles)
     n, D = p.A.shape[0], p.D
-    g_low = norm if norm is not None else max(hsv[0] if len(hsv) else 0.0, np.linalg.norm(D, 2) if D.size else 0.0)
+    g_low = norm if norm is not None else max(hsv[0] if len(hsv) else 0.0, np.linalg.norm(D, 2) if np.any(D) else 0.0)
     floor = roundoff_floor(red, f_peak, *projection_rounding(p.A, p.B, p.C, proj), n * _EPS * g_low, lam_r,
                            red_modal)
     band_err = (hinf_norm(err_sys, modal=modal, exact=exact, band=band, poles=poles)[0] if band is not None
@@ -407,16 +406,28 @@ def _achieved(p: _Prepared, m: _Modal, red: DescriptorSystem, hsv, r: int, proj,
 
 
 def _error_response(full: DescriptorSystem, reduced: DescriptorSystem, f_hz):
-    """``G(f) - G_r(f)``, each by its own exact solve (small systems by one dense batched LAPACK
-    solve without refinement: it has no setup cost, and ``sigma_max`` needs only normwise accuracy)."""
+    """``G(f) - G_r(f)``, each by its own exact solve (small systems by one dense LAPACK solve per
+    frequency without refinement: it has no setup cost, and ``sigma_max`` needs only normwise
+    accuracy; at ``f = 0`` a real one, ``-A x = B``)."""
     if full.order > _DENSE_ORDER:
         return full.freqresp(f_hz) - reduced.freqresp(f_hz, "dense")
-    s = 2j * np.pi * np.atleast_1d(np.asarray(f_hz, float))
-    out = []
-    for sys_ in (full, reduced):       # a few frequencies: one batched LAPACK call each
-        X = np.linalg.solve(s[:, None, None] * sys_.E - sys_.A, np.broadcast_to(sys_.B, (len(s),) + sys_.B.shape))
-        out.append(np.einsum("pn,fnm->fpm", sys_.C, X) + sys_.D)
-    return out[0] - out[1]
+    f = np.atleast_1d(np.asarray(f_hz, float))
+    out = np.empty((len(f),) + full.D.shape, complex)
+    D = full.D - reduced.D
+    for i, fi in enumerate(f):            # a few frequencies: LAPACK directly, no wrapper overhead
+        out[i] = D + _solved(full, fi) - _solved(reduced, fi)
+    return out
+
+
+def _solved(sys_: DescriptorSystem, f: float):
+    """``C (i w E - A)^-1 B`` at one frequency by one LAPACK solve (a real one at ``f = 0``)."""
+    if f == 0:
+        lu, piv, X, info = dgesv(-sys_.A, sys_.B)
+    else:
+        lu, piv, X, info = zgesv((2j * np.pi * f) * sys_.E - sys_.A, sys_.B)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"singular pencil at {f:.6g} Hz (LAPACK gesv info {info})")
+    return sys_.C @ X
 
 
 _DENSE_ORDER = 200
@@ -478,7 +489,7 @@ def balanced_truncation(sys_: DescriptorSystem, order: int | None = None, tol: f
     err = _achieved(p, m, red, hsv, r, proj, norm, band)
     unc = float("nan")                  # not computed for a band: no claim to qualify
     if band is None:
-        unc = (bound_uncertainty(m.form, m.V, m.Wm, p.A, p.B, p.C, r, factors) if m.form is not None
+        unc = (bound_uncertainty(m.form, *p.rm.vector_norms(), p.A, p.B, p.C, r, factors) if m.form is not None
                else float(2 * np.abs(hsv_perturbed(p.A, p.B, p.C)[r:] - hsv[r:]).sum()))
         reason = bound_reason(bound, err.achieved, err.floor, unc)
     else:

@@ -25,7 +25,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from scipy.linalg.lapack import dgeev, dgeev_lwork, dpstrf
+from scipy.linalg.lapack import dgeev, dgeev_lwork, dpstrf, get_lapack_funcs
 
 _EPS = np.finfo(float).eps
 
@@ -70,6 +70,17 @@ class RealModal(NamedTuple):
         Y[a], Y[b] = 0.5 * (X[a] - 1j * X[b]), 0.5 * (X[a] + 1j * X[b])
         return Y
 
+    def vector_norms(self):
+        """``(||v_k||, ||w_k||)``: the 2-norms of the complex eigenvectors (columns of ``V``) and of
+        the rows of ``W = V^-1``, from the real ones (``v = Re v + i Im v``: ``||v||^2`` is the sum of
+        the pair's squared norms; ``w = (Re w - i Im w) / 2``: a quarter of it), without forming
+        ``V`` or ``W``."""
+        a, b = self.pairs, self.pairs + 1
+        v2, w2 = np.sum(self.Vr * self.Vr, axis=0), np.sum(self.Wr * self.Wr, axis=1)
+        v2[a] = v2[b] = v2[a] + v2[b]
+        w2[a] = w2[b] = 0.25 * (w2[a] + w2[b])
+        return np.sqrt(v2), np.sqrt(w2)
+
 
 def real_modal(A) -> RealModal:
     """The eigendecomposition of ``A`` in real and complex form (one ``dgeev``, optimal workspace)."""
@@ -82,12 +93,22 @@ def real_modal(A) -> RealModal:
         raise np.linalg.LinAlgError(f"the eigendecomposition did not converge (dgeev info {info})")
     lam = wr + 1j * wi
     pairs = np.flatnonzero(wi > 0)
-    try:
-        Wr = np.linalg.inv(Vr)
-    except np.linalg.LinAlgError:
+    Wr = inverse(Vr)
+    if Wr is None:
         return RealModal(lam, Vr, None, pairs, np.inf)
     cond = float(np.abs(Vr).sum(axis=0).max() * np.abs(Wr).sum(axis=0).max())
     return RealModal(lam, Vr, Wr, pairs, cond if np.isfinite(cond) else np.inf)
+
+
+def inverse(V):
+    """``V^-1`` by LAPACK's LU and ``getri`` (a third fewer operations than solving against the
+    identity), None when ``V`` is singular."""
+    getrf, getri = get_lapack_funcs(("getrf", "getri"), (V,))
+    lu, piv, info = getrf(V)
+    if info != 0:
+        return None
+    inv, info = getri(lu, piv)
+    return inv if info == 0 else None
 
 
 def modal_route(rm: RealModal) -> bool:
@@ -118,7 +139,7 @@ def _pivoted_factor(P):
     not positive (no rank tolerance: a Gramian's eigenvalue ``eps ||P||`` is a Hankel singular
     value ``sqrt(eps)`` of the largest, which a residualization (``matchdc``) must keep)."""
     n = P.shape[0]
-    if not n or not np.any(P):
+    if not n or not P.diagonal().any():        # a semidefinite P with a zero diagonal is zero
         return np.zeros((n, 0))
     U, piv, rank, info = dpstrf(P, lower=0, tol=_TINY)
     if info < 0:
@@ -128,12 +149,15 @@ def _pivoted_factor(P):
     return L
 
 
-def modal_factors(rm: RealModal, B, C):
+def modal_factors(rm: RealModal, B, C, WB=None, CV=None):
     """Factors ``(L_P, L_Q)`` of the Gramians in the real modal coordinates ``x_r = Wr x``:
-    ``P = Vr L_P L_P^T Vr^T`` and ``Q = Wr^T L_Q L_Q^T Wr``."""
+    ``P = Vr L_P L_P^T Vr^T`` and ``Q = Wr^T L_Q L_Q^T Wr``; ``WB = W B`` and ``CV = C V`` (the
+    modal form's) when already computed."""
     lam = rm.lam
-    WB, CV = rm.left(rm.Wr @ B), rm.right(C @ rm.Vr)
-    den = lam[:, None] + np.conj(lam)[None, :]
-    Pt = -(WB @ WB.conj().T) / den
-    Qt = -(CV.conj().T @ CV) / np.conj(den)
+    WB = rm.left(rm.Wr @ B) if WB is None else WB
+    CV = rm.right(C @ rm.Vr) if CV is None else CV
+    inv = np.add.outer(-lam, -np.conj(lam))
+    np.reciprocal(inv, out=inv)              # -1 / (lam_i + conj lam_j), once for both
+    Pt = (WB @ WB.conj().T) * inv
+    Qt = (CV.conj().T @ CV) * np.conj(inv)
     return _pivoted_factor(_to_real(Pt, rm.pairs)), _pivoted_factor(_to_real(Qt, rm.pairs, 0.5))

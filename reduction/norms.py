@@ -14,6 +14,7 @@ r"""System norms and worst-case gains of descriptor systems.
 
 from __future__ import annotations
 
+import math
 from functools import partial
 from typing import NamedTuple
 
@@ -86,14 +87,9 @@ class ModalForm:
 
 
 def _resolvent(w, lam):
-    """``1 / (i w - lam)`` (nf, n) in real arithmetic: ``(-Re lam - i (w - Im lam)) / |i w - lam|^2``."""
-    dr = -lam.real[None, :]
-    di = w[:, None] - lam.imag[None, :]
-    inv = 1.0 / (dr * dr + di * di)
-    R = np.empty(di.shape, dtype=complex)
-    R.real = dr * inv
-    R.imag = -di * inv
-    return R
+    """``1 / (i w - lam)`` (nf, n), one complex reciprocal in place."""
+    R = np.subtract.outer(1j * w, lam)
+    return np.reciprocal(R, out=R)
 
 
 def sigma_max(H) -> np.ndarray:
@@ -170,16 +166,23 @@ def hinf_norm(sys_: DescriptorSystem | None, *, candidates: int = 6, rtol: float
             return float("inf"), float("nan")
         raise ValueError("the H-infinity norm of an unstable system is infinite")
     w = _peak_grid(p, band, grid)
-    vals = ev.locate(w)
+    order = sys_.order if sys_ is not None else len(ev.modal.lam)
+    dc = band is None and (order == 0 or np.all(p != 0))          # G(0) is finite: a candidate
+    if dc and ev.use_modal:               # located with the grid (one evaluation), exact only if near
+        vals = ev.locate(np.concatenate([[0.0], w]))
+        dc_modal, vals = vals[0], vals[1:]
+    else:
+        vals = ev.locate(w)
     idx = local_maxima(vals, candidates)
     lo = np.log(w[np.maximum(np.array(idx) - 1, 0)])
     hi = np.log(w[np.minimum(np.array(idx) + 1, len(w) - 1)])
     peaks = _refine(ev, lo, hi, w[idx], vals[idx], rtol)
-    if ev.use_modal and len(peaks.x):      # only those near the largest get exact values
-        near = peaks.value >= (1 - MODAL_MARGIN) * peaks.value.max()
+    if ev.use_modal and len(peaks.x):      # only those near the largest get exact values (DC too)
+        top = max(peaks.value.max(), dc_modal) if dc else peaks.value.max()
+        near = peaks.value >= (1 - MODAL_MARGIN) * top
         peaks = Peaks(peaks.x[near], peaks.value[near])
-    order = sys_.order if sys_ is not None else len(ev.modal.lam)
-    ends = [w[0], w[-1]] if band is not None else ([0.0] if order == 0 or np.all(p != 0) else [])
+        dc = dc and dc_modal >= (1 - MODAL_MARGIN) * top
+    ends = [w[0], w[-1]] if band is not None else ([0.0] if dc else [])
     at = np.concatenate([peaks.x, ends])
     exact_vals = ev.smax_exact(at) if len(at) else np.zeros(0)
     k = int(np.argmax(exact_vals[:len(peaks.x)])) if len(peaks.x) else 0
@@ -255,9 +258,11 @@ structured or banded solve)."""
 
 PER_DECADE = 48
 """Log-spaced grid points per decade (100 to 400 in all) between a tenth of the slowest pole's
-magnitude and ten times the fastest's. Every pole's frequency and magnitude is on the grid as well,
-so a peak narrower than the spacing (4.9 %), which needs a pole damped below about 2.5 %, has a grid
-point at its pole; a broader one has one within its width."""
+magnitude and ten times the fastest's. Every complex pole's frequency ``Im lambda`` is on the grid
+as well, so a peak narrower than the spacing (4.9 %), which needs a pole damped below about 2.5 %,
+has a grid point at its pole; a broader one has one within its width. (A pole's magnitude is not
+added: for a pole damped below 30 % it lies within one spacing of its frequency, and a real or
+more damped pole makes no feature narrower than the spacing.)"""
 
 
 def _peak_grid(p, band, grid_hz):
@@ -265,10 +270,11 @@ def _peak_grid(p, band, grid_hz):
     if grid_hz is not None:
         grid = 2 * np.pi * np.asarray(grid_hz, float)
     else:
-        mags = np.abs(p[np.abs(p) > 0]) if len(p) else np.array([1.0])
-        lo, hi = np.log10(mags.min() / 10), np.log10(mags.max() * 10)
-        count = int(np.clip(np.ceil(PER_DECADE * (hi - lo)), 100, 400))
-        grid = np.concatenate([np.logspace(lo, hi, count), np.abs(p.imag[(p.imag > 0)]), mags])
+        mag = np.abs(p)
+        mags = mag[mag > 0] if len(p) else np.array([1.0])
+        lo, hi = math.log(mags.min() / 10), math.log(mags.max() * 10)
+        count = min(max(math.ceil(PER_DECADE * (hi - lo) / math.log(10)), 100), 400)
+        grid = np.concatenate([np.exp(np.linspace(lo, hi, count)), p.imag[p.imag > 0]])
     if band is not None:
         wlo, whi = 2 * np.pi * float(band[0]), 2 * np.pi * float(band[1])
         grid = np.concatenate([grid[(grid > wlo) & (grid < whi)], np.geomspace(wlo, whi, 200)])
@@ -282,7 +288,7 @@ def _limits(sys_, ev, band, at, vals):
         return max((float(vals[0]), float(at[0])), (float(vals[1]), float(at[1])))
     best = (float(vals[0]), 0.0) if len(vals) and np.isfinite(vals[0]) else (0.0, 0.0)
     D = ev.modal.D if ev.use_modal else sys_.D
-    dinf = float(np.linalg.svd(D, compute_uv=False)[0]) if D.size else 0.0
+    dinf = float(np.linalg.svd(D, compute_uv=False)[0]) if np.any(D) else 0.0
     return (dinf, np.inf) if dinf > best[0] else best
 
 
