@@ -17,7 +17,7 @@ Run: ``python benchmarks/bench_sweep.py [N ...] [--dask-max N] [--pad N]`` (defa
 default the largest N). The naive loop and the rebuild are timed on up to 1000 variants (their
 rate does not depend on N); rows up to 1000 variants are medians of 3 repeats. Then compiled/naive
 side by side (alternating slices), single-threaded (the headline) and with the kernel on 2
-threads in process (``ssstack.studies.batch.THREADS``).
+threads in process (``sweep(..., threads=2)``).
 """
 
 from __future__ import annotations
@@ -36,7 +36,6 @@ from ssstack.frequency.solve import frequency_response
 from ssstack.io.examples import example_path
 from ssstack.io.stackfile import stack_from_dict
 from reduction.bordered import kernel, l2_cache_bytes, tile_width
-from ssstack.studies import batch
 from ssstack.studies.sweep import Parameter, Spec, apply_change, read_spec, sweep, variants
 
 F = np.geomspace(1, 100, 200)
@@ -86,11 +85,7 @@ def paired(small, pairs=5, threads=1):
     ratios = []
     for _ in range(pairs):
         _, tn = timed(lambda: naive(few))
-        batch.THREADS = threads
-        try:
-            _, tc = timed(lambda: sweep("40m-cubes", many))
-        finally:
-            batch.THREADS = 1
+        _, tc = timed(lambda: sweep("40m-cubes", many, threads=threads))
         ratios.append((2000 / tc) / (100 / tn))
     print(f"compiled ({threads} thread{'s' if threads > 1 else ''})/naive side by side ({pairs} pairs of 100 naive, "
           f"2000 compiled variants): median {statistics.median(ratios):.1f}x (range {min(ratios):.1f}-"

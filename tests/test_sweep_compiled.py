@@ -191,19 +191,23 @@ def test_what_the_compiled_path_cannot_express_is_rebuilt_with_one_warning():
     pd.testing.assert_frame_equal(a, b, check_exact=True)
 
 
-def test_the_kernel_and_lapack_engines_give_the_same_table(monkeypatch):
+def test_the_kernel_and_lapack_engines_give_the_same_table():
     """The compiled path's responses by the bordered-elimination kernel (numba) and by numpy's
-    LAPACK solve, on the same variants: the same to round-off."""
+    LAPACK solve, on the same variants: the same to round-off; the kernel on two threads: the
+    same table bit for bit."""
     from reduction.bordered import kernel
-    import ssstack.studies.batch as batch
     if kernel() is None:
         pytest.skip("numba is not installed")
     spec = dataclasses.replace(read_spec("pad-tolerance"), samples=20)
     a = sweep("40m-cubes", spec)
-    monkeypatch.setattr(batch, "ENGINE", "lapack")
-    b = sweep("40m-cubes", spec)
+    b = sweep("40m-cubes", spec, engine="lapack")
     assert a.attrs["path"] == b.attrs["path"] == "compiled"
     _agree(a, b)
+    pd.testing.assert_frame_equal(a, sweep("40m-cubes", spec, threads=2), check_exact=True)
+    with pytest.raises(SsstackError, match="engine"):
+        sweep("40m-cubes", spec, engine="gpu")
+    with pytest.raises(SsstackError, match="threads"):
+        sweep("40m-cubes", spec, threads=0)
 
 
 def test_a_measurement_effect_is_swept_and_a_measured_metric_sees_it(tmp_path):

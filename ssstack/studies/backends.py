@@ -3,29 +3,71 @@ cluster. Each chunk is evaluated by :func:`ssstack.studies.metrics.evaluate_chun
 wherever it runs, so every backend gives the same results, bit for bit, in chunk order.
 A worker compiles the sweep once (:func:`ssstack.studies.metrics.compiled_sweep` caches it
 per process) and reuses it for every chunk it gets.
+
+On Dask, a task carries the :class:`Job` (what every chunk shares: stack-file data,
+parameters, metrics, frequencies; a few kilobytes, cheaper to send with each of the few tasks
+than to scatter first, a round trip to every worker) and its :class:`Chunk` (its variants'
+parameter values as columns), each as one object: Dask does not walk their thousands of
+entries when it submits the task. The workers' BLAS runs on one thread (the Dask nanny's
+default environment), as the chunk evaluation wants it.
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from dataclasses import dataclass
 
 from .metrics import evaluate_chunk_checked
+from .spec import column_rows
 
 
-class Job(NamedTuple):
+@dataclass(frozen=True)
+class Job:
     """The arguments every chunk shares: the stack-file data, the parameters, the metrics
-    and the frequencies (the leading arguments of :func:`evaluate_chunk_checked`), and
-    the path (``"auto"``: compiled where it can be, ``"rebuild"``)."""
+    and the frequencies (the leading arguments of :func:`evaluate_chunk_checked`), the path
+    (``"auto"``: compiled where it can be, ``"rebuild"``), the compiled path's engine and
+    kernel threads (:func:`ssstack.studies.batch.evaluate_compiled`). Not a tuple: Dask takes
+    it as one value (a few kilobytes pickled), without walking the stack-file data."""
 
     base_data: dict
     parameters: tuple
     metrics: tuple
     freq_hz: object
     path: str = "auto"
+    engine: str = "auto"
+    threads: int = 1
 
-    def run(self, chunk: list):
+    def run(self, chunk: "Chunk"):
         """The :class:`~ssstack.studies.metrics.ChunkResult` of one chunk."""
-        return evaluate_chunk_checked(self.base_data, self.parameters, self.metrics, self.freq_hz, chunk, self.path)
+        return evaluate_chunk_checked(self.base_data, self.parameters, self.metrics, self.freq_hz, chunk.rows(),
+                                      self.path, engine=self.engine, threads=self.threads)
+
+
+class Chunk:
+    """Variants ``start:stop`` of a sweep, their parameter values as columns ({name: list},
+    :func:`ssstack.studies.spec.variant_columns`)."""
+
+    __slots__ = ("columns", "size")
+
+    def __init__(self, columns: dict, start: int, stop: int):
+        self.columns = {k: v[start:stop] for k, v in columns.items()}
+        self.size = stop - start
+
+    def __len__(self) -> int:
+        return self.size
+
+    def rows(self) -> list:
+        """The variants as parameter dicts."""
+        return column_rows(self.columns, 0, self.size)
+
+
+def chunks_of(columns: dict, n: int, size: int) -> list:
+    """The ``n`` variants of ``columns`` cut into :class:`Chunk` s of ``size``."""
+    return [Chunk(columns, a, min(n, a + size)) for a in range(0, n, size)]
+
+
+def run_job(job: Job, chunk: Chunk):
+    """``job.run(chunk)``: the function a pool or a Dask worker runs."""
+    return job.run(chunk)
 
 
 class _Progress:
@@ -59,7 +101,7 @@ def run_in_pool(job: Job, chunks: list, progress: _Progress, workers: int) -> li
 
     results = []
     with ProcessPoolExecutor(max_workers=workers) as ex:
-        futs = [ex.submit(evaluate_chunk_checked, *job[:4], c, job.path) for c in chunks]
+        futs = [ex.submit(run_job, job, c) for c in chunks]
         for fu in futs:
             results.append(fu.result())
             progress.update(results[-1].n_variants)
@@ -70,12 +112,12 @@ def run_on_dask(job: Job, chunks: list, progress: _Progress, scheduler: str) -> 
     from dask.distributed import Client, as_completed
 
     with Client(scheduler) as client:
-        fut = [client.submit(evaluate_chunk_checked, *job[:4], c, job.path, pure=False) for c in chunks]
+        fut = [client.submit(run_job, job, c, pure=False) for c in chunks]
+        order = {f.key: i for i, f in enumerate(fut)}
         done = {}
-        for f in as_completed(fut):
-            i = fut.index(f)
-            done[i] = f.result()
-            progress.update(done[i].n_variants)
+        for f, r in as_completed(fut, with_results=True):
+            done[order[f.key]] = r
+            progress.update(r.n_variants)
     return [done[i] for i in range(len(chunks))]
 
 
@@ -87,11 +129,11 @@ def run_chunks(job: Job, chunks: list, *, workers: int = 0, scheduler: str | Non
     Parameters
     ----------
     job : Job
-    chunks : list of lists of parameter dicts
+    chunks : list of Chunk
     workers : int
         0 in process; N > 0 a local process pool of N workers.
     scheduler : str, optional
-        A Dask scheduler address (``tcp://host:port``): chunks are submitted with
+        A Dask scheduler address (``tcp://host:port``): the chunks are submitted with
         ``dask.distributed.Client``.
     progress : bool
         Show a tqdm progress bar.

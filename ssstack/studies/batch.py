@@ -26,11 +26,9 @@ BATCH = 256
 #: already accurate to round-off, and each chunk's first variant is checked against the
 #: refined rebuild. Refining would double the cost of a sweep.
 REFINE = 0
-#: The responses' engine (:func:`reduction.bordered.transfer`): ``"auto"`` takes the compiled
+#: The responses' engines (:func:`reduction.bordered.transfer`): ``"auto"`` takes the compiled
 #: bordered-elimination kernel when numba is installed, numpy's LAPACK solve otherwise.
-ENGINE = "auto"
-#: Threads over a batch's variants in the kernel (it releases the GIL); 1: single-threaded.
-THREADS = 1
+ENGINES = ("auto", "kernel", "lapack")
 
 
 def _noise_band(m, f):
@@ -84,14 +82,14 @@ class Plan:
 class _Batch:
     """One batch's responses ``H`` (nv, n_freqs, n_sensors, n_excitations) and modes."""
 
-    def __init__(self, plan: Plan, vm):
+    def __init__(self, plan: Plan, vm, engine: str, threads: int):
         self.plan = plan
         asm = vm.asm
         self.H = None
         if len(plan.freqs) and plan.exc:
             ie = [asm.exc_names.index(e) for e in plan.exc]
             js = [asm.sensor_names.index(s) for s in plan.sens]
-            self.H = vm.responses(plan.freqs, ie, js, refine=REFINE, engine=ENGINE, threads=THREADS)
+            self.H = vm.responses(plan.freqs, ie, js, refine=REFINE, engine=engine, threads=threads)
         self.modes = variant_modes(vm, [b.name for b in plan.stack.bodies]) if plan.modes else None
 
     def block(self, H, outputs, inputs):
@@ -147,9 +145,13 @@ def _b_noise(b: _Batch, m, f):
 BATCH_METRICS = {"mode_frequency": _b_mode, "tf_magnitude": _b_tf, "worst_case": _b_worst, "noise_rms": _b_noise}
 
 
-def evaluate_compiled(compiled, plan: Plan, params, chunk) -> dict:
+def evaluate_compiled(compiled, plan: Plan, params, chunk, *, engine: str = "auto", threads: int = 1) -> dict:
     """Every metric of the variants ``chunk``: {name: (n_variants,) array}, or None where a
-    batch gives a non-finite value or a singular system (the caller rebuilds those)."""
+    batch gives a non-finite value or a singular system (the caller rebuilds those).
+
+    ``engine``: the responses' (one of :data:`ENGINES`; ``"auto"``: the compiled kernel when
+    numba is installed); ``threads``: the kernel's threads over a batch's variants (it
+    releases the GIL; the same numbers bit for bit); 1 by default."""
     x = compiled.values(params, chunk)
     if np.any(x[:, [c.kind == "factor" for c in compiled.columns]] <= 0) or not np.all(np.isfinite(x)):
         return None                      # a non-positive stiffness or mass: the rebuild says what is wrong
@@ -161,7 +163,7 @@ def evaluate_compiled(compiled, plan: Plan, params, chunk) -> dict:
         try:
             if not vm.restrained(6 * len(plan.stack.bodies)):
                 return None
-            b = _Batch(plan, vm)
+            b = _Batch(plan, vm, engine, threads)
         except np.linalg.LinAlgError:
             return None
         for m in plan.metrics:

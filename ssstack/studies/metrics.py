@@ -164,19 +164,20 @@ def _relative(a: dict, b: dict) -> float:
 
 
 def evaluate_chunk_checked(base_data: dict, params: tuple, metrics: tuple, f: np.ndarray, chunk: list,
-                           path: str = "auto") -> ChunkResult:
+                           path: str = "auto", *, engine: str = "auto", threads: int = 1) -> ChunkResult:
     """:func:`evaluate_chunk` with how it was done (:class:`ChunkResult`). ``path="auto"``
     compiles the sweep into updates of the assembled matrices
     (:mod:`ssstack.studies.compile`) where it can, and checks each chunk's first variant
     against its rebuild (a chunk of one variant is rebuilt: its check would be the rebuild);
-    ``"rebuild"`` rebuilds every variant from its file data."""
+    ``"rebuild"`` rebuilds every variant from its file data. ``engine`` and ``threads``: the
+    compiled path's responses (:func:`ssstack.studies.batch.evaluate_compiled`)."""
     comp = compiled_sweep(base_data, params, metrics, f) if path == "auto" and len(chunk) > 1 else "not asked"
     def rebuilt(check=float("nan")):
         return ChunkResult(_columns(rebuild_chunk(base_data, params, metrics, f, chunk), metrics), "rebuilt", check)
 
     if isinstance(comp, str):
         return rebuilt()
-    cols = evaluate_compiled(comp[0], comp[1], params, chunk)
+    cols = evaluate_compiled(comp[0], comp[1], params, chunk, engine=engine, threads=threads)
     if cols is None:
         return rebuilt()
     ref = rebuild_chunk(base_data, params, metrics, f, chunk[:1])[0]

@@ -147,19 +147,39 @@ def _draws(rand: list, n: int, rng) -> dict:
     return draws
 
 
-def variants(spec: Spec) -> list:
-    """Every variant's parameter values (grids crossed, then ``samples`` draws per grid point)."""
+def variant_columns(spec: Spec) -> dict:
+    """Every variant's parameter values as columns: {parameter name: list, one value per
+    variant} (grids crossed, then ``samples`` draws per grid point), the values of
+    :func:`variants` without a dict per variant."""
     grids = [p for p in spec.parameters if p.grid]
     rand = [p for p in spec.parameters if p.distribution in _RANDOM]
     fixed = {p.name: p.fixed for p in spec.parameters if not p.grid and p.distribution not in _RANDOM}
     rng = np.random.default_rng(spec.seed)
-    out = []
     names = [p.name for p in grids] + [p.name for p in rand] + list(fixed)
+    lists = [[] for _ in names]          # by position (a repeated name: the last one, as in a dict)
     for combo in itertools.product(*[p.grid for p in grids]) if grids else [()]:
         n = spec.samples if rand else 1
         draws = _draws(rand, n, rng)
-        n = max(n, 1)
-        cols = [[g] * n for g in combo] + [draws[p.name].tolist() for p in rand] + [[x] * n for x in fixed.values()]
-        rows = zip(*cols) if cols else [()] * n
-        out.extend(dict(zip(names, row)) for row in rows)
-    return out
+        values = [[g] * n for g in combo] + [draws[p.name].tolist() for p in rand] + [[x] * n for x in fixed.values()]
+        for col, vals in zip(lists, values):
+            col += vals
+    return dict(zip(names, lists))
+
+
+def n_variants(columns: dict) -> int:
+    """The number of variants of :func:`variant_columns` (1 for a spec without parameters)."""
+    return len(next(iter(columns.values()))) if columns else 1
+
+
+def column_rows(columns: dict, start: int = 0, stop: int | None = None) -> list:
+    """The variants ``start:stop`` of :func:`variant_columns` as parameter dicts."""
+    stop = n_variants(columns) if stop is None else stop
+    if not columns:
+        return [{} for _ in range(start, stop)]
+    names = list(columns)
+    return [dict(zip(names, row)) for row in zip(*(columns[k][start:stop] for k in names))]
+
+
+def variants(spec: Spec) -> list:
+    """Every variant's parameter values (grids crossed, then ``samples`` draws per grid point)."""
+    return column_rows(variant_columns(spec))

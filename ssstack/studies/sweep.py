@@ -56,12 +56,13 @@ from pathlib import Path
 import numpy as np
 
 from ..frequency.solve import frequency_responses as batched_frf
-from .backends import Job, run_chunks
+from .backends import Job, chunks_of, run_chunks
+from .batch import ENGINES
 from .keypaths import apply_change, stack_data
 from ..model.errors import SsstackError
 from .metrics import METRICS, check_metrics, compiled_sweep, evaluate_chunk
 from .optimize import Optimum, optimize
-from .spec import Parameter, Spec, read_spec, variants
+from .spec import Parameter, Spec, n_variants, read_spec, variant_columns, variants
 
 __all__ = ["METRICS", "Optimum", "Parameter", "Spec", "SweepFallback", "apply_change", "batched_frf", "chunk_size",
            "evaluate_chunk", "optimize", "read_spec", "sweep", "variants", "write_table"]
@@ -83,7 +84,7 @@ def chunk_size(spec: Spec, n_variants: int, compiled: bool) -> int:
 
 
 def sweep(stack_name: str, spec: Spec, *, workers: int = 0, scheduler: str | None = None, progress: bool = False,
-          path: str = "auto"):
+          path: str = "auto", threads: int = 1, engine: str = "auto"):
     """Run the sweep; returns a pandas DataFrame (one row per variant: parameters, metrics).
 
     Parameters
@@ -99,6 +100,12 @@ def sweep(stack_name: str, spec: Spec, *, workers: int = 0, scheduler: str | Non
         ``"auto"`` compiles the parameters into updates of the assembled matrices
         (:mod:`ssstack.studies.compile`) where it can, warning once (:class:`SweepFallback`)
         where it cannot; ``"rebuild"`` rebuilds every variant from its file data.
+    threads : int
+        The compiled path's kernel threads over a batch's variants, in each process that
+        evaluates chunks (it releases the GIL; the same table bit for bit); 1 by default.
+    engine : {"auto", "kernel", "lapack"}
+        The compiled path's responses: the bordered-elimination kernel (numba) or numpy's
+        LAPACK solve; ``"auto"``: the kernel when numba is installed.
 
     Returns
     -------
@@ -114,20 +121,23 @@ def sweep(stack_name: str, spec: Spec, *, workers: int = 0, scheduler: str | Non
 
     if path not in ("auto", "rebuild"):
         raise SsstackError(f"path must be 'auto' or 'rebuild', got {path!r}")
+    if engine not in ENGINES:
+        raise SsstackError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+    if not isinstance(threads, int) or threads < 1:
+        raise SsstackError(f"threads must be a whole number >= 1, got {threads!r}")
     base = stack_data(stack_name)
     check_metrics(base, spec, stack_name)
-    vs = variants(spec)
+    cols = variant_columns(spec)
+    n = n_variants(cols)
     reason = compiled_sweep(base, spec.parameters, spec.metrics, spec.freq_hz) if path == "auto" else "asked to"
     if isinstance(reason, str) and path == "auto":
         warnings.warn(f"{stack_name}: every variant is rebuilt from its file data: {reason}", SweepFallback,
                       stacklevel=2)
         path = "rebuild"
-    size = chunk_size(spec, len(vs), path == "auto")
-    chunks = [vs[i:i + size] for i in range(0, len(vs), size)]
-    job = Job(base, spec.parameters, spec.metrics, spec.freq_hz, path)
-    results = run_chunks(job, chunks, workers=workers, scheduler=scheduler, progress=progress)
-    names = list(dict.fromkeys(k for v in vs[:1] for k in v))
-    table = pd.DataFrame({**{k: [v[k] for v in vs] for k in names},
+    size = chunk_size(spec, n, path == "auto")
+    job = Job(base, spec.parameters, spec.metrics, spec.freq_hz, path, engine, threads)
+    results = run_chunks(job, chunks_of(cols, n, size), workers=workers, scheduler=scheduler, progress=progress)
+    table = pd.DataFrame({**(cols if n else {}),
                           **{m["name"]: np.concatenate([r.columns[m["name"]] for r in results]) if results
                              else np.zeros(0) for m in spec.metrics}})
     table.attrs["stack"] = stack_name

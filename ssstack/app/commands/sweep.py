@@ -17,6 +17,8 @@ def add_parser(sub) -> None:
     sw.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://127.0.0.1:8786")
     sw.add_argument("--workers", type=int, default=0, help="local process pool size (default: in process)")
     sw.add_argument("--samples", type=int, help="override the spec's Monte Carlo samples")
+    sw.add_argument("--threads", type=int, default=1,
+                    help="kernel threads over a batch's variants in each process that evaluates chunks (default 1)")
     sw.add_argument("--out", metavar="FILE", help="table as CSV, or Parquet for .parquet (default: standard output)")
     sw.add_argument("--progress", action="store_true", help="show a progress bar")
     op = add_command(sub, "optimize", run_optimize, help="choose parameters within bounds to minimise a metric")
@@ -38,13 +40,16 @@ def run(args) -> int:
         spec = dataclasses.replace(spec, samples=args.samples)
     if args.workers < 0:
         raise SsstackError("--workers must be >= 0")
+    if args.threads < 1:
+        raise SsstackError("--threads must be >= 1")
     import warnings
 
     from ...studies.sweep import SweepFallback
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", SweepFallback)
-        table = sweep(args.stack, spec, workers=args.workers, scheduler=args.scheduler, progress=args.progress)
+        table = sweep(args.stack, spec, workers=args.workers, scheduler=args.scheduler, progress=args.progress,
+                      threads=args.threads)
     for w in caught:
         if issubclass(w.category, SweepFallback):
             print(f"ssstack sweep: {w.message}", file=sys.stderr)
