@@ -16,6 +16,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from reduction.heap import heap_temporaries
+
 from .metrics import evaluate_chunk_checked
 from .spec import column_rows
 
@@ -66,8 +68,10 @@ def chunks_of(columns: dict, n: int, size: int) -> list:
 
 
 def run_job(job: Job, chunk: Chunk):
-    """``job.run(chunk)``: the function a pool or a Dask worker runs."""
-    return job.run(chunk)
+    """``job.run(chunk)``: the function a pool or a Dask worker runs (with the chunk's
+    temporaries kept on the heap, :func:`reduction.heap.heap_temporaries`)."""
+    with heap_temporaries():
+        return job.run(chunk)
 
 
 class _Progress:
