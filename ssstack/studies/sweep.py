@@ -83,7 +83,7 @@ def chunk_size(spec: Spec, n_variants: int, compiled: bool) -> int:
     return max(1, min(2000, max(250, eighth)) if compiled else min(50, eighth))
 
 
-def sweep(stack_name: str, spec: Spec, *, workers: int = 0, scheduler: str | None = None, progress: bool = False,
+def sweep(stack_name: str, spec: Spec, *, workers: int = 0, scheduler=None, progress: bool = False,
           path: str = "auto", threads: int = 1, engine: str = "auto"):
     """Run the sweep; returns a pandas DataFrame (one row per variant: parameters, metrics).
 
@@ -95,7 +95,8 @@ def sweep(stack_name: str, spec: Spec, *, workers: int = 0, scheduler: str | Non
         The sweep spec (:func:`read_spec`).
     workers, scheduler, progress
         Where the chunks run (in process by default, a pool of ``workers``, a Dask
-        ``scheduler``) and a progress bar: :func:`ssstack.studies.backends.run_chunks`.
+        ``scheduler``: an address or a ``distributed.Client``) and a progress bar:
+        :func:`ssstack.studies.backends.run_chunks`.
     path : {"auto", "rebuild"}
         ``"auto"`` compiles the parameters into updates of the assembled matrices
         (:mod:`ssstack.studies.compile`) where it can, warning once (:class:`SweepFallback`)
