@@ -148,22 +148,25 @@ def _draws(rand: list, n: int, rng) -> dict:
 
 
 def variant_columns(spec: Spec) -> dict:
-    """Every variant's parameter values as columns: {parameter name: list, one value per
-    variant} (grids crossed, then ``samples`` draws per grid point), the values of
-    :func:`variants` without a dict per variant."""
+    """Every variant's parameter values as columns: {parameter name: values, one per variant}
+    (grids crossed, then ``samples`` draws per grid point), the values of :func:`variants`
+    without a dict per variant: a float array for a drawn parameter, a list for a grid or a
+    fixed value (any type)."""
     grids = [p for p in spec.parameters if p.grid]
     rand = [p for p in spec.parameters if p.distribution in _RANDOM]
     fixed = {p.name: p.fixed for p in spec.parameters if not p.grid and p.distribution not in _RANDOM}
     rng = np.random.default_rng(spec.seed)
     names = [p.name for p in grids] + [p.name for p in rand] + list(fixed)
-    lists = [[] for _ in names]          # by position (a repeated name: the last one, as in a dict)
+    parts = [[] for _ in names]          # by position (a repeated name: the last one, as in a dict)
     for combo in itertools.product(*[p.grid for p in grids]) if grids else [()]:
         n = spec.samples if rand else 1
         draws = _draws(rand, n, rng)
-        values = [[g] * n for g in combo] + [draws[p.name].tolist() for p in rand] + [[x] * n for x in fixed.values()]
-        for col, vals in zip(lists, values):
+        values = [[g] * n for g in combo] + [[draws[p.name]] for p in rand] + [[x] * n for x in fixed.values()]
+        for col, vals in zip(parts, values):
             col += vals
-    return dict(zip(names, lists))
+    drawn = range(len(grids), len(grids) + len(rand))
+    return dict(zip(names, [(np.concatenate(c) if c else np.zeros(0)) if i in drawn else c
+                            for i, c in enumerate(parts)]))
 
 
 def n_variants(columns: dict) -> int:
@@ -172,12 +175,14 @@ def n_variants(columns: dict) -> int:
 
 
 def column_rows(columns: dict, start: int = 0, stop: int | None = None) -> list:
-    """The variants ``start:stop`` of :func:`variant_columns` as parameter dicts."""
+    """The variants ``start:stop`` of :func:`variant_columns` as parameter dicts (drawn values
+    as Python floats)."""
     stop = n_variants(columns) if stop is None else stop
     if not columns:
         return [{} for _ in range(start, stop)]
     names = list(columns)
-    return [dict(zip(names, row)) for row in zip(*(columns[k][start:stop] for k in names))]
+    cols = [c[start:stop].tolist() if isinstance(c, np.ndarray) else c[start:stop] for c in columns.values()]
+    return [dict(zip(names, row)) for row in zip(*cols)]
 
 
 def variants(spec: Spec) -> list:
