@@ -44,15 +44,13 @@ class Job:
                                       self.path, engine=self.engine, threads=self.threads)
 
 
+@dataclass(frozen=True)
 class Chunk:
-    """Variants ``start:stop`` of a sweep, their parameter values as columns ({name: list},
-    :func:`ssstack.studies.spec.variant_columns`)."""
+    """A chunk of a sweep's variants: their parameter values as columns ({name: values},
+    a slice of :func:`ssstack.studies.spec.variant_columns`) and their number."""
 
-    __slots__ = ("columns", "size")
-
-    def __init__(self, columns: dict, start: int, stop: int):
-        self.columns = {k: v[start:stop] for k, v in columns.items()}
-        self.size = stop - start
+    columns: dict
+    size: int
 
     def __len__(self) -> int:
         return self.size
@@ -63,8 +61,10 @@ class Chunk:
 
 
 def chunks_of(columns: dict, n: int, size: int) -> list:
-    """The ``n`` variants of ``columns`` cut into :class:`Chunk` s of ``size``."""
-    return [Chunk(columns, a, min(n, a + size)) for a in range(0, n, size)]
+    """The ``n`` variants of ``columns`` cut into :class:`Chunk` s of ``size`` (the last one
+    shorter)."""
+    return [Chunk({k: v[a:min(n, a + size)] for k, v in columns.items()}, min(n, a + size) - a)
+            for a in range(0, n, size)]
 
 
 def run_job(job: Job, chunk: Chunk):
