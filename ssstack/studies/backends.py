@@ -114,13 +114,15 @@ def run_in_pool(job: Job, chunks: list, progress: _Progress, workers: int) -> li
 
 def run_on_dask(job: Job, chunks: list, progress: _Progress, scheduler) -> list:
     """The chunks on a Dask scheduler: an address (connected for this call, closed after) or a
-    ``distributed.Client`` (used as it is and left open)."""
+    ``distributed.Client`` (used as it is and left open). The tasks go in one ``map``: the
+    client batches what it sends the scheduler 10 ms apart, so tasks submitted one by one
+    after the first waited 10 ms, and the second worker started that much after the first."""
     from contextlib import nullcontext
 
     from dask.distributed import Client, as_completed
 
     with Client(scheduler, set_as_default=False) if isinstance(scheduler, str) else nullcontext(scheduler) as client:
-        fut = [client.submit(run_job, job, c, pure=False) for c in chunks]
+        fut = client.map(run_job, [job] * len(chunks), chunks, pure=False)      # one message
         order = {f.key: i for i, f in enumerate(fut)}
         done = {}
         for f, r in as_completed(fut, with_results=True, loop=client.loop):
