@@ -69,8 +69,9 @@ def small_spec():
     return dataclasses.replace(read_spec("pad-tolerance"), samples=8, chunk=2)
 
 
-def test_same_table_in_process_in_a_pool_and_on_a_local_dask_cluster(small_spec):
+def test_same_table_in_process_in_a_pool_and_on_a_local_dask_cluster(small_spec, monkeypatch):
     distributed = pytest.importorskip("distributed")
+    from ssstack.studies import backends
     a = sweep("40m-cubes", small_spec)
     b = sweep("40m-cubes", small_spec, workers=2)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl:
@@ -78,12 +79,15 @@ def test_same_table_in_process_in_a_pool_and_on_a_local_dask_cluster(small_spec)
         with distributed.Client(cl, set_as_default=False) as client:       # a client shared by sweeps
             d = sweep("40m-cubes", small_spec, scheduler=client)
             e = sweep("40m-cubes", dataclasses.replace(small_spec, chunk=3), scheduler=client, threads=2)
+            monkeypatch.setattr(backends, "GROUP_BYTES", 1)             # one chunk per submission
+            g = sweep("40m-cubes", small_spec, scheduler=client)
             assert client.status == "running"
     assert a.shape == (8, 48 + 5)
     pd.testing.assert_frame_equal(a, b, check_exact=True)
     pd.testing.assert_frame_equal(a, c, check_exact=True)
     pd.testing.assert_frame_equal(a, d, check_exact=True)
     pd.testing.assert_frame_equal(a, e, check_exact=True)      # chunks of 3 (the last one short), 2 threads
+    pd.testing.assert_frame_equal(a, g, check_exact=True)
     assert a["f_z1_hz"].std() > 0          # the tolerances do something
 
 

@@ -59,6 +59,11 @@ class Chunk:
         """The variants as parameter dicts."""
         return column_rows(self.columns, 0, self.size)
 
+    @property
+    def nbytes(self) -> int:
+        """About what the chunk takes to send (an array's bytes; 16 a value in a list)."""
+        return sum(v.nbytes if hasattr(v, "nbytes") else 16 * len(v) for v in self.columns.values())
+
 
 def chunks_of(columns: dict, n: int, size: int) -> list:
     """The ``n`` variants of ``columns`` cut into :class:`Chunk` s of ``size`` (the last one
@@ -114,21 +119,39 @@ def run_in_pool(job: Job, chunks: list, progress: _Progress, workers: int) -> li
 
 def run_on_dask(job: Job, chunks: list, progress: _Progress, scheduler) -> list:
     """The chunks on a Dask scheduler: an address (connected for this call, closed after) or a
-    ``distributed.Client`` (used as it is and left open). The tasks go in one ``map``: the
-    client batches what it sends the scheduler 10 ms apart, so tasks submitted one by one
-    after the first waited 10 ms, and the second worker started that much after the first."""
+    ``distributed.Client`` (used as it is and left open). The tasks go in a few ``map`` s of
+    up to :data:`GROUP_BYTES` each: the client batches what it sends the scheduler 10 ms
+    apart, so tasks submitted one by one after the first waited 10 ms (the second worker
+    started that much after the first), and Dask warns about a graph over 10 MB."""
     from contextlib import nullcontext
 
     from dask.distributed import Client, as_completed
 
     with Client(scheduler, set_as_default=False) if isinstance(scheduler, str) else nullcontext(scheduler) as client:
-        fut = client.map(run_job, [job] * len(chunks), chunks, pure=False)      # one message
+        fut = [f for g in _groups(chunks, GROUP_BYTES) for f in client.map(run_job, [job] * len(g), g, pure=False)]
         order = {f.key: i for i, f in enumerate(fut)}
         done = {}
         for f, r in as_completed(fut, with_results=True, loop=client.loop):
             done[order[f.key]] = r
             progress.update(r.n_variants)
     return [done[i] for i in range(len(chunks))]
+
+
+#: The most chunk data a Dask submission carries (Dask warns above 10 MB).
+GROUP_BYTES = 4 << 20
+
+
+def _groups(chunks: list, limit: int):
+    """Consecutive chunks in groups of at most ``limit`` bytes (at least one chunk each)."""
+    group, size = [], 0
+    for c in chunks:
+        if group and size + c.nbytes > limit:
+            yield group
+            group, size = [], 0
+        group.append(c)
+        size += c.nbytes
+    if group:
+        yield group
 
 
 def run_chunks(job: Job, chunks: list, *, workers: int = 0, scheduler=None, progress: bool = False) -> list:
