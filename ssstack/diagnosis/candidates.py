@@ -37,6 +37,7 @@ class Candidate:
     hard_lower: np.ndarray | None = None   # how far the range may be widened (default: without limit)
     hard_upper: np.ndarray | None = None
     alternatives: tuple = ()           # the same cause elsewhere (an internal mode at other points of its body)
+    prior: np.ndarray | None = None    # standard deviations of a zero-mean prior per parameter (inf: none)
 
     @property
     def key(self) -> tuple:
@@ -117,13 +118,32 @@ def _scalar(cause, make1, x0, lo, hi, band=(0.0, np.inf), tfs=(), physics=True, 
                      (name,), lambda x: {name: float(np.exp(x[0]))}, band, tfs, physics, label, (True,), pr)
 
 
-def _offset(cause, make3, scale, band=(0.0, np.inf), label=""):
-    """An offset of up to ``scale`` (30% of the body's largest dimension) in each axis, probed
-    at a sixth of it along each axis."""
+OFFSET_LIMIT = {"cm_offset": 1.0, "sensor_offset": 2.0}
+"""How far (in body sizes) an offset's range may be widened: a CM lies within its body; a
+sensor is mounted on its body (or on a bracket no longer than it)."""
+
+
+def _offset(cause, make3, size, band=(0.0, np.inf), label=""):
+    """An offset of up to :data:`OFFSET_RANGE` of the body's largest dimension ``size`` in each
+    axis (widened up to :data:`OFFSET_LIMIT` body sizes), probed at a sixth of that along each
+    axis, with a zero-mean prior of one body size: a direction the data cannot see (a yaw lever
+    no drive excites) stays at zero instead of running away along it (the minimum-norm
+    offset), and costs an offset the data see a bias of (its standard error / body size)^2."""
+    scale = OFFSET_RANGE * size
+    hard = OFFSET_LIMIT[cause] * size
     probes = tuple(sg * scale / 6 * np.eye(3)[i] for i in range(3) for sg in (1, -1))
     return Candidate(cause, lambda x: make3(tuple(float(v) for v in x)), np.zeros(3), -np.full(3, scale),
                      np.full(3, scale), ("offset_m",), lambda x: {"offset_m": [float(v) for v in x]}, band,
-                     label=label, logs=(False, False, False), probes=probes)
+                     label=label, logs=(False, False, False), probes=probes, hard_lower=-np.full(3, hard),
+                     hard_upper=np.full(3, hard), prior=np.full(3, size))
+
+
+def prior_residual(c: Candidate, x, noise_db: float) -> np.ndarray:
+    """The residuals of ``c``'s prior at ``x``, in the units of the weighted dB residual
+    (``noise_db x / sigma``: a chi-square of ``(x / sigma)^2`` in noise units); empty without one."""
+    if c.prior is None:
+        return np.zeros(0)
+    return noise_db * np.asarray(x, float) / np.asarray(c.prior, float)
 
 
 def _top_of_data(prob: Problem):
@@ -247,17 +267,17 @@ def _asymmetries(prob: Problem, stack: Stack):
     for b in stack.bodies:
         if "~mode" in b.name or b.flexible is not None:     # a flexible body's CM is its shape's
             continue
-        out.append(_offset("cm_offset", lambda o, n=b.name: fx.CmOffset(n, o), OFFSET_RANGE * body_size(stack, b.name),
+        out.append(_offset("cm_offset", lambda o, n=b.name: fx.CmOffset(n, o), body_size(stack, b.name),
                            label=b.name))
     on_body: dict = {}
     for s in stack.sensors:
         if s.kind == "point" and s.name in prob.sensors:
-            size = OFFSET_RANGE * body_size(stack, s.body)
+            size = body_size(stack, s.body)
             out.append(_offset("sensor_offset", lambda o, n=s.name: fx.SensorOffset(n, o), size, label=s.name))
             on_body.setdefault(s.body, []).append(s.name)
     for body, names in on_body.items():     # a mis-mounted block: every point sensor of the body moved together
         if len(names) > 1:
-            size = OFFSET_RANGE * body_size(stack, body)
+            size = body_size(stack, body)
             out.append(_offset("sensor_offset", lambda o, b=body: fx.SensorOffset("", o, body=b), size,
                                label=f"body {body}"))
     return out

@@ -53,7 +53,7 @@ from .fitting import FAILED, Fitted, fit_candidate, joint_refit, screen, stderr
 from .problem import Problem, build_problem, residuals, solve_predict
 from .problem import floor_levels
 from .selection import (Baseline, Judged, Model, error_db, judge, material, merge, model_of, mse, per_tf,
-                        prune, tidy)
+                        prune, tidy, tidy_all)
 
 
 __all__ = ["Compared", "Diagnosis", "Finding", "diagnose", "diagnose_and_compare",
@@ -258,7 +258,8 @@ def _added(prob, stack, model: Model, best: Judged, eff: fx.Effect, fits: dict, 
     prev_held = residuals(prob, model.pred, "held")
     per_prev = per_tf(prev_held)
     applied = model.applied + [eff]
-    fits[eff] = Fitted(c, sol.x)
+    tidied = isinstance(eff, (fx.CmOffset, fx.SensorOffset))        # (its components: what tidy kept)
+    fits[eff] = Fitted(c, np.asarray(eff.offset_m, float) if tidied else sol.x)
     new = model_of(prob, stack, applied, model.findings)
     new_held = residuals(prob, new.pred, "held")
     per_new = per_tf(new_held)
@@ -297,7 +298,7 @@ def _refit(prob: Problem, stack: Stack, model: Model, fits: dict, fit_mask, n_tr
                                     least=1)
     if applied is model.applied:
         return model
-    return model_of(prob, stack, applied, findings)
+    return model_of(prob, stack, *tidy_all(prob, stack, applied, findings, fits))
 
 
 def _finish(prob: Problem, stack: Stack, model: Model, fits: dict, fit_mask, n_train: int, verbose) -> Model:
@@ -306,6 +307,7 @@ def _finish(prob: Problem, stack: Stack, model: Model, fits: dict, fit_mask, n_t
     if len(model.applied) < 2:
         return model
     applied, findings = joint_refit(prob, stack, model.applied, model.findings, fits, fit_mask, n_train, verbose)
+    applied, findings = tidy_all(prob, stack, applied, findings, fits)
     model_of(prob, stack, applied, findings)          # (the solve the loop has always made here)
     model = prune(prob, stack, applied, findings, verbose, include_last=True)
     findings = [f for f in model.findings if material(f.effect)]

@@ -17,7 +17,7 @@ from scipy.optimize import least_squares
 from ..model import extensions as fx
 from ..model.errors import SsstackError
 from ..model.stack import Stack
-from .candidates import Candidate, cand_str
+from .candidates import Candidate, cand_str, prior_residual
 from .problem import Problem, base_columns, floor_levels, predict_on, residuals, stack_for, sum_sq, vec
 from .candidates import FACTOR_RANGE, log_probes
 from .modescreen import ModeProbe, place, probed
@@ -106,15 +106,17 @@ class Evaluator:
 
 def fit(prob: Problem, base: Stack, applied: Sequence[fx.Effect], cand: Candidate, fmask=None, names=None,
         max_nfev: int = 40):
-    """Least-squares fit of ``cand`` (from ``cand.x0``) on the training residual at ``fmask``."""
+    """Least-squares fit of ``cand`` (from ``cand.x0``) on the training residual at ``fmask``
+    (and its prior's, :func:`~ssstack.diagnosis.candidates.prior_residual`)."""
     ev = Evaluator(prob, base, applied, fmask, names)
     n0 = len(vec(ev.residual(cand.make(cand.x0))))
 
     def fun(x):
         try:
-            return vec(ev.residual(cand.make(x)))
+            r = vec(ev.residual(cand.make(x)))
         except FAILED:
-            return np.full(n0, 1e3)
+            r = np.full(n0, 1e3)
+        return np.concatenate([r, prior_residual(cand, x, prob.noise_db)])
     return least_squares(fun, cand.x0, bounds=(cand.lower, cand.upper), x_scale="jac", max_nfev=max_nfev,
                          diff_step=diff_steps(cand, cand.x0), method="trf")
 
@@ -467,7 +469,8 @@ class _Joint:
         st = stack_for(self.stack, self.effects_at(x))
         cols = updated_columns(self.prob, self.stack, [], st, self.fmask)   # (from the stack's factorization)
         pred = predict_on(self.prob, st, cols, self.fmask)._replace(floors=self.floors)
-        return vec(residuals(self.prob, pred, "train", self.fmask))
+        prior = [prior_residual(f.cand, x[s_], self.prob.noise_db) for (_, f), s_ in zip(self.free, self.slices)]
+        return np.concatenate([vec(residuals(self.prob, pred, "train", self.fmask))] + prior)
 
     def __call__(self, x):
         try:

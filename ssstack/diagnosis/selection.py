@@ -123,8 +123,10 @@ def gain_floor_db(prob: Problem, held: Residuals) -> float:
 
 
 def tidy(prob: Problem, stack: Stack, applied: Sequence[fx.Effect], eff: fx.Effect) -> fx.Effect:
-    """Offset components the data cannot see (moving them leaves the fit unchanged, e.g. a
-    sensor offset along its own axis of symmetry) are set to zero rather than reported."""
+    """Offset components the data cannot see are set to zero rather than reported: those whose
+    removal raises the training chi-square by less than one (in noise units: the data cannot
+    tell them from zero, e.g. a sensor offset along its own axis of symmetry, or along a lever
+    no drive excites, where only the noise and the fit's prior set a value)."""
     if not isinstance(eff, (fx.CmOffset, fx.SensorOffset)):
         return eff
     ev = Evaluator(prob, stack, applied)
@@ -136,9 +138,25 @@ def tidy(prob: Problem, stack: Stack, applied: Sequence[fx.Effect], eff: fx.Effe
         trial = off.copy()
         trial[i] = 0.0
         e2 = replace(eff, offset_m=tuple(trial))
-        if sum_sq(ev.residual(e2)) <= c0 * (1 + 1e-6) + 1e-9:
-            off = trial
+        c1 = sum_sq(ev.residual(e2))
+        if c1 - c0 < prob.noise_db ** 2:
+            off, c0 = trial, min(c0, c1)
     return replace(eff, offset_m=tuple(off))
+
+
+def tidy_all(prob: Problem, stack: Stack, applied: list, findings: list, fits: dict) -> tuple:
+    """:func:`tidy` of every offset among ``applied`` (each against the others: a joint refit
+    may have moved a component the data cannot see): the new ``(applied, findings)``; ``fits``
+    (effect -> :class:`~ssstack.diagnosis.fitting.Fitted`) gets the tidied effects."""
+    applied, findings = list(applied), list(findings)
+    for i, eff in enumerate(applied):
+        new = tidy(prob, stack, applied[:i] + applied[i + 1:], eff)
+        if new != eff:
+            applied[i] = new
+            findings[i] = replace(findings[i], effect=new, parameters=dict(new.parameters()))
+            if eff in fits:         # (an offset's parameters are its components)
+                fits[new] = fits[eff]._replace(x=np.asarray(new.offset_m, float))
+    return applied, findings
 
 
 def merge(old: fx.Effect, new: fx.Effect):

@@ -20,6 +20,7 @@ import numpy as np
 
 from ..frequency.assembly import assemble
 from ..model.stack import GroundMotion, Stack
+from .candidates import prior_residual
 from .local import Change, Current, full_change, local_change, with_ground
 from .problem import Problem, columns, predict_on, residuals, solved_at, spread, stack_for, vec
 
@@ -157,7 +158,8 @@ def screen_linear(lin: Linearization, cand, floors, step: float = 1e-3, iteratio
     keeps zero by symmetry grows as the log of the offset): from the best of ``x0`` and the
     candidate's probes, Gauss-Newton steps of that residual (halved while they do not lower
     it), kept within the candidate's range, give the screened value; the misfit is that of
-    the linear response there (no solves).
+    the linear response there (no solves), with the candidate's prior (a direction the data
+    cannot see stays at zero).
     """
     x0 = np.asarray(cand.x0, float)
     dY = []
@@ -168,7 +170,8 @@ def screen_linear(lin: Linearization, cand, floors, step: float = 1e-3, iteratio
         dY.append(lin.delta(changed) / step)
 
     def res(x):
-        return lin.residual_vec(lin.Y0 + sum(d * v for d, v in zip(dY, x - x0)), floors)
+        r = lin.residual_vec(lin.Y0 + sum(d * v for d, v in zip(dY, x - x0)), floors)
+        return np.concatenate([r, prior_residual(cand, x, lin.prob.noise_db)])
     starts = [x0] + [np.clip(np.asarray(p, float), cand.lower, cand.upper) for p in cand.probes]
     x, r = min(((p, res(p)) for p in starts), key=lambda t: float(np.sum(t[1] ** 2)))
     h = step * max(1.0, float(np.max(np.abs(cand.upper - cand.lower))) * 1e-2)
