@@ -38,11 +38,17 @@ class Candidate:
     hard_upper: np.ndarray | None = None
     alternatives: tuple = ()           # the same cause elsewhere (an internal mode at other points of its body)
     prior: np.ndarray | None = None    # standard deviations of a zero-mean prior per parameter (inf: none)
+    elsewhere: tuple = ()              # the same cause at points screening ruled out (searched again if the fit moves far)
 
     @property
     def key(self) -> tuple:
         """``(cause, label)``: what is tried once per round."""
         return (self.cause, self.label)
+
+    @property
+    def options(self) -> tuple:
+        """The candidate, its alternatives and the same cause at its other points."""
+        return (self,) + tuple(self.alternatives) + tuple(self.elsewhere)
 
     @property
     def banded(self) -> bool:

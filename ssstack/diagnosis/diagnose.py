@@ -210,7 +210,7 @@ def _best(prob: Problem, stack: Stack, applied: list, scored, masks: Masks, base
         if got is None:
             continue
         k, x0, lower, upper, sol, mh, held, train = got
-        c = replace(((s.cand,) + tuple(s.cand.alternatives))[k], x0=x0, lower=lower, upper=upper)
+        c = replace(s.cand.options[k], x0=x0, lower=lower, upper=upper)
         j = Judged(mh, c, sol, c.make(sol.x), held, train)
         if best is None or j.mse_held < best.mse_held:
             best = j
@@ -228,8 +228,7 @@ def _fit_and_judge(prob, stack, applied, s, masks: Masks, base: Baseline, min_ga
         return None
     if j is None:
         return None
-    alts = (s.cand,) + tuple(s.cand.alternatives)
-    k = next(i for i, a in enumerate(alts) if a.make is s2.cand.make)
+    k = next(i for i, a in enumerate(s.cand.options) if a.make is s2.cand.make)
     return k, s2.cand.x0, s2.cand.lower, s2.cand.upper, sol, j.mse_held, j.held, j.train
 
 

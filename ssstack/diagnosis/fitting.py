@@ -20,7 +20,7 @@ from ..model.stack import Stack
 from .candidates import Candidate, cand_str, prior_residual
 from .problem import Problem, base_columns, floor_levels, predict_on, residuals, stack_for, sum_sq, vec
 from .candidates import FACTOR_RANGE, log_probes
-from .modescreen import ModeProbe, place, probed
+from .modescreen import ModeProbe, place, probed, searched
 from .parallel import pmap
 from .sensitivity import Linearization, screen_factor, screen_linear, updated_columns
 
@@ -432,14 +432,50 @@ def fit_candidate(prob: Problem, stack: Stack, applied: Sequence[fx.Effect], s: 
     c2 = replace(c, x0=np.clip(s.x, c.lower, c.upper))
     sol = fit(prob, stack, applied, c2, m, max_nfev=15)
     if c.cause == "support_resonance":
-        sol = fit(prob, stack, applied, replace(c2, x0=np.clip(sol.x, c.lower, c.upper)), fit_mask, max_nfev=15)
-    for _ in range(4):
-        wider = widened(c2, sol.x)
+        m = fit_mask
+        sol = fit(prob, stack, applied, replace(c2, x0=np.clip(sol.x, c.lower, c.upper)), m, max_nfev=15)
+    c2, sol = _widening(prob, stack, applied, c2, sol, m)
+    if c.cause == "internal_resonance" and not c.band[0] <= np.exp(sol.x[0]) <= c.band[1]:
+        # the mode left its feature's band: that band held only its effect from afar (a heavy
+        # mode moves a rigid-body resonance far from its own frequency), so it is searched at
+        # every point on that side of the band on every fit frequency, and fitted there
+        # (a search that finds a mode the body cannot hold: the fit from the band's value)
+        for c3 in (_searched(prob, stack, applied, s.cand, c2, np.exp(sol.x[0]), fit_mask),
+                   replace(c2, x0=sol.x)):
+            try:
+                sol3 = fit(prob, stack, applied, c3, fit_mask, max_nfev=15)
+            except FAILED:
+                continue
+            c2, sol = _widening(prob, stack, applied, c3, sol3, fit_mask)
+            break
+    return Scored(s.cost, c2, sol.x), sol
+
+
+def _searched(prob, stack, applied, screened: Candidate, c: Candidate, f_fit: float, fit_mask):
+    """The mode ``screened`` (and its other points) as :func:`~ssstack.diagnosis.modescreen.searched`
+    finds it on the side of its band where the fit ``c`` went (to ``f_fit``) up to the data's
+    edge, started there, with ``c``'s range widened to hold it; ``c`` if the search fails."""
+    side = (screened.band[1], max(prob.f[-1], f_fit)) if f_fit > screened.band[1] else (min(prob.f[0], f_fit),
+                                                                                        screened.band[0])
+    try:
+        probe = ModeProbe(Linearization(prob, stack, applied, fit_mask), floor_levels(applied, prob.data.names))
+        _, i, x = searched(probe, screened.options, side, stack.body(screened.make(screened.x0).body).mass)
+    except FAILED:
+        return replace(c, x0=np.clip(c.x0, c.lower, c.upper))
+    at = screened.options[i]
+    return replace(at, x0=x, lower=np.minimum(c.lower, x), upper=np.maximum(c.upper, x))
+
+
+def _widening(prob, stack, applied, c: Candidate, sol, m, times: int = 4):
+    """``(candidate, solution)``: ``c`` fitted again on ``m`` on ranges widened where ``sol``
+    reached an edge (:func:`widened`), up to ``times`` times."""
+    for _ in range(times):
+        wider = widened(c, sol.x)
         if wider is None:
             break
-        c2 = wider
-        sol = fit(prob, stack, applied, c2, fit_mask if c.cause == "support_resonance" else m, max_nfev=15)
-    return Scored(s.cost, c2, sol.x), sol
+        c = wider
+        sol = fit(prob, stack, applied, c, m, max_nfev=15)
+    return c, sol
 
 
 # -- joint refit -----------------------------------------------------------------------------
@@ -499,6 +535,16 @@ def joint_refit(prob: Problem, stack: Stack, applied: list, findings: list, fits
     hi = np.concatenate([f.cand.upper for _, f in free])
     steps = np.concatenate([diff_steps(f.cand, f.x) for _, f in free])
     sol = least_squares(joint, x0, bounds=(lo, hi), x_scale="jac", max_nfev=10, diff_step=steps, method="trf")
+    for _ in range(3):        # a value at an edge of its range: refitted on the range widened there
+        wider = [widened(f.cand, sol.x[s_]) for (_, f), s_ in zip(free, joint.slices)]
+        if all(w is None for w in wider):
+            break
+        free = [(i, f if w is None else Fitted(w, sol.x[s_])) for (i, f), w, s_ in zip(free, wider, joint.slices)]
+        joint.free = free
+        lo = np.concatenate([f.cand.lower for _, f in free])
+        hi = np.concatenate([f.cand.upper for _, f in free])
+        sol = least_squares(joint, np.clip(sol.x, lo, hi), bounds=(lo, hi), x_scale="jac", max_nfev=10,
+                            diff_step=steps, method="trf")
     if sol.cost >= 0.5 * float(np.sum(joint(x0) ** 2)):
         return applied, findings
     new = joint.effects_at(sol.x)

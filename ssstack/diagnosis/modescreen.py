@@ -116,4 +116,48 @@ def place(probe: ModeProbe, cand, points: list, tie: float = 1e-3):
             best = (k, i, x1)
     cost, i, x = best
     ties = tuple(c for j, c in enumerate(opts) if j != i and probe.cost(c.make(x)) <= cost + tie * abs(cost))
-    return cost, replace(opts[i], alternatives=ties), x
+    rest = tuple(c for j, c in enumerate(opts) if j != i and all(c is not t for t in ties))
+    return cost, replace(opts[i], alternatives=ties, elsewhere=rest), x
+
+
+
+def searched(probe: ModeProbe, opts, f_range, mass: float, keep: int = 3):
+    """``(cost, index, x)``: the best of the modes ``opts`` (one cause at several points;
+    parameters log f, log zeta, log m) over frequencies ``f_range`` and modal masses, on the
+    rank-one responses of ``probe`` (which should hold every fit frequency, where the mode's
+    own resonance shows), for a mode whose fit left the band of the feature it was started
+    from: that band held only its effect from afar (a heavy mode moves a rigid-body resonance
+    far from its own frequency: an added mass ``m (f / f0)^2`` below it), which fixes neither
+    its frequency nor its point.
+
+    Every option on a coarse grid (frequency in 8% steps, 1-30% of the body's ``mass``, a
+    damping of 3%, which widens the valley a sharp mode leaves in frequency); the best ``keep``
+    on a fine grid about their best (1% steps over +-8%, the mass within 2x, damping 0.3-3%),
+    each refined (:func:`refine`) within the hard limits."""
+    lo, hi = float(min(f_range)), float(max(f_range))
+    coarse = np.geomspace(lo, hi, max(2, int(np.ceil(np.log(hi / lo) / np.log(1.08))) + 1))
+    masses = mass * np.array([0.01, 0.03, 0.1, 0.3])
+    grid = [np.log([f, 0.03, m]) for f in coarse for m in masses]
+    first = sorted((min(((probe.cost(c.make(x)), x) for x in grid), key=lambda t: t[0]) + (i,)
+                    for i, c in enumerate(opts)), key=lambda t: t[0])
+    best = None
+    for _, x, i in first[:keep]:
+        fine = [x + np.array([a, np.log(z / 0.03), b]) for a in np.log1p(0.01) * np.arange(-8, 9)
+                for z in (0.003, 0.01, 0.03) for b in np.log([0.5, 0.71, 1.0, 1.41, 2.0])]
+        c = _opened(opts[i], np.log(lo / 1.1), np.log(hi * 1.1))
+        x1 = min(fine, key=lambda v: probe.cost(c.make(np.clip(v, c.lower, c.upper))))
+        k, x2 = refine(probe, c, np.clip(x1, c.lower, c.upper))
+        if best is None or k < best[0]:
+            best = (k, i, x2)
+    return best
+
+
+def _opened(c, lo0: float, hi0: float):
+    """``c`` with its range opened to its hard limits, and its first parameter's (log f) to at
+    least ``[lo0, hi0]`` where it has no hard limit."""
+    n = len(c.lower)
+    hl = np.full(n, -np.inf) if c.hard_lower is None else c.hard_lower
+    hu = np.full(n, np.inf) if c.hard_upper is None else c.hard_upper
+    lo = np.where(np.isfinite(hl), hl, np.minimum(c.lower, lo0))
+    hi = np.where(np.isfinite(hu), hu, np.maximum(c.upper, hi0))
+    return replace(c, lower=lo, upper=hi)
