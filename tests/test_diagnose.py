@@ -380,6 +380,35 @@ def test_hidden_effect_on_the_multi_stage_stacks(name, cause):
     _only_hidden(*_stack_case(name, cause))
 
 
+@pytest.mark.parametrize("name,cause,k", [("mit-stack-a", "sensor_offset", 1), ("40m-cars", "internal_resonance", 1)])
+def test_every_stack_cases_that_once_failed(name, cause, k):
+    """Two slow cases that failed before: a sensor offset of mit-stack-a's x_top along z (its
+    y component, a yaw lever no drive excites, ran away to -5.3 m before offsets had a prior and
+    hard limits), and a heavy corner mode of the 40m-cars top at 329.6 Hz started from the rigid
+    resonance it moved to 133 Hz (fitted 2.5% off, at a widened range's edge, before a mode that
+    leaves its band was searched on every fit frequency)."""
+    _only_hidden(*_stack_case(name, cause, k))
+
+
+def test_offsets_have_a_prior_and_hard_limits_from_the_body():
+    """An offset's range is widened at most to its body's size (a CM) or twice it (a sensor), and
+    its prior (one body size) pins a direction the data cannot see: the prior residual of a
+    2-body-size offset is 2 noise units per component."""
+    from ssstack.diagnosis.candidates import OFFSET_LIMIT, candidates, prior_residual
+    from ssstack.diagnosis.features import Features
+    from ssstack.diagnosis.geometry import body_size
+    from ssstack.diagnosis.problem import build_problem
+    st = example("single-stage-viton")
+    data = syn.measure(st, hidden.default_tfs(st), np.geomspace(*hidden.band(st), 40), noise=0.0, rng=1)
+    cands = candidates(build_problem(st, data), st, Features((), (), ()), set())
+    size = body_size(st, "table")
+    cm = next(c for c in cands if c.cause == "cm_offset")
+    so = next(c for c in cands if c.cause == "sensor_offset")
+    np.testing.assert_allclose(cm.hard_upper, OFFSET_LIMIT["cm_offset"] * size)
+    np.testing.assert_allclose(so.hard_lower, -OFFSET_LIMIT["sensor_offset"] * size)
+    np.testing.assert_allclose(prior_residual(cm, np.full(3, 2 * size), 0.5), np.full(3, 2 * 0.5))
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("k", [0, 1, 2])
 @pytest.mark.parametrize("name", STACKS)
