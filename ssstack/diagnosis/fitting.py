@@ -453,10 +453,9 @@ def fit_candidate(prob: Problem, stack: Stack, applied: Sequence[fx.Effect], s: 
 
 def _searched(prob, stack, applied, screened: Candidate, c: Candidate, f_fit: float, fit_mask):
     """The mode ``screened`` (and its other points) as :func:`~ssstack.diagnosis.modescreen.searched`
-    finds it on the side of its band where the fit ``c`` went (to ``f_fit``) up to the data's
-    edge, started there, with ``c``'s range widened to hold it; ``c`` if the search fails."""
-    side = (screened.band[1], max(prob.f[-1], f_fit)) if f_fit > screened.band[1] else (min(prob.f[0], f_fit),
-                                                                                        screened.band[0])
+    finds it on the side of its band where the fit ``c`` went (to ``f_fit``), up to twice as far
+    (the band's fit moves towards the mode, and may stop short of it), started there, with ``c``'s range widened to hold it; ``c`` if the search fails."""
+    side = (screened.band[1], 2 * f_fit) if f_fit > screened.band[1] else (f_fit / 2, screened.band[0])
     try:
         probe = ModeProbe(Linearization(prob, stack, applied, fit_mask), floor_levels(applied, prob.data.names))
         _, i, x = searched(probe, screened.options, side, stack.body(screened.make(screened.x0).body).mass)

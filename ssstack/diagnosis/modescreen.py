@@ -130,19 +130,19 @@ def searched(probe: ModeProbe, opts, f_range, mass: float, keep: int = 3):
     far from its own frequency: an added mass ``m (f / f0)^2`` below it), which fixes neither
     its frequency nor its point.
 
-    Every option on a coarse grid (frequency in 8% steps, 1-30% of the body's ``mass``, a
-    damping of 3%, which widens the valley a sharp mode leaves in frequency); the best ``keep``
-    on a fine grid about their best (1% steps over +-8%, the mass within 2x, damping 0.3-3%),
+    Every option on a coarse grid (frequency in 10% steps, 1, 4 and 16% of the body's ``mass``,
+    a damping of 3%, which widens the valley a sharp mode leaves in frequency); the best ``keep``
+    on a fine grid about their best (2% steps over +-10%, the mass within 2x, damping 0.3-3%),
     each refined (:func:`refine`) within the hard limits."""
     lo, hi = float(min(f_range)), float(max(f_range))
-    coarse = np.geomspace(lo, hi, max(2, int(np.ceil(np.log(hi / lo) / np.log(1.08))) + 1))
-    masses = mass * np.array([0.01, 0.03, 0.1, 0.3])
+    coarse = np.geomspace(lo, hi, max(2, int(np.ceil(np.log(hi / lo) / np.log(1.1))) + 1))
+    masses = mass * np.array([0.01, 0.04, 0.16])
     grid = [np.log([f, 0.03, m]) for f in coarse for m in masses]
     first = sorted((min(((probe.cost(c.make(x)), x) for x in grid), key=lambda t: t[0]) + (i,)
                     for i, c in enumerate(opts)), key=lambda t: t[0])
     best = None
     for _, x, i in first[:keep]:
-        fine = [x + np.array([a, np.log(z / 0.03), b]) for a in np.log1p(0.01) * np.arange(-8, 9)
+        fine = [x + np.array([a, np.log(z / 0.03), b]) for a in np.log1p(0.02) * np.arange(-5, 6)
                 for z in (0.003, 0.01, 0.03) for b in np.log([0.5, 0.71, 1.0, 1.41, 2.0])]
         c = _opened(opts[i], np.log(lo / 1.1), np.log(hi * 1.1))
         x1 = min(fine, key=lambda v: probe.cost(c.make(np.clip(v, c.lower, c.upper))))
