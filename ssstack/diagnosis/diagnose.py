@@ -53,7 +53,7 @@ from .fitting import FAILED, Fitted, fit_candidate, joint_refit, screen, stderr
 from .problem import Problem, build_problem, residuals, solve_predict
 from .problem import floor_levels
 from .selection import (Baseline, Judged, Model, error_db, judge, material, merge, model_of, mse, per_tf,
-                        prune, tidy)
+                        prune, tidy, tidy_all)
 
 
 __all__ = ["Compared", "Diagnosis", "Finding", "diagnose", "diagnose_and_compare",
@@ -210,7 +210,7 @@ def _best(prob: Problem, stack: Stack, applied: list, scored, masks: Masks, base
         if got is None:
             continue
         k, x0, lower, upper, sol, mh, held, train = got
-        c = replace(((s.cand,) + tuple(s.cand.alternatives))[k], x0=x0, lower=lower, upper=upper)
+        c = replace(s.cand.options[k], x0=x0, lower=lower, upper=upper)
         j = Judged(mh, c, sol, c.make(sol.x), held, train)
         if best is None or j.mse_held < best.mse_held:
             best = j
@@ -228,8 +228,7 @@ def _fit_and_judge(prob, stack, applied, s, masks: Masks, base: Baseline, min_ga
         return None
     if j is None:
         return None
-    alts = (s.cand,) + tuple(s.cand.alternatives)
-    k = next(i for i, a in enumerate(alts) if a.make is s2.cand.make)
+    k = next(i for i, a in enumerate(s.cand.options) if a.make is s2.cand.make)
     return k, s2.cand.x0, s2.cand.lower, s2.cand.upper, sol, j.mse_held, j.held, j.train
 
 
@@ -258,7 +257,8 @@ def _added(prob, stack, model: Model, best: Judged, eff: fx.Effect, fits: dict, 
     prev_held = residuals(prob, model.pred, "held")
     per_prev = per_tf(prev_held)
     applied = model.applied + [eff]
-    fits[eff] = Fitted(c, sol.x)
+    tidied = isinstance(eff, (fx.CmOffset, fx.SensorOffset))        # (its components: what tidy kept)
+    fits[eff] = Fitted(c, np.asarray(eff.offset_m, float) if tidied else sol.x)
     new = model_of(prob, stack, applied, model.findings)
     new_held = residuals(prob, new.pred, "held")
     per_new = per_tf(new_held)
@@ -297,7 +297,7 @@ def _refit(prob: Problem, stack: Stack, model: Model, fits: dict, fit_mask, n_tr
                                     least=1)
     if applied is model.applied:
         return model
-    return model_of(prob, stack, applied, findings)
+    return model_of(prob, stack, *tidy_all(prob, stack, applied, findings, fits))
 
 
 def _finish(prob: Problem, stack: Stack, model: Model, fits: dict, fit_mask, n_train: int, verbose) -> Model:
@@ -306,6 +306,7 @@ def _finish(prob: Problem, stack: Stack, model: Model, fits: dict, fit_mask, n_t
     if len(model.applied) < 2:
         return model
     applied, findings = joint_refit(prob, stack, model.applied, model.findings, fits, fit_mask, n_train, verbose)
+    applied, findings = tidy_all(prob, stack, applied, findings, fits)
     model_of(prob, stack, applied, findings)          # (the solve the loop has always made here)
     model = prune(prob, stack, applied, findings, verbose, include_last=True)
     findings = [f for f in model.findings if material(f.effect)]
