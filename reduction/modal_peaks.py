@@ -16,11 +16,40 @@ exceeds the value at the evaluated point by at most ``vtol`` of it, or by so lit
 Newton step, taken without evaluating, lands within that (:data:`PREDICT`); candidates not done after a
 few steps (a peak where two singular values cross is not smooth) are returned as such, for the
 caller to refine by sampling.
+
+With numba (``pip install ssstack[fast]``) the steps run in one compiled call for all candidates
+(:mod:`reduction.modal_kernel`, the same arithmetic point by point); without it, in numpy, batched
+over the candidates.
 """
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
+
+
+@lru_cache(maxsize=1)
+def kernel():
+    """The compiled kernels (the module :mod:`reduction.modal_kernel`), or None without numba."""
+    try:
+        from . import modal_kernel
+    except ImportError:
+        return None
+    return modal_kernel
+
+
+ENGINES = ("auto", "kernel", "numpy")
+
+
+def engine_kernel(engine: str):
+    """The kernel module for ``engine`` (None for ``"numpy"``, or ``"auto"`` without numba)."""
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
+    run = kernel() if engine != "numpy" else None
+    if engine == "kernel" and run is None:
+        raise ImportError("the modal kernels need numba (pip install ssstack[fast])")
+    return run
 
 
 def _h(X):
@@ -64,9 +93,10 @@ Newton step is taken without evaluating there: Newton's error squares, so the va
 point is the model's to about ``PREDICT^2`` (the caller's exact solve there checks it)."""
 
 
-def newton_peaks(lam, K, D, lo, hi, x0, v0, vtol: float, steps: int = 8):
+def newton_peaks(lam, K, D, lo, hi, x0, v0, vtol: float, steps: int = 8, engine: str = "auto"):
     """Maxima of ``sigma_max`` on the modal form in the brackets ``[lo, hi]`` (rad/s) around
-    ``x0`` (values ``v0``, never fallen below).
+    ``x0`` (values ``v0``, never fallen below); ``engine``: ``"auto"`` (the compiled kernel when numba
+    imports), ``"kernel"`` or ``"numpy"``.
 
     Returns
     -------
@@ -81,6 +111,11 @@ def newton_peaks(lam, K, D, lo, hi, x0, v0, vtol: float, steps: int = 8):
     a, b = np.array(lo, float), np.array(hi, float)
     x, bx, bv = np.array(x0, float), np.array(x0, float), np.array(v0, float)
     done = np.zeros(len(x), bool)
+    run = engine_kernel(engine)
+    if run is not None:
+        run.newton(np.ascontiguousarray(lam, complex), np.ascontiguousarray(K, complex),
+                   np.ascontiguousarray(D, complex), a, b, x, bx, bv, done, float(vtol), PREDICT, int(steps))
+        return bx, bv, a, b, done
     act = np.arange(len(x))
     for _ in range(steps):
         if not len(act):

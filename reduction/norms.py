@@ -23,7 +23,7 @@ import scipy.linalg
 from scipy.optimize import minimize_scalar
 
 from .descriptor import DescriptorSystem
-from .modal_peaks import newton_peaks
+from .modal_peaks import engine_kernel, newton_peaks
 
 
 class ModalForm:
@@ -73,17 +73,30 @@ class ModalForm:
             self._K = K
         return K
 
-    def smax(self, w):
-        """``sigma_max(G(i w))`` at angular frequencies ``w`` (rad/s): ``G`` for all frequencies as one
-        product ``R @ K`` (``R = 1 / (i w - lam)``, :attr:`K`), in blocks."""
+    def smax(self, w, engine: str = "auto"):
+        """``sigma_max(G(i w))`` at angular frequencies ``w`` (rad/s): with numba and at most 3 inputs or
+        outputs, by the compiled kernel (:func:`reduction.modal_kernel.grid_smax`) for a form of at most
+        :data:`KERNEL_ORDER` modes; else ``G`` for all frequencies as one product ``R @ K``
+        (``R = 1 / (i w - lam)``, :attr:`K`), in blocks. ``engine``: ``"auto"``, ``"kernel"``, ``"numpy"``."""
         w = np.atleast_1d(np.asarray(w, float))
         p, m = self.D.shape
         K = self.K
+        run = engine_kernel(engine) if min(p, m) <= 3 else None
+        if run is not None and (engine == "kernel" or len(self.lam) <= KERNEL_ORDER):
+            out = np.empty(len(w))
+            run.grid_smax(self.lam.real.copy(), self.lam.imag.copy(), K.real.copy(), K.imag.copy(),
+                          self.D.real.ravel().copy(), np.imag(self.D).ravel().copy(), p, m, w, out)
+            return out
         out = np.empty(len(w))
         step = max(1, 2**21 // max(len(self.lam), 1))
         for a in range(0, len(w), step):
             out[a:a + step] = sigma_max((_resolvent(w[a:a + step], self.lam) @ K).reshape(-1, p, m) + self.D)
         return out
+
+
+KERNEL_ORDER = 300
+"""Up to this many modes the grid's ``sigma_max`` is the compiled kernel's (when numba imports): its
+loops beat numpy's calls on small forms; on larger ones the product by BLAS is as fast."""
 
 
 def _resolvent(w, lam):

@@ -4,7 +4,8 @@ sigma_max^2 against central differences, and the refined peaks against a dense s
 import numpy as np
 import pytest
 
-from reduction.modal_peaks import modal_mu, newton_peaks
+from reduction.modal_peaks import kernel, modal_mu, newton_peaks
+from reduction.norms import ModalForm, local_maxima
 
 
 def _form(p, m, n=10, seed=1):
@@ -34,3 +35,23 @@ def test_newton_peaks_reach_the_sampled_maximum():
                                     np.array([w[i - 1000]]), np.array([s[i - 1000]]), 1e-12)
     assert done[0] and v[0] >= s[i] * (1 - 1e-12)         # at least the dense sampling's best
     assert abs(x[0] - w[i]) < 2 * (w[1] - w[0])
+
+
+@pytest.mark.skipif(kernel() is None, reason="numba is not installed")
+@pytest.mark.parametrize("p, m", [(5, 3), (3, 5), (2, 2), (1, 1), (4, 1), (1, 3)])
+def test_compiled_kernels_agree_with_numpy(p, m):
+    """The numba kernels (grid sigma_max, the Newton steps) against the numpy code they replace, which
+    is the fallback without numba: the grid values to round-off, the Newton iterates step for step."""
+    lam, _, D = _form(p, m, n=12, seed=5)
+    rng = np.random.default_rng(9)
+    CV, WB = rng.normal(size=(p, 12)) + 1j * rng.normal(size=(p, 12)), rng.normal(size=(12, m)) + 0j
+    form = ModalForm(parts=(lam, CV, WB, D))
+    K = form.K
+    w = np.linspace(0.2, 4.0, 301)
+    ref = form.smax(w, engine="numpy")
+    assert np.allclose(form.smax(w, engine="kernel"), ref, rtol=1e-12, atol=1e-13 * ref.max())
+    i = local_maxima(ref, 4)
+    args = (lam, K, D, w[np.maximum(np.array(i) - 1, 0)], w[np.minimum(np.array(i) + 1, len(w) - 1)], w[i], ref[i])
+    got, want = newton_peaks(*args, 1e-12, engine="kernel"), newton_peaks(*args, 1e-12, engine="numpy")
+    for a, b in zip(got, want):
+        assert np.allclose(a, b, rtol=1e-10, atol=0) if a.dtype != bool else np.array_equal(a, b)

@@ -1,0 +1,166 @@
+"""The compiled kernels of :mod:`reduction.norms` and :mod:`reduction.modal_peaks` (numba): on a modal
+form ``G(i w) = sum_k K_k / (i w - lambda_k) + D``, ``sigma_max`` on a whole grid in one call, and the
+safeguarded Newton steps of :func:`reduction.modal_peaks.newton_peaks` for every candidate in one call.
+
+The same arithmetic as the numpy code they replace (which stays the fallback without numba): the
+grid's ``sigma_max`` from the largest eigenvalue of the smaller Gram matrix in closed form (at most
+3 x 3), the Newton steps' ``(mu, mu', mu'')`` from the closed-form derivatives and one Hermitian
+eigendecomposition per point. What they save is the interpreter: tens of numpy calls on tiny arrays
+per step. Importing this module needs numba; :func:`reduction.modal_peaks.kernel` imports it when
+it can.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+_JIT = {"nogil": True, "cache": True, "boundscheck": False}
+
+
+@numba.njit(**_JIT)
+def _largest_eig(a00, a11, a22, a01, a02, a12, k):
+    """The largest eigenvalue of the Hermitian ``k x k`` (``k <= 3``) matrix with these entries, in
+    closed form (``k = 3``: Smith's trigonometric form), as :func:`reduction.norms.sigma_max`."""
+    if k == 1:
+        return a00
+    if k == 2:
+        return 0.5 * (a00 + a11) + np.sqrt(0.25 * (a00 - a11) ** 2 + (a01.real ** 2 + a01.imag ** 2))
+    q = (a00 + a11 + a22) / 3
+    a, b, c = a00 - q, a11 - q, a22 - q
+    dd = a01.real ** 2 + a01.imag ** 2
+    ee = a02.real ** 2 + a02.imag ** 2
+    ff = a12.real ** 2 + a12.imag ** 2
+    pp = np.sqrt(max((a * a + b * b + c * c + 2 * (dd + ee + ff)) / 6, 0.0))
+    det = a * b * c + 2 * (a01 * a12 * np.conj(a02)).real - a * ff - b * ee - c * dd
+    safe = pp if pp > 0 else 1.0
+    r = min(max(det / (2 * safe ** 3), -1.0), 1.0)
+    return q + 2 * pp * np.cos(np.arccos(r) / 3)
+
+
+@numba.njit(**_JIT)
+def grid_smax(lr, li, Kr, Ki, Dr, Di, p, m, w, out):
+    """``out[f] = sigma_max(G(i w[f]))`` for ``min(p, m) <= 3``: ``G`` (entry ``(i, j)`` at column
+    ``i m + j`` of ``K`` and of the flattened ``D``, real and imaginary parts apart) accumulated mode by
+    mode with the innermost loop over the frequencies, then the closed form point by point."""
+    n, pm = Kr.shape
+    nf = w.shape[0]
+    Gr = np.empty((pm, nf))
+    Gi = np.empty((pm, nf))
+    rr = np.empty(nf)
+    ri = np.empty(nf)
+    for j in range(pm):
+        for f in range(nf):
+            Gr[j, f] = Dr[j]
+            Gi[j, f] = Di[j]
+    for k in range(n):
+        a = -lr[k]
+        for f in range(nf):              # 1 / (i w - lam) = (a - i b) / (a^2 + b^2)
+            b = w[f] - li[k]
+            den = 1.0 / (a * a + b * b)
+            rr[f] = a * den
+            ri[f] = -b * den
+        for j in range(pm):
+            kr = Kr[k, j]
+            ki = Ki[k, j]
+            for f in range(nf):
+                Gr[j, f] += rr[f] * kr - ri[f] * ki
+                Gi[j, f] += rr[f] * ki + ri[f] * kr
+    cols = m <= p                        # the smaller Gram matrix: G^H G, else G G^H
+    k = m if cols else p
+    other = p if cols else m
+    g = np.zeros(9, np.complex128)
+    for f in range(nf):
+        g[:] = 0.0
+        for u in range(k):
+            for v in range(u, k):
+                s = 0j
+                for t in range(other):
+                    iu = t * m + u if cols else u * m + t
+                    iv = t * m + v if cols else v * m + t
+                    x = complex(Gr[iu, f], Gi[iu, f])
+                    y = complex(Gr[iv, f], Gi[iv, f])
+                    s += np.conj(x) * y if cols else x * np.conj(y)
+                g[3 * u + v] = s
+        lam = _largest_eig(g[0].real, g[4].real, g[8].real, g[1], g[2], g[5], k)
+        out[f] = np.sqrt(max(lam, 0.0))
+
+
+@numba.njit(**_JIT)
+def _mu_point(lam, K, D, w):
+    """``(mu, mu', mu'')`` of ``mu = sigma_max(G(i w))^2`` at one ``w``, as
+    :func:`reduction.modal_peaks.modal_mu` (``mu''`` NaN where the largest value is multiple)."""
+    n = lam.shape[0]
+    p, m = D.shape
+    swap = p < m                         # work on G^T: the smaller Gram matrix
+    P, M = (m, p) if swap else (p, m)
+    S0 = np.empty((P, M), np.complex128)
+    S1 = np.zeros((P, M), np.complex128)
+    S2 = np.zeros((P, M), np.complex128)
+    for i in range(p):
+        for j in range(m):
+            if swap:
+                S0[j, i] = D[i, j]
+            else:
+                S0[i, j] = D[i, j]
+    s = 1j * w
+    for k in range(n):
+        r = 1.0 / (s - lam[k])
+        r2 = r * r
+        c1 = -1j * r2
+        c2 = -2.0 * r2 * r
+        for i in range(p):
+            for j in range(m):
+                x = K[k, i * m + j]
+                a, b = (j, i) if swap else (i, j)
+                S0[a, b] += r * x
+                S1[a, b] += c1 * x
+                S2[a, b] += c2 * x
+    gram = np.conj(S0.T) @ S0
+    mu, X = np.linalg.eigh(gram)
+    x1 = np.ascontiguousarray(X[:, M - 1])
+    y, y1, y2 = S0 @ x1, S1 @ x1, S2 @ x1
+    d1 = 2.0 * np.sum(np.conj(y) * y1).real
+    d2 = 2.0 * (np.sum(np.conj(y) * y2).real + np.sum(y1.real ** 2 + y1.imag ** 2))
+    top = mu[M - 1]
+    extra = 0.0
+    for j in range(M - 1):
+        gap = top - mu[j]
+        if not gap > 1e-12 * abs(top):
+            return top, d1, np.nan
+        xj = np.ascontiguousarray(X[:, j])
+        cross = np.sum(np.conj(S0 @ xj) * y1) + np.sum(np.conj(S1 @ xj) * y)
+        extra += (cross.real ** 2 + cross.imag ** 2) / gap
+    return top, d1, d2 + 2.0 * extra
+
+
+@numba.njit(**_JIT)
+def newton(lam, K, D, a, b, x, bx, bv, done, vtol, predict, steps):
+    """The safeguarded Newton steps of :func:`reduction.modal_peaks.newton_peaks`, candidate by
+    candidate (each is independent of the others), in place on the brackets ``a, b``, the points
+    ``x``, the best points and values ``bx, bv`` and ``done``."""
+    for c in range(x.shape[0]):
+        for _ in range(steps):
+            mu, d1, d2 = _mu_point(lam, K, D, x[c])
+            s = np.sqrt(max(mu, 0.0))
+            better = s >= bv[c]
+            if better:
+                bx[c], bv[c] = x[c], s
+            if d1 > 0:
+                a[c] = max(a[c], x[c])
+            else:
+                b[c] = min(b[c], x[c])
+            concave = d2 < 0                   # False for NaN
+            step = -d1 / d2 if concave else 0.0
+            gain = d1 * d1 / (-2.0 * d2) if concave else np.inf
+            xn = x[c] + step
+            bisect = (not concave) or xn <= a[c] or xn >= b[c]
+            settled = concave and better
+            done_here = settled and gain <= vtol * mu
+            jump = settled and not done_here and not bisect and gain <= predict * mu
+            if jump:
+                bx[c], bv[c] = xn, np.sqrt(mu + gain)
+            x[c] = np.sqrt(a[c] * b[c]) if bisect else xn
+            if done_here or jump:
+                done[c] = True
+                break
