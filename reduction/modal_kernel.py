@@ -164,3 +164,40 @@ def newton(lam, K, D, a, b, x, bx, bv, done, vtol, predict, steps):
             if done_here or jump:
                 done[c] = True
                 break
+
+
+@numba.njit(**_JIT)
+def floor_worst(w, poles, V, W, CV, WB, dA, dB, dC):
+    """``max_w sigma_max(|C_r R| (dA |R B_r| + dB) + dC |R B_r|)``, ``R = V diag(1 / (i w - poles)) W``, for
+    at most 3 inputs or outputs: :func:`reduction.rounding.roundoff_floor`'s modal case."""
+    k, m = WB.shape
+    p = CV.shape[0]
+    RB = np.empty((k, m))
+    CR = np.empty((p, k))
+    dWB = np.empty((k, m), np.complex128)
+    dCV = np.empty((p, k), np.complex128)
+    X = np.empty((p, m))
+    worst = 0.0
+    for f in range(w.shape[0]):
+        for l in range(k):
+            d = 1.0 / (1j * w[f] - poles[l])
+            for j in range(m):
+                dWB[l, j] = d * WB[l, j]
+            for i in range(p):
+                dCV[i, l] = CV[i, l] * d
+        RB[:, :] = np.abs(V @ dWB)
+        CR[:, :] = np.abs(dCV @ W)
+        X[:, :] = CR @ (dA @ RB + dB) + dC @ RB
+        cols = m <= p
+        q = m if cols else p
+        other = p if cols else m
+        g = np.zeros(9)
+        for u in range(q):
+            for v in range(u, q):
+                s = 0.0
+                for t in range(other):
+                    s += X[t, u] * X[t, v] if cols else X[u, t] * X[v, t]
+                g[3 * u + v] = s
+        lam = _largest_eig(g[0], g[4], g[8], complex(g[1]), complex(g[2]), complex(g[5]), q)
+        worst = max(worst, np.sqrt(max(lam, 0.0)))
+    return worst

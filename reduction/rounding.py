@@ -22,6 +22,7 @@ import numpy as np
 import scipy.linalg
 from scipy.linalg.lapack import dgees
 
+from .modal_peaks import engine_kernel
 from .norms import sigma_max
 
 _EPS = np.finfo(float).eps
@@ -69,7 +70,7 @@ def hammarling(T, Z, B, trans):
 
 
 
-def roundoff_floor(red, f_peak, dA, dB, dC, g_floor, poles=None, modal=None):
+def roundoff_floor(red, f_peak, dA, dB, dC, g_floor, poles=None, modal=None, engine: str = "auto"):
     """The error that rounding alone puts into the reduced model, to first order: its
     matrices ``W^T A T``, ``W^T B``, ``C T`` are wrong elementwise by up to ``dA, dB, dC``
     (``n eps |W|^T |A| |T|`` etc.), which moves ``G_r(i w)`` by
@@ -78,7 +79,9 @@ def roundoff_floor(red, f_peak, dA, dB, dC, g_floor, poles=None, modal=None):
     ``g_floor`` (``n eps ||G||_inf``, or ``n eps max(sigma_1, ||D||)`` when the norm was not
     computed: ``sigma_1 <= ||G||_inf``); ``poles``: those of ``G_r`` when known; ``modal``:
     ``(V, W, C_r V, W B_r)`` of the eigendecomposition ``A_r = V diag(poles) W`` when known (well
-    conditioned), then ``R = V diag(1 / (i w - poles)) W`` instead of two solves."""
+    conditioned), then ``R = V diag(1 / (i w - poles)) W`` instead of two solves (with numba and at
+    most 3 inputs or outputs in one compiled call, :func:`reduction.modal_kernel.floor_worst`);
+    ``engine``: ``"auto"``, ``"kernel"`` or ``"numpy"``."""
     if poles is None:
         poles = np.linalg.eigvals(red.A) if red.order else np.zeros(0)
     w = np.abs(np.asarray(poles).imag)
@@ -87,6 +90,11 @@ def roundoff_floor(red, f_peak, dA, dB, dC, g_floor, poles=None, modal=None):
     w = np.unique(w)
     if not len(w) or not red.order:
         return float(g_floor)
+    run = engine_kernel(engine) if min(red.D.shape) <= 3 else None
+    if modal is not None and poles is not None and run is not None:       # one compiled call
+        V, W, CV, WB, lam = (np.ascontiguousarray(x, complex) for x in (*modal, poles))
+        worst = run.floor_worst(w, lam, V, W, CV, WB, *(np.ascontiguousarray(x, float) for x in (dA, dB, dC)))
+        return float(max(worst, g_floor))
     if modal is not None and poles is not None:
         V, W, CV, WB = modal
         d = 1.0 / (1j * w[:, None] - np.asarray(poles)[None, :])

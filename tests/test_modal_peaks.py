@@ -5,7 +5,9 @@ import numpy as np
 import pytest
 
 from reduction.modal_peaks import kernel, modal_mu, newton_peaks
+from reduction.descriptor import DescriptorSystem
 from reduction.norms import ModalForm, local_maxima
+from reduction.rounding import roundoff_floor
 
 
 def _form(p, m, n=10, seed=1):
@@ -55,3 +57,19 @@ def test_compiled_kernels_agree_with_numpy(p, m):
     got, want = newton_peaks(*args, 1e-12, engine="kernel"), newton_peaks(*args, 1e-12, engine="numpy")
     for a, b in zip(got, want):
         assert np.allclose(a, b, rtol=1e-10, atol=0) if a.dtype != bool else np.array_equal(a, b)
+
+
+@pytest.mark.skipif(kernel() is None, reason="numba is not installed")
+@pytest.mark.parametrize("p, m", [(5, 3), (2, 4), (1, 1)])
+def test_compiled_roundoff_floor_agrees_with_numpy(p, m):
+    rng = np.random.default_rng(11)
+    k = 7
+    A = rng.normal(size=(k, k)) - 4 * np.eye(k)
+    red = DescriptorSystem(np.eye(k), A, rng.normal(size=(k, m)), rng.normal(size=(p, k)), np.zeros((p, m)))
+    lam, V = np.linalg.eig(A)
+    W = np.linalg.inv(V)
+    modal = (V, W, red.C @ V, W @ red.B)
+    rounding = (1e-14 * np.abs(rng.normal(size=(k, k))), 1e-14 * np.abs(rng.normal(size=(k, m))),
+                1e-14 * np.abs(rng.normal(size=(p, k))))
+    got, want = (roundoff_floor(red, 0.7, *rounding, 1e-30, lam, modal, engine=e) for e in ("kernel", "numpy"))
+    assert got > 1e-30 and np.isclose(got, want, rtol=1e-12)
