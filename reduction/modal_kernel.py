@@ -39,33 +39,90 @@ def _largest_eig(a00, a11, a22, a01, a02, a12, k):
 
 
 @numba.njit(**_JIT)
-def grid_smax(lr, li, Kr, Ki, Dr, Di, p, m, w, out):
+def _kind(lam, K, k, tol):
+    """How mode ``k`` enters :func:`grid_smax`: 1 when mode ``k + 1`` is its conjugate (the eigenvalue
+    exactly, the residue to ``tol`` of the largest entry: a real system's pair, rounded), 3 when it is
+    real with a real residue (to ``tol``), 0 else."""
+    n, pm = K.shape
+    big = 0.0
+    for j in range(pm):
+        big = max(big, abs(K[k, j]))
+    if lam[k].imag > 0 and k + 1 < n and lam[k + 1] == np.conj(lam[k]):
+        for j in range(pm):
+            if abs(K[k + 1, j] - np.conj(K[k, j])) > tol * big:
+                return 0
+        return 1
+    if lam[k].imag == 0:
+        for j in range(pm):
+            if abs(K[k, j].imag) > tol * big:
+                return 0
+        return 3
+    return 0
+
+
+@numba.njit(**_JIT)
+def grid_smax(lam, K, D, w, tol, out):
     """``out[f] = sigma_max(G(i w[f]))`` for ``min(p, m) <= 3``: ``G`` (entry ``(i, j)`` at column
-    ``i m + j`` of ``K`` and of the flattened ``D``, real and imaginary parts apart) accumulated mode by
-    mode with the innermost loop over the frequencies, then the closed form point by point."""
-    n, pm = Kr.shape
+    ``i m + j`` of ``K``) accumulated mode by mode with the innermost loop over the frequencies (real
+    and imaginary parts apart), then the closed form point by point.
+
+    A real system's modes (:func:`_kind`) take half the work: a conjugate pair adds
+    ``(r_1 + r_2) Re K + i (r_1 - r_2) Im K`` (``r_1, r_2`` the two resolvents, ``K`` the residues
+    averaged to exact conjugates), a real mode ``r Re K``; other modes ``r K``."""
+    n, pm = K.shape
+    p, m = D.shape
     nf = w.shape[0]
     Gr = np.empty((pm, nf))
     Gi = np.empty((pm, nf))
     rr = np.empty(nf)
     ri = np.empty(nf)
+    qr = np.empty(nf)
+    qi = np.empty(nf)
     for j in range(pm):
         for f in range(nf):
-            Gr[j, f] = Dr[j]
-            Gi[j, f] = Di[j]
-    for k in range(n):
-        a = -lr[k]
+            Gr[j, f] = D[j // m, j % m].real
+            Gi[j, f] = D[j // m, j % m].imag
+    k = 0
+    while k < n:
+        kind = _kind(lam, K, k, tol)
+        a = -lam[k].real
+        li = lam[k].imag
+        if kind == 1:
+            for f in range(nf):              # r_1 + r_2 = (rr, ri), i (r_1 - r_2) = (qr, qi)
+                b1 = w[f] - li
+                b2 = w[f] + li
+                d1 = 1.0 / (a * a + b1 * b1)
+                d2 = 1.0 / (a * a + b2 * b2)
+                rr[f] = a * (d1 + d2)
+                ri[f] = -(b1 * d1 + b2 * d2)
+                qr[f] = b1 * d1 - b2 * d2
+                qi[f] = a * (d1 - d2)
+            for j in range(pm):
+                c = 0.5 * (K[k, j] + np.conj(K[k + 1, j]))
+                kr = c.real
+                ki = c.imag
+                for f in range(nf):
+                    Gr[j, f] += rr[f] * kr + qr[f] * ki
+                    Gi[j, f] += ri[f] * kr + qi[f] * ki
+            k += 2
+            continue
         for f in range(nf):              # 1 / (i w - lam) = (a - i b) / (a^2 + b^2)
-            b = w[f] - li[k]
+            b = w[f] - li
             den = 1.0 / (a * a + b * b)
             rr[f] = a * den
             ri[f] = -b * den
         for j in range(pm):
-            kr = Kr[k, j]
-            ki = Ki[k, j]
-            for f in range(nf):
-                Gr[j, f] += rr[f] * kr - ri[f] * ki
-                Gi[j, f] += rr[f] * ki + ri[f] * kr
+            kr = K[k, j].real
+            ki = K[k, j].imag
+            if kind == 3:
+                for f in range(nf):
+                    Gr[j, f] += rr[f] * kr
+                    Gi[j, f] += ri[f] * kr
+            else:
+                for f in range(nf):
+                    Gr[j, f] += rr[f] * kr - ri[f] * ki
+                    Gi[j, f] += rr[f] * ki + ri[f] * kr
+        k += 1
     cols = m <= p                        # the smaller Gram matrix: G^H G, else G G^H
     k = m if cols else p
     other = p if cols else m

@@ -84,8 +84,8 @@ class ModalForm:
         run = engine_kernel(engine) if min(p, m) <= 3 else None
         if run is not None and (engine == "kernel" or len(self.lam) <= KERNEL_ORDER):
             out = np.empty(len(w))
-            run.grid_smax(self.lam.real.copy(), self.lam.imag.copy(), K.real.copy(), K.imag.copy(),
-                          self.D.real.ravel().copy(), np.imag(self.D).ravel().copy(), p, m, w, out)
+            run.grid_smax(np.ascontiguousarray(self.lam, complex), np.ascontiguousarray(K, complex),
+                          np.ascontiguousarray(self.D, complex), w, PAIR_TOL, out)
             return out
         out = np.empty(len(w))
         step = max(1, 2**21 // max(len(self.lam), 1))
@@ -93,6 +93,11 @@ class ModalForm:
             out[a:a + step] = sigma_max((_resolvent(w[a:a + step], self.lam) @ K).reshape(-1, p, m) + self.D)
         return out
 
+
+PAIR_TOL = 1e-10
+"""Residues of conjugate eigenvalues this close (relative to the largest entry) to conjugates are
+taken as a real system's pair by the grid kernel, and a real eigenvalue's residue this close to real
+as real (:func:`reduction.modal_kernel.grid_smax`): the rounding of a real system's decomposition."""
 
 KERNEL_ORDER = 300
 """Up to this many modes the grid's ``sigma_max`` is the compiled kernel's (when numba imports): its

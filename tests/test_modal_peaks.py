@@ -73,3 +73,20 @@ def test_compiled_roundoff_floor_agrees_with_numpy(p, m):
                 1e-14 * np.abs(rng.normal(size=(p, k))))
     got, want = (roundoff_floor(red, 0.7, *rounding, 1e-30, lam, modal, engine=e) for e in ("kernel", "numpy"))
     assert got > 1e-30 and np.isclose(got, want, rtol=1e-12)
+
+
+@pytest.mark.skipif(kernel() is None, reason="numba is not installed")
+@pytest.mark.parametrize("p, m", [(5, 3), (2, 3), (1, 1)])
+def test_compiled_grid_takes_a_real_systems_pairs_and_real_modes(p, m):
+    """A real system's conjugate pairs and real modes (half the kernel's work) against numpy's sum
+    over all modes."""
+    rng = np.random.default_rng(4)
+    n = 14
+    A = rng.normal(size=(n, n)) - 3.5 * np.eye(n)
+    form = ModalForm(DescriptorSystem(np.eye(n), A, rng.normal(size=(n, m)), rng.normal(size=(p, n)),
+                                      rng.normal(size=(p, m))))
+    lam = form.lam
+    assert np.any(lam.imag > 0) and np.any(lam.imag == 0)      # both kinds of mode are there
+    w = np.geomspace(0.05, 50, 400)
+    ref = form.smax(w, engine="numpy")
+    assert np.allclose(form.smax(w, engine="kernel"), ref, rtol=1e-12, atol=1e-13 * ref.max())
