@@ -510,8 +510,8 @@ def _scaled(A, B, C):
     balancing projection are computed on better scaled numbers."""
     if not A.size:
         return A, B, C
-    s = dgebal(A, scale=1, permute=0)[3]
-    return A * s[None, :] / s[:, None], B / s[:, None], C * s[None, :]
+    As, _, _, s, _ = dgebal(A, scale=1, permute=0)      # As = S^-1 A S, exactly
+    return As, B / s[:, None], C * s[None, :]
 
 
 def _project(A, B, C, D, LP, LQ, order, tol, norm, method, std, basis=None):

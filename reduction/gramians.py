@@ -27,6 +27,8 @@ from typing import NamedTuple
 import numpy as np
 from scipy.linalg.lapack import dgeev, dgeev_lwork, dpstrf, get_lapack_funcs
 
+from .modal_peaks import engine_kernel
+
 _EPS = np.finfo(float).eps
 
 MODAL_ACCURACY = 1e-8
@@ -149,13 +151,23 @@ def _pivoted_factor(P):
     return L
 
 
-def modal_factors(rm: RealModal, B, C, WB=None, CV=None):
+def modal_factors(rm: RealModal, B, C, WB=None, CV=None, engine: str = "auto"):
     """Factors ``(L_P, L_Q)`` of the Gramians in the real modal coordinates ``x_r = Wr x``:
     ``P = Vr L_P L_P^T Vr^T`` and ``Q = Wr^T L_Q L_Q^T Wr``; ``WB = W B`` and ``CV = C V`` (the
-    modal form's) when already computed."""
+    modal form's) when already computed. With numba the Gramians are formed in one compiled pass
+    each (:func:`reduction.modal_kernel.modal_gramian`, the same numbers); ``engine``: ``"auto"``,
+    ``"kernel"`` or ``"numpy"``."""
     lam = rm.lam
     WB = rm.left(rm.Wr @ B) if WB is None else WB
     CV = rm.right(C @ rm.Vr) if CV is None else CV
+    run = engine_kernel(engine)
+    if run is not None:
+        role = np.zeros(len(lam), np.int64)
+        role[rm.pairs], role[rm.pairs + 1] = 1, 2
+        lam = np.ascontiguousarray(lam, complex)
+        P = run.modal_gramian(lam, np.ascontiguousarray(WB, complex), role, 1.0, False)
+        Q = run.modal_gramian(lam, np.ascontiguousarray(CV.T, complex), role, 0.5, True)
+        return _pivoted_factor(P), _pivoted_factor(Q)
     inv = np.add.outer(-lam, -np.conj(lam))
     np.reciprocal(inv, out=inv)              # -1 / (lam_i + conj lam_j), once for both
     Pt = (WB @ WB.conj().T) * inv

@@ -258,3 +258,42 @@ def floor_worst(w, poles, V, W, CV, WB, dA, dB, dC):
         lam = _largest_eig(g[0], g[4], g[8], complex(g[1]), complex(g[2]), complex(g[5]), q)
         worst = max(worst, np.sqrt(max(lam, 0.0)))
     return worst
+
+
+@numba.njit(**_JIT)
+def modal_gramian(lam, F, role, h, adjoint):
+    """A Gramian in the real modal coordinates, as :func:`reduction.gramians.modal_factors` forms it:
+    ``X_ij = -(F F^H)_ij / (lam_i + conj lam_j)`` (conjugated for the adjoint's, ``F = (C V)^T``; the
+    states' ``F = W B``), turned into the real coordinates by ``M X M^H`` (the 2 x 2 blocks
+    ``h [[1, 1], [i, -i]]`` on the pairs; ``role`` 1 and 2 the pair's first and second index, 0 a
+    real mode), real part — in one pass, without the n x n temporaries of numpy."""
+    n, q = F.shape
+    X = np.empty((n, n), np.complex128)
+    for i in range(n):
+        for j in range(n):
+            s = 0j
+            for t in range(q):
+                s += F[i, t] * np.conj(F[j, t])
+            v = -s / (lam[i] + np.conj(lam[j]))
+            X[i, j] = np.conj(v) if adjoint else v
+    Y = np.empty((n, n), np.complex128)
+    for i in range(n):
+        r = role[i]
+        for j in range(n):
+            if r == 0:
+                Y[i, j] = X[i, j]
+            elif r == 1:
+                Y[i, j] = h * (X[i, j] + X[i + 1, j])
+            else:
+                Y[i, j] = (1j * h) * (X[i - 1, j] - X[i, j])
+    Z = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            r = role[j]
+            if r == 0:
+                Z[i, j] = Y[i, j].real
+            elif r == 1:
+                Z[i, j] = h * (Y[i, j].real + Y[i, j + 1].real)
+            else:
+                Z[i, j] = h * (Y[i, j - 1].imag - Y[i, j].imag)
+    return Z

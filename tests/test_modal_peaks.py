@@ -90,3 +90,24 @@ def test_compiled_grid_takes_a_real_systems_pairs_and_real_modes(p, m):
     w = np.geomspace(0.05, 50, 400)
     ref = form.smax(w, engine="numpy")
     assert np.allclose(form.smax(w, engine="kernel"), ref, rtol=1e-12, atol=1e-13 * ref.max())
+
+
+@pytest.mark.skipif(kernel() is None, reason="numba is not installed")
+def test_compiled_modal_gramians_agree_with_numpy():
+    """The modal Gramians formed in one compiled pass against numpy's (and both against the Lyapunov
+    solution mapped to the real modal coordinates)."""
+    import scipy.linalg
+
+    from reduction.gramians import modal_factors, real_modal
+    rng = np.random.default_rng(2)
+    n = 12
+    A = rng.normal(size=(n, n)) - 4 * np.eye(n)
+    B, C = rng.normal(size=(n, 2)), rng.normal(size=(3, n))
+    rm = real_modal(A)
+    assert len(rm.pairs)                    # complex pairs: the 2 x 2 blocks are exercised
+    (LPk, LQk), (LPn, LQn) = (modal_factors(rm, B, C, engine=e) for e in ("kernel", "numpy"))
+    P = scipy.linalg.solve_continuous_lyapunov(A, -B @ B.T)
+    Pr = rm.Wr @ P @ rm.Wr.T
+    for L in (LPk, LPn):
+        assert np.allclose(L @ L.T, Pr, rtol=0, atol=1e-10 * np.abs(Pr).max())
+    assert np.allclose(LQk @ LQk.T, LQn @ LQn.T, rtol=0, atol=1e-13 * np.abs(LQn @ LQn.T).max())
