@@ -50,7 +50,7 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse
 import scipy.sparse.linalg
-from scipy.linalg.lapack import dgebal, dgesv, zgesv
+from scipy.linalg.lapack import dgebal, dgesdd, dgesdd_lwork, dgesv, zgesv
 
 from .descriptor import DescriptorSystem
 from .gramians import RealModal, inverse, modal_factors, modal_route, real_modal
@@ -514,12 +514,24 @@ def _scaled(A, B, C):
     return As, B / s[:, None], C * s[None, :]
 
 
+def _svd(M):
+    """``U, s, Vt`` of ``M`` (thin) by LAPACK ``dgesdd`` directly, the optimal workspace queried (numpy's
+    SVD in between costs as much again on a 72-state model)."""
+    if not M.size:
+        return np.linalg.svd(M, full_matrices=False)
+    lwork = int(dgesdd_lwork(M.shape[0], M.shape[1], compute_uv=1, full_matrices=0)[0])
+    U, s, Vt, info = dgesdd(M, compute_uv=1, full_matrices=0, lwork=lwork, overwrite_a=1)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"the SVD did not converge (dgesdd info {info})")
+    return U, s, Vt
+
+
 def _project(A, B, C, D, LP, LQ, order, tol, norm, method, std, basis=None):
     """Square-root projection on the Gramian factors: (reduced system, HSVs, order, and
     the projection ``(W, T)`` of the kept states). With ``basis = (X, Y)`` the factors are in other
     coordinates, ``P = X L_P L_P^T X^T`` and ``Q = Y L_Q L_Q^T Y^T`` with ``Y^T X = I`` (the modal
     ones): the singular values come from ``L_Q^T L_P`` there, the projection is mapped back."""
-    U, hsv, Vt = np.linalg.svd(LQ.T @ LP, full_matrices=False)
+    U, hsv, Vt = _svd(LQ.T @ LP)
     n = A.shape[0]
     hsv = np.concatenate([hsv, np.zeros(max(n - len(hsv), 0))])[:n]
     if order is None:

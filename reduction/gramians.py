@@ -25,7 +25,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from scipy.linalg.lapack import dgeev, dgeev_lwork, dpstrf, get_lapack_funcs
+from scipy.linalg.lapack import dgeev, dgeev_lwork, dgetrf, dgetri, dpstrf, zgetrf, zgetri
 
 from .modal_peaks import engine_kernel
 
@@ -105,7 +105,7 @@ def real_modal(A) -> RealModal:
 def inverse(V):
     """``V^-1`` by LAPACK's LU and ``getri`` (a third fewer operations than solving against the
     identity), None when ``V`` is singular."""
-    getrf, getri = get_lapack_funcs(("getrf", "getri"), (V,))
+    getrf, getri = (zgetrf, zgetri) if np.iscomplexobj(V) else (dgetrf, dgetri)
     lu, piv, info = getrf(V)
     if info != 0:
         return None
