@@ -21,7 +21,9 @@ Rows:
   to 1e-8 of the largest TFs of its sensor and excitation, as the realization check).
 
 Peer and ours are timed interleaved, repeat by repeat, and the medians are reported (the machine
-is shared: single runs are noisy).
+is shared: single runs are noisy). The compiled kernels (numba, ``cache=True``) are loaded, or on
+the very first run compiled, by one call before the rows, timed and printed: what a library user
+pays once per process; the rows time the calls after it.
 
 Run: ``python benchmarks/bench_reduction.py [repeats]`` (default 5).
 """
@@ -45,6 +47,7 @@ import scipy.sparse  # noqa: E402
 
 from reduction.balanced import balanced_truncation, error_system
 from reduction.descriptor import DescriptorSystem
+from reduction.modal_peaks import kernel as modal_kernel
 from reduction.norms import hinf_norm, hinf_norm_ab13dd
 from ssstack import example, frequency_response, realize
 from ssstack.statespace.fitted import fit_springs
@@ -167,7 +170,12 @@ def main():
     mit_sys = realize(mit)
     cubes = realize(example("40m-cubes"))
     pymor = have_pymor()
-    print(f"medians of {repeats} interleaved repeats; ratios are ours / peer")
+    t0 = time.perf_counter()
+    balanced_truncation(cubes, order=20)            # loads (or compiles) the numba kernels, once
+    first = time.perf_counter() - t0
+    print(f"medians of {repeats} interleaved repeats; ratios are ours / peer; the first call in this process "
+          f"(numba kernels {'loaded from their cache or compiled' if modal_kernel() else 'absent: numpy'}) took "
+          f"{first:.2f} s, not in the rows")
     print("| workload | peer | ssstack (reduction alone) | ssstack (with error check) | results |")
     print("|---|---|---|---|---|")
     bt_row("fitted mit-stack-a", mit_sys, 20, repeats, pymor)
