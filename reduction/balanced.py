@@ -531,7 +531,7 @@ def _project(A, B, C, D, LP, LQ, order, tol, norm, method, std, basis=None):
     the projection ``(W, T)`` of the kept states). With ``basis = (X, Y)`` the factors are in other
     coordinates, ``P = X L_P L_P^T X^T`` and ``Q = Y L_Q L_Q^T Y^T`` with ``Y^T X = I`` (the modal
     ones): the singular values come from ``L_Q^T L_P`` there, the projection is mapped back."""
-    U, hsv, Vt = _svd(LQ.T @ LP)
+    U, hsv, Vt = _svd((LP.T @ LQ).T)        # L_Q^T L_P in Fortran order: LAPACK takes it in place
     n = A.shape[0]
     hsv = np.concatenate([hsv, np.zeros(max(n - len(hsv), 0))])[:n]
     if order is None:
