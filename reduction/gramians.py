@@ -25,7 +25,15 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from scipy.linalg.lapack import dgeev, dgeev_lwork, dgetrf, dgetri, dpstrf, zgetrf, zgetri
+from scipy.linalg.lapack import (
+    dgeev,
+    dgeev_lwork,
+    dgetrf,
+    dgetri,
+    dpstrf,
+    zgetrf,
+    zgetri,
+)
 
 from .modal_peaks import engine_kernel
 

@@ -4,8 +4,8 @@ sigma_max^2 against central differences, and the refined peaks against a dense s
 import numpy as np
 import pytest
 
-from reduction.modal_peaks import kernel, modal_mu, newton_peaks
 from reduction.descriptor import DescriptorSystem
+from reduction.modal_peaks import kernel, modal_mu, newton_peaks
 from reduction.norms import ModalForm, local_maxima
 from reduction.rounding import roundoff_floor
 
