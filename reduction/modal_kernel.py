@@ -126,20 +126,21 @@ def grid_smax(lam, K, D, w, tol, out):
     cols = m <= p                        # the smaller Gram matrix: G^H G, else G G^H
     k = m if cols else p
     other = p if cols else m
-    g = np.zeros(9, np.complex128)
+    gr = np.zeros((9, nf))               # its entries (u, v), u <= v, at every frequency
+    gi = np.zeros((9, nf))
+    for u in range(k):
+        for v in range(u, k):
+            e = 3 * u + v
+            for t in range(other):
+                iu = t * m + u if cols else u * m + t
+                iv = t * m + v if cols else v * m + t
+                for f in range(nf):      # conj(x) y (G^H G) or x conj(y) (G G^H)
+                    xr, xi, yr, yi = Gr[iu, f], Gi[iu, f], Gr[iv, f], Gi[iv, f]
+                    gr[e, f] += xr * yr + xi * yi
+                    gi[e, f] += (xr * yi - xi * yr) if cols else (xi * yr - xr * yi)
     for f in range(nf):
-        g[:] = 0.0
-        for u in range(k):
-            for v in range(u, k):
-                s = 0j
-                for t in range(other):
-                    iu = t * m + u if cols else u * m + t
-                    iv = t * m + v if cols else v * m + t
-                    x = complex(Gr[iu, f], Gi[iu, f])
-                    y = complex(Gr[iv, f], Gi[iv, f])
-                    s += np.conj(x) * y if cols else x * np.conj(y)
-                g[3 * u + v] = s
-        lam = _largest_eig(g[0].real, g[4].real, g[8].real, g[1], g[2], g[5], k)
+        lam = _largest_eig(gr[0, f], gr[4, f], gr[8, f], complex(gr[1, f], gi[1, f]),
+                           complex(gr[2, f], gi[2, f]), complex(gr[5, f], gi[5, f]), k)
         out[f] = np.sqrt(max(lam, 0.0))
 
 
