@@ -123,6 +123,14 @@ def grid_smax(lam, K, D, w, tol, out):
                     Gr[j, f] += rr[f] * kr - ri[f] * ki
                     Gi[j, f] += rr[f] * ki + ri[f] * kr
         k += 1
+    _gram_smax(Gr, Gi, p, m, out)
+
+
+@numba.njit(**_JIT)
+def _gram_smax(Gr, Gi, p, m, out):
+    """``out[f] = sigma_max`` of ``G`` (``Gr + i Gi``, entry ``(i, j)`` in row ``i m + j``, column ``f``)
+    from the smaller Gram matrix's largest eigenvalue in closed form (:func:`_largest_eig`)."""
+    nf = Gr.shape[1]
     cols = m <= p                        # the smaller Gram matrix: G^H G, else G G^H
     k = m if cols else p
     other = p if cols else m
