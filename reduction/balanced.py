@@ -43,7 +43,7 @@ The state coordinates are scaled (LAPACK balancing) before the Gramians.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import partial
+from functools import lru_cache, partial
 from typing import NamedTuple
 
 import numpy as np
@@ -514,12 +514,18 @@ def _scaled(A, B, C):
     return As, B / s[:, None], C * s[None, :]
 
 
+@lru_cache(maxsize=64)
+def _gesdd_lwork(rows: int, cols: int) -> int:
+    """``dgesdd``'s optimal workspace for the thin SVD of a ``rows x cols`` matrix, queried once per shape."""
+    return int(dgesdd_lwork(rows, cols, compute_uv=1, full_matrices=0)[0])
+
+
 def _svd(M):
     """``U, s, Vt`` of ``M`` (thin) by LAPACK ``dgesdd`` directly, the optimal workspace queried (numpy's
     SVD in between costs as much again on a 72-state model)."""
     if not M.size:
         return np.linalg.svd(M, full_matrices=False)
-    lwork = int(dgesdd_lwork(M.shape[0], M.shape[1], compute_uv=1, full_matrices=0)[0])
+    lwork = _gesdd_lwork(*M.shape)
     U, s, Vt, info = dgesdd(M, compute_uv=1, full_matrices=0, lwork=lwork, overwrite_a=1)
     if info != 0:
         raise np.linalg.LinAlgError(f"the SVD did not converge (dgesdd info {info})")

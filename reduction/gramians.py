@@ -22,6 +22,7 @@ check locates its peaks on, so the check does not decompose ``A`` again.
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
@@ -92,12 +93,18 @@ class RealModal(NamedTuple):
         return np.sqrt(v2), np.sqrt(w2)
 
 
+@lru_cache(maxsize=64)
+def _geev_lwork(n: int) -> int:
+    """``dgeev``'s optimal workspace for order ``n`` (right eigenvectors only), queried once per order."""
+    return int(dgeev_lwork(n, compute_vl=0, compute_vr=1)[0])
+
+
 def real_modal(A) -> RealModal:
     """The eigendecomposition of ``A`` in real and complex form (one ``dgeev``, optimal workspace)."""
     n = A.shape[0]
     if n == 0:
         return RealModal(np.zeros(0, complex), np.zeros((0, 0)), np.zeros((0, 0)), np.zeros(0, int), 1.0)
-    lwork = int(dgeev_lwork(n, compute_vl=0, compute_vr=1)[0])
+    lwork = _geev_lwork(n)
     wr, wi, _, Vr, info = dgeev(A, compute_vl=0, compute_vr=1, lwork=max(lwork, 4 * n))
     if info != 0:
         raise np.linalg.LinAlgError(f"the eigendecomposition did not converge (dgeev info {info})")
