@@ -43,14 +43,14 @@ The state coordinates are scaled (LAPACK balancing) before the Gramians.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import partial
+from functools import lru_cache, partial
 from typing import NamedTuple
 
 import numpy as np
 import scipy.linalg
 import scipy.sparse
 import scipy.sparse.linalg
-from scipy.linalg.lapack import dgebal, dgesv, zgesv
+from scipy.linalg.lapack import dgebal, dgesdd, dgesdd_lwork, dgesv, zgesv
 
 from .descriptor import DescriptorSystem
 from .gramians import RealModal, inverse, modal_factors, modal_route, real_modal
@@ -510,8 +510,26 @@ def _scaled(A, B, C):
     balancing projection are computed on better scaled numbers."""
     if not A.size:
         return A, B, C
-    s = dgebal(A, scale=1, permute=0)[3]
-    return A * s[None, :] / s[:, None], B / s[:, None], C * s[None, :]
+    As, _, _, s, _ = dgebal(A, scale=1, permute=0)      # As = S^-1 A S, exactly
+    return As, B / s[:, None], C * s[None, :]
+
+
+@lru_cache(maxsize=64)
+def _gesdd_lwork(rows: int, cols: int) -> int:
+    """``dgesdd``'s optimal workspace for the thin SVD of a ``rows x cols`` matrix, queried once per shape."""
+    return int(dgesdd_lwork(rows, cols, compute_uv=1, full_matrices=0)[0])
+
+
+def _svd(M):
+    """``U, s, Vt`` of ``M`` (thin) by LAPACK ``dgesdd`` directly, the optimal workspace queried (numpy's
+    SVD in between costs as much again on a 72-state model)."""
+    if not M.size:
+        return np.linalg.svd(M, full_matrices=False)
+    lwork = _gesdd_lwork(*M.shape)
+    U, s, Vt, info = dgesdd(M, compute_uv=1, full_matrices=0, lwork=lwork, overwrite_a=1)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"the SVD did not converge (dgesdd info {info})")
+    return U, s, Vt
 
 
 def _project(A, B, C, D, LP, LQ, order, tol, norm, method, std, basis=None):
@@ -519,7 +537,7 @@ def _project(A, B, C, D, LP, LQ, order, tol, norm, method, std, basis=None):
     the projection ``(W, T)`` of the kept states). With ``basis = (X, Y)`` the factors are in other
     coordinates, ``P = X L_P L_P^T X^T`` and ``Q = Y L_Q L_Q^T Y^T`` with ``Y^T X = I`` (the modal
     ones): the singular values come from ``L_Q^T L_P`` there, the projection is mapped back."""
-    U, hsv, Vt = np.linalg.svd(LQ.T @ LP, full_matrices=False)
+    U, hsv, Vt = _svd((LP.T @ LQ).T)        # L_Q^T L_P in Fortran order: LAPACK takes it in place
     n = A.shape[0]
     hsv = np.concatenate([hsv, np.zeros(max(n - len(hsv), 0))])[:n]
     if order is None:

@@ -22,10 +22,21 @@ check locates its peaks on, so the check does not decompose ``A`` again.
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
-from scipy.linalg.lapack import dgeev, dgeev_lwork, dpstrf, get_lapack_funcs
+from scipy.linalg.lapack import (
+    dgeev,
+    dgeev_lwork,
+    dgetrf,
+    dgetri,
+    dpstrf,
+    zgetrf,
+    zgetri,
+)
+
+from .modal_peaks import engine_kernel
 
 _EPS = np.finfo(float).eps
 
@@ -82,12 +93,18 @@ class RealModal(NamedTuple):
         return np.sqrt(v2), np.sqrt(w2)
 
 
+@lru_cache(maxsize=64)
+def _geev_lwork(n: int) -> int:
+    """``dgeev``'s optimal workspace for order ``n`` (right eigenvectors only), queried once per order."""
+    return int(dgeev_lwork(n, compute_vl=0, compute_vr=1)[0])
+
+
 def real_modal(A) -> RealModal:
     """The eigendecomposition of ``A`` in real and complex form (one ``dgeev``, optimal workspace)."""
     n = A.shape[0]
     if n == 0:
         return RealModal(np.zeros(0, complex), np.zeros((0, 0)), np.zeros((0, 0)), np.zeros(0, int), 1.0)
-    lwork = int(dgeev_lwork(n, compute_vl=0, compute_vr=1)[0])
+    lwork = _geev_lwork(n)
     wr, wi, _, Vr, info = dgeev(A, compute_vl=0, compute_vr=1, lwork=max(lwork, 4 * n))
     if info != 0:
         raise np.linalg.LinAlgError(f"the eigendecomposition did not converge (dgeev info {info})")
@@ -103,7 +120,7 @@ def real_modal(A) -> RealModal:
 def inverse(V):
     """``V^-1`` by LAPACK's LU and ``getri`` (a third fewer operations than solving against the
     identity), None when ``V`` is singular."""
-    getrf, getri = get_lapack_funcs(("getrf", "getri"), (V,))
+    getrf, getri = (zgetrf, zgetri) if np.iscomplexobj(V) else (dgetrf, dgetri)
     lu, piv, info = getrf(V)
     if info != 0:
         return None
@@ -149,13 +166,23 @@ def _pivoted_factor(P):
     return L
 
 
-def modal_factors(rm: RealModal, B, C, WB=None, CV=None):
+def modal_factors(rm: RealModal, B, C, WB=None, CV=None, engine: str = "auto"):
     """Factors ``(L_P, L_Q)`` of the Gramians in the real modal coordinates ``x_r = Wr x``:
     ``P = Vr L_P L_P^T Vr^T`` and ``Q = Wr^T L_Q L_Q^T Wr``; ``WB = W B`` and ``CV = C V`` (the
-    modal form's) when already computed."""
+    modal form's) when already computed. With numba the Gramians are formed in one compiled pass
+    each (:func:`reduction.modal_kernel.modal_gramian`, the same numbers); ``engine``: ``"auto"``,
+    ``"kernel"`` or ``"numpy"``."""
     lam = rm.lam
     WB = rm.left(rm.Wr @ B) if WB is None else WB
     CV = rm.right(C @ rm.Vr) if CV is None else CV
+    run = engine_kernel(engine)
+    if run is not None:
+        role = np.zeros(len(lam), np.int64)
+        role[rm.pairs], role[rm.pairs + 1] = 1, 2
+        lam = np.ascontiguousarray(lam, complex)
+        P = run.modal_gramian(lam, np.ascontiguousarray(WB, complex), role, 1.0, False)
+        Q = run.modal_gramian(lam, np.ascontiguousarray(CV.T, complex), role, 0.5, True)
+        return _pivoted_factor(P), _pivoted_factor(Q)
     inv = np.add.outer(-lam, -np.conj(lam))
     np.reciprocal(inv, out=inv)              # -1 / (lam_i + conj lam_j), once for both
     Pt = (WB @ WB.conj().T) * inv

@@ -4,7 +4,10 @@ sigma_max^2 against central differences, and the refined peaks against a dense s
 import numpy as np
 import pytest
 
-from reduction.modal_peaks import modal_mu, newton_peaks
+from reduction.descriptor import DescriptorSystem
+from reduction.modal_peaks import kernel, modal_mu, newton_peaks
+from reduction.norms import ModalForm, local_maxima
+from reduction.rounding import roundoff_floor
 
 
 def _form(p, m, n=10, seed=1):
@@ -34,3 +37,77 @@ def test_newton_peaks_reach_the_sampled_maximum():
                                     np.array([w[i - 1000]]), np.array([s[i - 1000]]), 1e-12)
     assert done[0] and v[0] >= s[i] * (1 - 1e-12)         # at least the dense sampling's best
     assert abs(x[0] - w[i]) < 2 * (w[1] - w[0])
+
+
+@pytest.mark.skipif(kernel() is None, reason="numba is not installed")
+@pytest.mark.parametrize("p, m", [(5, 3), (3, 5), (2, 2), (1, 1), (4, 1), (1, 3)])
+def test_compiled_kernels_agree_with_numpy(p, m):
+    """The numba kernels (grid sigma_max, the Newton steps) against the numpy code they replace, which
+    is the fallback without numba: the grid values to round-off, the Newton iterates step for step."""
+    lam, _, D = _form(p, m, n=12, seed=5)
+    rng = np.random.default_rng(9)
+    CV, WB = rng.normal(size=(p, 12)) + 1j * rng.normal(size=(p, 12)), rng.normal(size=(12, m)) + 0j
+    form = ModalForm(parts=(lam, CV, WB, D))
+    K = form.K
+    w = np.linspace(0.2, 4.0, 301)
+    ref = form.smax(w, engine="numpy")
+    assert np.allclose(form.smax(w, engine="kernel"), ref, rtol=1e-12, atol=1e-13 * ref.max())
+    i = local_maxima(ref, 4)
+    args = (lam, K, D, w[np.maximum(np.array(i) - 1, 0)], w[np.minimum(np.array(i) + 1, len(w) - 1)], w[i], ref[i])
+    got, want = newton_peaks(*args, 1e-12, engine="kernel"), newton_peaks(*args, 1e-12, engine="numpy")
+    for a, b in zip(got, want):
+        assert np.allclose(a, b, rtol=1e-10, atol=0) if a.dtype != bool else np.array_equal(a, b)
+
+
+@pytest.mark.skipif(kernel() is None, reason="numba is not installed")
+@pytest.mark.parametrize("p, m", [(5, 3), (2, 4), (1, 1)])
+def test_compiled_roundoff_floor_agrees_with_numpy(p, m):
+    rng = np.random.default_rng(11)
+    k = 7
+    A = rng.normal(size=(k, k)) - 4 * np.eye(k)
+    red = DescriptorSystem(np.eye(k), A, rng.normal(size=(k, m)), rng.normal(size=(p, k)), np.zeros((p, m)))
+    lam, V = np.linalg.eig(A)
+    W = np.linalg.inv(V)
+    modal = (V, W, red.C @ V, W @ red.B)
+    rounding = (1e-14 * np.abs(rng.normal(size=(k, k))), 1e-14 * np.abs(rng.normal(size=(k, m))),
+                1e-14 * np.abs(rng.normal(size=(p, k))))
+    got, want = (roundoff_floor(red, 0.7, *rounding, 1e-30, lam, modal, engine=e) for e in ("kernel", "numpy"))
+    assert got > 1e-30 and np.isclose(got, want, rtol=1e-12)
+
+
+@pytest.mark.skipif(kernel() is None, reason="numba is not installed")
+@pytest.mark.parametrize("p, m", [(5, 3), (2, 3), (1, 1)])
+def test_compiled_grid_takes_a_real_systems_pairs_and_real_modes(p, m):
+    """A real system's conjugate pairs and real modes (half the kernel's work) against numpy's sum
+    over all modes."""
+    rng = np.random.default_rng(4)
+    n = 14
+    A = rng.normal(size=(n, n)) - 3.5 * np.eye(n)
+    form = ModalForm(DescriptorSystem(np.eye(n), A, rng.normal(size=(n, m)), rng.normal(size=(p, n)),
+                                      rng.normal(size=(p, m))))
+    lam = form.lam
+    assert np.any(lam.imag > 0) and np.any(lam.imag == 0)      # both kinds of mode are there
+    w = np.geomspace(0.05, 50, 400)
+    ref = form.smax(w, engine="numpy")
+    assert np.allclose(form.smax(w, engine="kernel"), ref, rtol=1e-12, atol=1e-13 * ref.max())
+
+
+@pytest.mark.skipif(kernel() is None, reason="numba is not installed")
+def test_compiled_modal_gramians_agree_with_numpy():
+    """The modal Gramians formed in one compiled pass against numpy's (and both against the Lyapunov
+    solution mapped to the real modal coordinates)."""
+    import scipy.linalg
+
+    from reduction.gramians import modal_factors, real_modal
+    rng = np.random.default_rng(2)
+    n = 12
+    A = rng.normal(size=(n, n)) - 4 * np.eye(n)
+    B, C = rng.normal(size=(n, 2)), rng.normal(size=(3, n))
+    rm = real_modal(A)
+    assert len(rm.pairs)                    # complex pairs: the 2 x 2 blocks are exercised
+    (LPk, LQk), (LPn, LQn) = (modal_factors(rm, B, C, engine=e) for e in ("kernel", "numpy"))
+    P = scipy.linalg.solve_continuous_lyapunov(A, -B @ B.T)
+    Pr = rm.Wr @ P @ rm.Wr.T
+    for L in (LPk, LPn):
+        assert np.allclose(L @ L.T, Pr, rtol=0, atol=1e-10 * np.abs(Pr).max())
+    assert np.allclose(LQk @ LQk.T, LQn @ LQn.T, rtol=0, atol=1e-13 * np.abs(LQn @ LQn.T).max())

@@ -1,0 +1,308 @@
+"""The compiled kernels of :mod:`reduction.norms` and :mod:`reduction.modal_peaks` (numba): on a modal
+form ``G(i w) = sum_k K_k / (i w - lambda_k) + D``, ``sigma_max`` on a whole grid in one call, and the
+safeguarded Newton steps of :func:`reduction.modal_peaks.newton_peaks` for every candidate in one call.
+
+The same arithmetic as the numpy code they replace (which stays the fallback without numba): the
+grid's ``sigma_max`` from the largest eigenvalue of the smaller Gram matrix in closed form (at most
+3 x 3), the Newton steps' ``(mu, mu', mu'')`` from the closed-form derivatives and one Hermitian
+eigendecomposition per point. What they save is the interpreter: tens of numpy calls on tiny arrays
+per step. Importing this module needs numba; :func:`reduction.modal_peaks.kernel` imports it when
+it can.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+_JIT = {"nogil": True, "cache": True, "boundscheck": False}
+
+
+@numba.njit(**_JIT)
+def _largest_eig(a00, a11, a22, a01, a02, a12, k):
+    """The largest eigenvalue of the Hermitian ``k x k`` (``k <= 3``) matrix with these entries, in
+    closed form (``k = 3``: Smith's trigonometric form), as :func:`reduction.norms.sigma_max`."""
+    if k == 1:
+        return a00
+    if k == 2:
+        return 0.5 * (a00 + a11) + np.sqrt(0.25 * (a00 - a11) ** 2 + (a01.real ** 2 + a01.imag ** 2))
+    q = (a00 + a11 + a22) / 3
+    a, b, c = a00 - q, a11 - q, a22 - q
+    dd = a01.real ** 2 + a01.imag ** 2
+    ee = a02.real ** 2 + a02.imag ** 2
+    ff = a12.real ** 2 + a12.imag ** 2
+    pp = np.sqrt(max((a * a + b * b + c * c + 2 * (dd + ee + ff)) / 6, 0.0))
+    det = a * b * c + 2 * (a01 * a12 * np.conj(a02)).real - a * ff - b * ee - c * dd
+    safe = pp if pp > 0 else 1.0
+    r = min(max(det / (2 * safe ** 3), -1.0), 1.0)
+    return q + 2 * pp * np.cos(np.arccos(r) / 3)
+
+
+@numba.njit(**_JIT)
+def _kind(lam, K, k, tol):
+    """How mode ``k`` enters :func:`grid_smax`: 1 when mode ``k + 1`` is its conjugate (the eigenvalue
+    exactly, the residue to ``tol`` of the largest entry: a real system's pair, rounded), 3 when it is
+    real with a real residue (to ``tol``), 0 else."""
+    n, pm = K.shape
+    big = 0.0
+    for j in range(pm):
+        big = max(big, abs(K[k, j]))
+    if lam[k].imag > 0 and k + 1 < n and lam[k + 1] == np.conj(lam[k]):
+        for j in range(pm):
+            if abs(K[k + 1, j] - np.conj(K[k, j])) > tol * big:
+                return 0
+        return 1
+    if lam[k].imag == 0:
+        for j in range(pm):
+            if abs(K[k, j].imag) > tol * big:
+                return 0
+        return 3
+    return 0
+
+
+@numba.njit(**_JIT)
+def grid_smax(lam, K, D, w, tol, out):
+    """``out[f] = sigma_max(G(i w[f]))`` for ``min(p, m) <= 3``: ``G`` (entry ``(i, j)`` at column
+    ``i m + j`` of ``K``) accumulated mode by mode with the innermost loop over the frequencies (real
+    and imaginary parts apart), then the closed form point by point.
+
+    A real system's modes (:func:`_kind`) take half the work: a conjugate pair adds
+    ``(r_1 + r_2) Re K + i (r_1 - r_2) Im K`` (``r_1, r_2`` the two resolvents, ``K`` the residues
+    averaged to exact conjugates), a real mode ``r Re K``; other modes ``r K``."""
+    n, pm = K.shape
+    p, m = D.shape
+    nf = w.shape[0]
+    Gr = np.empty((pm, nf))
+    Gi = np.empty((pm, nf))
+    rr = np.empty(nf)
+    ri = np.empty(nf)
+    qr = np.empty(nf)
+    qi = np.empty(nf)
+    for j in range(pm):
+        for f in range(nf):
+            Gr[j, f] = D[j // m, j % m].real
+            Gi[j, f] = D[j // m, j % m].imag
+    k = 0
+    while k < n:
+        kind = _kind(lam, K, k, tol)
+        a = -lam[k].real
+        li = lam[k].imag
+        if kind == 1:
+            for f in range(nf):              # r_1 + r_2 = (rr, ri), i (r_1 - r_2) = (qr, qi)
+                b1 = w[f] - li
+                b2 = w[f] + li
+                d1 = 1.0 / (a * a + b1 * b1)
+                d2 = 1.0 / (a * a + b2 * b2)
+                rr[f] = a * (d1 + d2)
+                ri[f] = -(b1 * d1 + b2 * d2)
+                qr[f] = b1 * d1 - b2 * d2
+                qi[f] = a * (d1 - d2)
+            for j in range(pm):
+                c = 0.5 * (K[k, j] + np.conj(K[k + 1, j]))
+                kr = c.real
+                ki = c.imag
+                for f in range(nf):
+                    Gr[j, f] += rr[f] * kr + qr[f] * ki
+                    Gi[j, f] += ri[f] * kr + qi[f] * ki
+            k += 2
+            continue
+        for f in range(nf):              # 1 / (i w - lam) = (a - i b) / (a^2 + b^2)
+            b = w[f] - li
+            den = 1.0 / (a * a + b * b)
+            rr[f] = a * den
+            ri[f] = -b * den
+        for j in range(pm):
+            kr = K[k, j].real
+            ki = K[k, j].imag
+            if kind == 3:
+                for f in range(nf):
+                    Gr[j, f] += rr[f] * kr
+                    Gi[j, f] += ri[f] * kr
+            else:
+                for f in range(nf):
+                    Gr[j, f] += rr[f] * kr - ri[f] * ki
+                    Gi[j, f] += rr[f] * ki + ri[f] * kr
+        k += 1
+    _gram_smax(Gr, Gi, p, m, out)
+
+
+@numba.njit(**_JIT)
+def _gram_smax(Gr, Gi, p, m, out):
+    """``out[f] = sigma_max`` of ``G`` (``Gr + i Gi``, entry ``(i, j)`` in row ``i m + j``, column ``f``)
+    from the smaller Gram matrix's largest eigenvalue in closed form (:func:`_largest_eig`)."""
+    nf = Gr.shape[1]
+    cols = m <= p                        # the smaller Gram matrix: G^H G, else G G^H
+    k = m if cols else p
+    other = p if cols else m
+    gr = np.zeros((9, nf))               # its entries (u, v), u <= v, at every frequency
+    gi = np.zeros((9, nf))
+    for u in range(k):
+        for v in range(u, k):
+            e = 3 * u + v
+            for t in range(other):
+                iu = t * m + u if cols else u * m + t
+                iv = t * m + v if cols else v * m + t
+                for f in range(nf):      # conj(x) y (G^H G) or x conj(y) (G G^H)
+                    xr, xi, yr, yi = Gr[iu, f], Gi[iu, f], Gr[iv, f], Gi[iv, f]
+                    gr[e, f] += xr * yr + xi * yi
+                    gi[e, f] += (xr * yi - xi * yr) if cols else (xi * yr - xr * yi)
+    for f in range(nf):
+        lam = _largest_eig(gr[0, f], gr[4, f], gr[8, f], complex(gr[1, f], gi[1, f]),
+                           complex(gr[2, f], gi[2, f]), complex(gr[5, f], gi[5, f]), k)
+        out[f] = np.sqrt(max(lam, 0.0))
+
+
+@numba.njit(**_JIT)
+def _mu_point(lam, K, D, w):
+    """``(mu, mu', mu'')`` of ``mu = sigma_max(G(i w))^2`` at one ``w``, as
+    :func:`reduction.modal_peaks.modal_mu` (``mu''`` NaN where the largest value is multiple)."""
+    n = lam.shape[0]
+    p, m = D.shape
+    swap = p < m                         # work on G^T: the smaller Gram matrix
+    P, M = (m, p) if swap else (p, m)
+    S0 = np.empty((P, M), np.complex128)
+    S1 = np.zeros((P, M), np.complex128)
+    S2 = np.zeros((P, M), np.complex128)
+    for i in range(p):
+        for j in range(m):
+            if swap:
+                S0[j, i] = D[i, j]
+            else:
+                S0[i, j] = D[i, j]
+    s = 1j * w
+    for k in range(n):
+        r = 1.0 / (s - lam[k])
+        r2 = r * r
+        c1 = -1j * r2
+        c2 = -2.0 * r2 * r
+        for i in range(p):
+            for j in range(m):
+                x = K[k, i * m + j]
+                a, b = (j, i) if swap else (i, j)
+                S0[a, b] += r * x
+                S1[a, b] += c1 * x
+                S2[a, b] += c2 * x
+    gram = np.conj(S0.T) @ S0
+    mu, X = np.linalg.eigh(gram)
+    x1 = np.ascontiguousarray(X[:, M - 1])
+    y, y1, y2 = S0 @ x1, S1 @ x1, S2 @ x1
+    d1 = 2.0 * np.sum(np.conj(y) * y1).real
+    d2 = 2.0 * (np.sum(np.conj(y) * y2).real + np.sum(y1.real ** 2 + y1.imag ** 2))
+    top = mu[M - 1]
+    extra = 0.0
+    for j in range(M - 1):
+        gap = top - mu[j]
+        if not gap > 1e-12 * abs(top):
+            return top, d1, np.nan
+        xj = np.ascontiguousarray(X[:, j])
+        cross = np.sum(np.conj(S0 @ xj) * y1) + np.sum(np.conj(S1 @ xj) * y)
+        extra += (cross.real ** 2 + cross.imag ** 2) / gap
+    return top, d1, d2 + 2.0 * extra
+
+
+@numba.njit(**_JIT)
+def newton(lam, K, D, a, b, x, bx, bv, done, vtol, predict, steps):
+    """The safeguarded Newton steps of :func:`reduction.modal_peaks.newton_peaks`, candidate by
+    candidate (each is independent of the others), in place on the brackets ``a, b``, the points
+    ``x``, the best points and values ``bx, bv`` and ``done``."""
+    for c in range(x.shape[0]):
+        for _ in range(steps):
+            mu, d1, d2 = _mu_point(lam, K, D, x[c])
+            s = np.sqrt(max(mu, 0.0))
+            better = s >= bv[c]
+            if better:
+                bx[c], bv[c] = x[c], s
+            if d1 > 0:
+                a[c] = max(a[c], x[c])
+            else:
+                b[c] = min(b[c], x[c])
+            concave = d2 < 0                   # False for NaN
+            step = -d1 / d2 if concave else 0.0
+            gain = d1 * d1 / (-2.0 * d2) if concave else np.inf
+            xn = x[c] + step
+            bisect = (not concave) or xn <= a[c] or xn >= b[c]
+            settled = concave and better
+            done_here = settled and gain <= vtol * mu
+            jump = settled and not done_here and not bisect and gain <= predict * mu
+            if jump:
+                bx[c], bv[c] = xn, np.sqrt(mu + gain)
+            x[c] = np.sqrt(a[c] * b[c]) if bisect else xn
+            if done_here or jump:
+                done[c] = True
+                break
+
+
+@numba.njit(**_JIT)
+def floor_worst(w, poles, V, W, CV, WB, dA, dB, dC):
+    """``max_w sigma_max(|C_r R| (dA |R B_r| + dB) + dC |R B_r|)``, ``R = V diag(1 / (i w - poles)) W``, for
+    at most 3 inputs or outputs: :func:`reduction.rounding.roundoff_floor`'s modal case."""
+    k, m = WB.shape
+    p = CV.shape[0]
+    RB = np.empty((k, m))
+    CR = np.empty((p, k))
+    dWB = np.empty((k, m), np.complex128)
+    dCV = np.empty((p, k), np.complex128)
+    X = np.empty((p, m))
+    worst = 0.0
+    for f in range(w.shape[0]):
+        for l in range(k):
+            d = 1.0 / (1j * w[f] - poles[l])
+            for j in range(m):
+                dWB[l, j] = d * WB[l, j]
+            for i in range(p):
+                dCV[i, l] = CV[i, l] * d
+        RB[:, :] = np.abs(V @ dWB)
+        CR[:, :] = np.abs(dCV @ W)
+        X[:, :] = CR @ (dA @ RB + dB) + dC @ RB
+        cols = m <= p
+        q = m if cols else p
+        other = p if cols else m
+        g = np.zeros(9)
+        for u in range(q):
+            for v in range(u, q):
+                s = 0.0
+                for t in range(other):
+                    s += X[t, u] * X[t, v] if cols else X[u, t] * X[v, t]
+                g[3 * u + v] = s
+        lam = _largest_eig(g[0], g[4], g[8], complex(g[1]), complex(g[2]), complex(g[5]), q)
+        worst = max(worst, np.sqrt(max(lam, 0.0)))
+    return worst
+
+
+@numba.njit(**_JIT)
+def modal_gramian(lam, F, role, h, adjoint):
+    """A Gramian in the real modal coordinates, as :func:`reduction.gramians.modal_factors` forms it:
+    ``X_ij = -(F F^H)_ij / (lam_i + conj lam_j)`` (conjugated for the adjoint's, ``F = (C V)^T``; the
+    states' ``F = W B``), turned into the real coordinates by ``M X M^H`` (the 2 x 2 blocks
+    ``h [[1, 1], [i, -i]]`` on the pairs; ``role`` 1 and 2 the pair's first and second index, 0 a
+    real mode), real part — in one pass, without the n x n temporaries of numpy."""
+    n, q = F.shape
+    X = np.empty((n, n), np.complex128)
+    for i in range(n):
+        for j in range(n):
+            s = 0j
+            for t in range(q):
+                s += F[i, t] * np.conj(F[j, t])
+            v = -s / (lam[i] + np.conj(lam[j]))
+            X[i, j] = np.conj(v) if adjoint else v
+    Y = np.empty((n, n), np.complex128)
+    for i in range(n):
+        r = role[i]
+        for j in range(n):
+            if r == 0:
+                Y[i, j] = X[i, j]
+            elif r == 1:
+                Y[i, j] = h * (X[i, j] + X[i + 1, j])
+            else:
+                Y[i, j] = (1j * h) * (X[i - 1, j] - X[i, j])
+    Z = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            r = role[j]
+            if r == 0:
+                Z[i, j] = Y[i, j].real
+            elif r == 1:
+                Z[i, j] = h * (Y[i, j].real + Y[i, j + 1].real)
+            else:
+                Z[i, j] = h * (Y[i, j - 1].imag - Y[i, j].imag)
+    return Z
