@@ -81,6 +81,7 @@ def test_same_table_in_process_in_a_pool_and_on_a_local_dask_cluster(small_spec,
             e = sweep("40m-cubes", dataclasses.replace(small_spec, chunk=3), scheduler=client, threads=2)
             monkeypatch.setattr(backends, "GROUP_BYTES", 1)             # one chunk per submission
             g = sweep("40m-cubes", small_spec, scheduler=client)
+            h = sweep("40m-cubes", small_spec, scheduler=client, progress=True)     # results as they complete
             assert client.status == "running"
     assert a.shape == (8, 48 + 5)
     pd.testing.assert_frame_equal(a, b, check_exact=True)
@@ -88,6 +89,7 @@ def test_same_table_in_process_in_a_pool_and_on_a_local_dask_cluster(small_spec,
     pd.testing.assert_frame_equal(a, d, check_exact=True)
     pd.testing.assert_frame_equal(a, e, check_exact=True)      # chunks of 3 (the last one short), 2 threads
     pd.testing.assert_frame_equal(a, g, check_exact=True)
+    pd.testing.assert_frame_equal(a, h, check_exact=True)      # in chunk order, whatever order they complete in
     assert a["f_z1_hz"].std() > 0          # the tolerances do something
 
 

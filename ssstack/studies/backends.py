@@ -122,13 +122,17 @@ def run_on_dask(job: Job, chunks: list, progress: _Progress, scheduler) -> list:
     ``distributed.Client`` (used as it is and left open). The tasks go in a few ``map`` s of
     up to :data:`GROUP_BYTES` each: the client batches what it sends the scheduler 10 ms
     apart, so tasks submitted one by one after the first waited 10 ms (the second worker
-    started that much after the first), and Dask warns about a graph over 10 MB."""
+    started that much after the first), and Dask warns about a graph over 10 MB. Without a
+    progress bar the results come in one ``gather`` (one request per worker); with one, as
+    each task completes (a request per task: about 1.5 ms more of the client's CPU each)."""
     from contextlib import nullcontext
 
     from dask.distributed import Client, as_completed
 
     with Client(scheduler, set_as_default=False) if isinstance(scheduler, str) else nullcontext(scheduler) as client:
         fut = [f for g in _groups(chunks, GROUP_BYTES) for f in client.map(run_job, [job] * len(g), g, pure=False)]
+        if progress.bar is None:
+            return client.gather(fut)
         order = {f.key: i for i, f in enumerate(fut)}
         done = {}
         for f, r in as_completed(fut, with_results=True, loop=client.loop):
