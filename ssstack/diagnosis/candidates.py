@@ -299,11 +299,16 @@ def _calibrations(prob: Problem, pred: Prediction):
     distinct set of TFs), started from its closed form: the weighted mean of the log-magnitude
     residual over those TFs (the least-squares gain of a pure scale)."""
     res = residuals(prob, pred, "train")
+    # a gain is seen only on TFs the model resolves: one the model keeps at zero by symmetry
+    # (its magnitude at the zero floor) has nothing to scale, and a gain fitted there only
+    # lifts the model's rounding error to where data of another cause show the TF
+    shown = {n for n in res if np.max(np.abs(pred.values[n])) > 10 * prob.floor[n]}
+    res = {n: v for n, v in res.items() if n in shown}
     sets = [("", "", tuple(res))]
     for s in sorted({t.sensor for t in prob.data.tfs}):
-        sets.append((s, "", tuple(t.name for t in prob.data.tfs if t.sensor == s)))
+        sets.append((s, "", tuple(t.name for t in prob.data.tfs if t.sensor == s and t.name in shown)))
     for e in sorted({t.excitation for t in prob.data.tfs}):
-        sets.append(("", e, tuple(t.name for t in prob.data.tfs if t.excitation == e)))
+        sets.append(("", e, tuple(t.name for t in prob.data.tfs if t.excitation == e and t.name in shown)))
     out, seen = [], set()
     for sensor, exc, names in sets:
         if not names or frozenset(names) in seen:

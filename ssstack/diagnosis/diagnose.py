@@ -223,6 +223,8 @@ def _fit_and_judge(prob, stack, applied, s, masks: Masks, base: Baseline, min_ga
     mean square and the residuals; ``None`` if it fails or is not accepted."""
     s2, sol = fit_candidate(prob, stack, applied, s, masks.fit)
     try:
+        if s2.cand.cause in ("cm_offset", "sensor_offset"):     # judged as it would be reported (tidied)
+            sol.x = np.asarray(tidy(prob, stack, applied, s2.cand.make(sol.x)).offset_m, float)
         j = judge(prob, stack, applied, s2.cand, sol, base, min_gain, verbose)
     except FAILED:
         return None

@@ -90,7 +90,7 @@ def _plateau(name, f, D, rs, thr):
 def _peaks_and_dips(name, f, H, rs, thr, floor):
     base = running_median(rs, max(9, len(rs) // 20))
     dev = rs - base
-    ok = np.abs(H) > 10 * floor
+    ok = np.abs(H) > 10 * floor       # (floor: the larger of a noise floor and the zero floor)
     out = []
     for k in range(2, len(rs) - 2):
         if ok[k] and abs(dev[k]) > thr and abs(dev[k]) >= np.max(np.abs(dev[max(0, k - 3):k + 4])):
@@ -110,12 +110,23 @@ def _resonances(name, f, H, D):
     return out
 
 
+SMOOTH = 5
+"""Points of the running mean the residual is smoothed by before features are sought."""
+PEAK_SIGMAS = 6.0
+"""How many standard deviations of the smoothed residual's noise a peak or dip must stand out."""
+
+
 def features(prob: Problem, pred: Prediction, noise_db: float, stack: Stack | None = None) -> Features:
     """Features of the residual on all non-held-out points, per TF. Points within 10 dB of a
-    noise floor already in the model (20 dB) are left out of peak detection: the measurement
-    cannot resolve features there."""
+    noise floor already in the model (20 dB), or of the zero floor (where the model keeps a TF
+    at zero by symmetry: its residual there is the level of whatever breaks the symmetry, not a
+    resonance of the model), are left out of peak detection: the measurement cannot resolve
+    features there. A peak or dip must stand :data:`PEAK_SIGMAS` standard deviations of the
+    smoothed residual's noise (``noise_db / sqrt(SMOOTH)``) above its running median: a mode that
+    changes a TF by 1 dB at 0.18 dB of noise seeds a candidate (a fixed 3 dB had hidden it)."""
     plateaus, peaks, resonances = [], [], []
     thr = max(3.0, 6 * noise_db)
+    thr_peak = PEAK_SIGMAS * noise_db / np.sqrt(SMOOTH)
     floors = floor_levels(stack.measurement if stack is not None else (), prob.data.names)
     for t in prob.data.tfs:
         m = prob.train[t.name]
@@ -123,11 +134,11 @@ def features(prob: Problem, pred: Prediction, noise_db: float, stack: Stack | No
         H = pred.values[t.name][prob.idx[t.name][m]]
         D = t.values[m]
         r = residual_db(np.abs(H) + prob.floor[t.name], np.abs(D) + prob.floor[t.name])
-        rs = smooth(r, 5)
+        rs = smooth(r, SMOOTH)
         p = _plateau(t.name, f, D, rs, thr)
         if p is not None:
             plateaus.append(p)
-        peaks += _peaks_and_dips(t.name, f, H, rs, thr, floors.get(t.name, 0.0))
+        peaks += _peaks_and_dips(t.name, f, H, rs, thr_peak, max(floors.get(t.name, 0.0), prob.floor[t.name]))
         resonances += _resonances(t.name, f, H, D)
     return Features(tuple(plateaus), tuple(peaks), tuple(resonances), (float(prob.f[0]), float(prob.f[-1])))
 

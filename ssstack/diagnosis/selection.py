@@ -47,6 +47,11 @@ def per_tf(res: Residuals) -> dict:
     return {k: error_db({k: v}) for k, v in res.items()}
 
 
+MATERIAL_OFFSET_M = 1e-3
+"""The least offset (m) a lumped model can claim: an offset, or one component of it, below this
+is not material (:func:`material`, :func:`tidy`)."""
+
+
 def material(eff: fx.Effect) -> bool:
     """Whether an effect is physically material, not only statistically significant: a 3%
     stiffness or damping change, 1 mm of offset, 0.5% of cross-coupling are within what a
@@ -54,7 +59,7 @@ def material(eff: fx.Effect) -> bool:
     if isinstance(eff, (fx.StiffnessScale, fx.DampingScale, fx.SpringNonuniformity, fx.Calibration)):
         return abs(np.log(eff.factor)) > 0.03
     if isinstance(eff, (fx.CmOffset, fx.SensorOffset)):
-        return float(np.linalg.norm(eff.offset_m)) > 1e-3
+        return float(np.linalg.norm(eff.offset_m)) > MATERIAL_OFFSET_M
     if isinstance(eff, fx.DriveCrossCoupling):
         return abs(eff.factor) > 0.005
     if isinstance(eff, fx.BaseRocking):
@@ -103,6 +108,8 @@ def judge(prob: Problem, stack: Stack, applied: Sequence[fx.Effect], cand: Candi
     if verbose:
         print(f"  {cand.cause:22s} {cand.label:24s} held {np.sqrt(base.mse_held):.3f} -> {np.sqrt(mh):.3f} dB, "
               f"chi2 {chi2:.0f}, BIC {bic_new - bic_old:+.1f}, own gain {own:.3f} dB, {cand_str(cand, sol.x)}")
+    if not (np.isfinite(mh) and np.isfinite(mt)):     # never judged on a silent NaN
+        raise ValueError(f"{cand.cause} {cand.label}: its held-out or training error is not finite")
     if (gain >= min_gain and chi2 > 25 + 5 * len(sol.x) and bic_new < bic_old - 10 and material(eff)
             and own > gain_floor_db(prob, held)):
         return Judged(mh, cand, sol, eff, held, train)
@@ -126,12 +133,18 @@ def tidy(prob: Problem, stack: Stack, applied: Sequence[fx.Effect], eff: fx.Effe
     """Offset components the data cannot see are set to zero rather than reported: those whose
     removal raises the training chi-square by less than one (in noise units: the data cannot
     tell them from zero, e.g. a sensor offset along its own axis of symmetry, or along a lever
-    no drive excites, where only the noise and the fit's prior set a value)."""
+    no drive excites, where only the noise and the fit's prior set a value). Components below
+    :data:`MATERIAL_OFFSET_M` are set to zero whatever the data: they are not material, and
+    their only effect is to break a symmetry of the model by a hair (nanometres of a CM offset
+    of a three-fold symmetric stack make the TFs the model keeps at zero by symmetry 1e-9 of
+    the largest, the level at which data of another cause show them: fitted there, they had
+    been accepted as findings)."""
     if not isinstance(eff, (fx.CmOffset, fx.SensorOffset)):
         return eff
+    off = [0.0 if abs(v) < MATERIAL_OFFSET_M else float(v) for v in eff.offset_m]
+    eff = replace(eff, offset_m=tuple(off))
     ev = Evaluator(prob, stack, applied)
     c0 = sum_sq(ev.residual(eff))
-    off = list(eff.offset_m)
     for i in range(3):
         if off[i] == 0.0:
             continue

@@ -22,18 +22,22 @@ from ..frequency.assembly import assemble
 from ..model.stack import GroundMotion, Stack
 from .candidates import prior_residual
 from .local import Change, Current, full_change, local_change, with_ground
-from .problem import Problem, columns, predict_on, residuals, solved_at, spread, stack_for, vec
+from .problem import Problem, Solved, columns, predict_on, residuals, solved_at, spread, stack_for, vec
 
 
 class Linearization:
     """The current model (``base`` extended by ``applied``) factorized at the frequencies of
-    ``fmask``: its responses and the first-order change of them under a changed stack."""
+    ``fmask``: its responses and the first-order change of them under a changed stack.
+    With ``every``, factorized at every frequency of the mask, held-out ones too (a model judged
+    on held-out points; by default only at the mask's training frequencies, NaN elsewhere)."""
 
-    def __init__(self, prob: Problem, base: Stack, applied, fmask):
+    def __init__(self, prob: Problem, base: Stack, applied, fmask, every: bool = False):
         self.prob, self.fmask = prob, fmask
         self.cur = stack_for(base, applied)
         self.base, self.applied = base, list(applied)
-        self.solved = solved_at(prob, fmask)          # (the mask's training frequencies only)
+        fm = np.asarray(fmask, bool)
+        # (by default the mask's training frequencies only: a prediction on a mask is judged there)
+        self.solved = Solved(fm, np.arange(int(fm.sum())), int(fm.sum())) if every else solved_at(prob, fmask)
         self.f = prob.f[self.solved.mask]
         st = with_ground(self.cur)
         asm = assemble(st)
@@ -265,7 +269,9 @@ def linearization(prob: Problem, base: Stack, applied, fmask, least: int = 2):
             del store[k]
     mask = np.ones(len(prob.f), bool) if fmask is None else np.asarray(fmask, bool)
     try:
-        store[key] = lin = Linearization(prob, base, applied, mask)
+        # without a mask the responses are judged on held-out points too: solved at every frequency
+        # (solved at the training ones only, the held-out errors of the candidates it served were NaN)
+        store[key] = lin = Linearization(prob, base, applied, mask, every=fmask is None)
     except np.linalg.LinAlgError:        # singular somewhere: every candidate is solved directly
         store[key] = -np.inf
         return None
