@@ -49,7 +49,7 @@ from .candidates import candidates
 from .compare import Comparison, compare
 from .features import features, noise_db
 from .parallel import pmap
-from .fitting import FAILED, Fitted, fit_candidate, joint_refit, screen, stderr
+from .fitting import FAILED, Fitted, finding_parameters, fit_candidate, joint_refit, screen, stderr
 from .problem import Problem, build_problem, residuals, solve_predict
 from .problem import floor_levels
 from .selection import (Baseline, Judged, Model, error_db, judge, material, merge, model_of, mse, per_tf,
@@ -245,7 +245,7 @@ def _merged(prob, stack, model: Model, eff: fx.Effect, verbose) -> Model | None:
         findings = model.findings[:i] + model.findings[i + 1:]
         if material(m2):
             applied.insert(i, m2)
-            findings.insert(i, replace(model.findings[i], effect=m2, parameters=dict(m2.parameters())))
+            findings.insert(i, replace(model.findings[i], effect=m2, parameters=finding_parameters(prob, m2)))
         if verbose:
             print(f"  merged {eff.cause} into finding {i}: {m2.parameters()}")
         model_of(prob, stack, applied, findings)      # (the solve the loop has always made here)
@@ -267,7 +267,7 @@ def _added(prob, stack, model: Model, best: Judged, eff: fx.Effect, fits: dict, 
     e_prev, e_new = error_db(prev_held), error_db(new_held)
     gains = {n: per_prev[n] - per_new[n] for n in per_new}
     tfs = tuple(n for n, g in sorted(gains.items(), key=lambda kv: -kv[1]) if g > max(0.1, 0.1 * per_prev[n]))
-    finding = Finding(c.cause, eff, dict(eff.parameters()), stderr(sol, c, n_train), tfs or tuple(gains),
+    finding = Finding(c.cause, eff, finding_parameters(prob, eff), stderr(sol, c, n_train), tfs or tuple(gains),
                       c.band, e_prev - e_new, {n: float(g) for n, g in gains.items()}, e_prev, e_new)
     return prune(prob, stack, applied, model.findings + [finding], verbose)
 

@@ -151,6 +151,16 @@ def stderr(sol, cand: Candidate, n_pts: int) -> dict:
     return out
 
 
+def finding_parameters(prob: Problem, eff: fx.Effect) -> dict:
+    """A finding's parameters: the effect's, and for an offset ``unobserved_axes``, the axes of the
+    components :func:`~ssstack.diagnosis.selection.tidy` set to zero because the data cannot
+    see them (reported 0, not measured 0)."""
+    out = dict(eff.parameters())
+    if isinstance(eff, (fx.CmOffset, fx.SensorOffset)):
+        out["unobserved_axes"] = [a for a in prob.counter.unseen.get(eff, ()) if eff.offset_m["xyz".index(a)] == 0.0]
+    return out
+
+
 # -- screening -------------------------------------------------------------------------------
 
 def _screen_mask(prob: Problem, cand: Candidate, fmask):
@@ -550,7 +560,7 @@ def joint_refit(prob: Problem, stack: Stack, applied: list, findings: list, fits
     out_f = list(findings)
     for (i, f), s_ in zip(free, joint.slices):
         sub = FitResult(sol.x[s_], sol.jac[:, s_], sol.cost)
-        out_f[i] = replace(out_f[i], effect=new[i], parameters=dict(new[i].parameters()),
+        out_f[i] = replace(out_f[i], effect=new[i], parameters=finding_parameters(prob, new[i]),
                            uncertainties=stderr(sub, f.cand, n_train))
         fits[new[i]] = Fitted(f.cand, sol.x[s_])
     if verbose:

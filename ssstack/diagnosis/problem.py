@@ -33,6 +33,7 @@ class SolveCount:
         self.linear: dict = {}      # (effects, mask) -> Linearization, or how often it was asked for
         self.updates = 0            # responses found by low-rank updates of a factorization, not solved
         self.points: dict = {}      # (train/held/all, mask) -> the points of each TF (see points)
+        self.unseen: dict = {}      # a tidied offset -> the axes its data cannot see (set to zero)
 
 
 class Prediction(NamedTuple):

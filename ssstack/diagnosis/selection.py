@@ -13,7 +13,7 @@ from ..model import extensions as fx
 from ..model.stack import Stack
 from .candidates import Candidate, cand_str
 from .compare import weighted_mean
-from .fitting import Evaluator, sum_sq
+from .fitting import Evaluator, finding_parameters, sum_sq
 from .problem import Prediction, Problem, Residuals, residuals, solve_predict, stack_for
 
 
@@ -143,6 +143,7 @@ def tidy(prob: Problem, stack: Stack, applied: Sequence[fx.Effect], eff: fx.Effe
         return eff
     off = [0.0 if abs(v) < MATERIAL_OFFSET_M else float(v) for v in eff.offset_m]
     eff = replace(eff, offset_m=tuple(off))
+    unseen = list(prob.counter.unseen.get(eff, ()))     # (an offset tidied before keeps what it had)
     ev = Evaluator(prob, stack, applied)
     c0 = sum_sq(ev.residual(eff))
     for i in range(3):
@@ -154,7 +155,10 @@ def tidy(prob: Problem, stack: Stack, applied: Sequence[fx.Effect], eff: fx.Effe
         c1 = sum_sq(ev.residual(e2))
         if c1 - c0 < prob.noise_db ** 2:
             off, c0 = trial, min(c0, c1)
-    return replace(eff, offset_m=tuple(off))
+            unseen.append("xyz"[i])
+    out = replace(eff, offset_m=tuple(off))
+    prob.counter.unseen[out] = tuple(unseen)
+    return out
 
 
 def tidy_all(prob: Problem, stack: Stack, applied: list, findings: list, fits: dict) -> tuple:
@@ -166,7 +170,7 @@ def tidy_all(prob: Problem, stack: Stack, applied: list, findings: list, fits: d
         new = tidy(prob, stack, applied[:i] + applied[i + 1:], eff)
         if new != eff:
             applied[i] = new
-            findings[i] = replace(findings[i], effect=new, parameters=dict(new.parameters()))
+            findings[i] = replace(findings[i], effect=new, parameters=finding_parameters(prob, new))
             if eff in fits:         # (an offset's parameters are its components)
                 fits[new] = fits[eff]._replace(x=np.asarray(new.offset_m, float))
     return applied, findings
