@@ -380,14 +380,28 @@ def test_hidden_effect_on_the_multi_stage_stacks(name, cause):
     _only_hidden(*_stack_case(name, cause))
 
 
-@pytest.mark.parametrize("name,cause,k", [("mit-stack-a", "sensor_offset", 1), ("40m-cars", "internal_resonance", 1)])
+@pytest.mark.parametrize("name,cause,k", [("mit-stack-a", "sensor_offset", 1), ("40m-cars", "internal_resonance", 1),
+                                          ("mit-stack-a", "internal_resonance", 2)])
 def test_every_stack_cases_that_once_failed(name, cause, k):
-    """Two slow cases that failed before: a sensor offset of mit-stack-a's x_top along z (its
+    """Slow cases that failed before: a sensor offset of mit-stack-a's x_top along z (its
     y component, a yaw lever no drive excites, ran away to -5.3 m before offsets had a prior and
-    hard limits), and a heavy corner mode of the 40m-cars top at 329.6 Hz started from the rigid
-    resonance it moved to 133 Hz (fitted 2.5% off, at a widened range's edge, before a mode that
-    leaves its band was searched on every fit frequency)."""
-    _only_hidden(*_stack_case(name, cause, k))
+    hard limits; now reported among ``unobserved_axes``), a heavy corner mode of the 40m-cars top
+    at 329.6 Hz started from the rigid resonance it moved to 133 Hz (fitted 2.5% off, at a widened
+    range's edge, before a mode that leaves its band was searched on every fit frequency), and a
+    343.7 Hz mode of a mit-stack-a leg along y that changes the TFs the model resolves by 1 dB at
+    0.18 dB of noise (under a fixed 3 dB feature threshold: nanometre CM offsets fitted the
+    symmetry-zero TFs instead)."""
+    d = _only_hidden(*_stack_case(name, cause, k))
+    if cause == "sensor_offset":
+        assert d.findings[0].parameters["unobserved_axes"] == ["y"]
+
+
+def test_a_mode_above_the_band_of_the_ten_body_stack_gives_no_finding():
+    """mit-stack-a's mode four times above the band changes the TFs the model resolves by 1e-8
+    (0.000 dB) and breaks the three-fold symmetry only at 1e-9 of the largest TF, which no
+    material asymmetry of the catalogue makes (nanometre offsets had fitted it): no finding."""
+    st = example("mit-stack-a")
+    _only_hidden(st, hidden.invisible_case(st, "mode above", 10000 * STACKS.index("mit-stack-a") + 99))
 
 
 def test_offsets_have_a_prior_and_hard_limits_from_the_body():
@@ -541,3 +555,35 @@ def test_new_causes_in_stack_files_read_back_the_same_model():
     assert p["at_m"] == [0.1, 0.0, 0.2]
     assert fx.effect_from_dict({"cause": "internal_resonance", "body": "top", "frequency_hz": 150.0,
                                 "at_m": [0.1, 0.0, 0.2]}).point == (0.1, 0.0, 0.2)
+
+
+def test_held_out_residuals_from_the_kept_factorization_are_the_direct_solve():
+    """A candidate judged on held-out points (no frequency mask) after the current model's
+    factorization is kept (the second time it is asked for) has the direct solve's held-out
+    residuals, finite: the factorization once held the training frequencies only, and the
+    held-out errors of the CM offsets it served were NaN."""
+    from ssstack.diagnosis.fitting import Evaluator
+    from ssstack.diagnosis.problem import build_problem, residuals, solve_predict, stack_for
+    st = example("40m-cubes")
+    prob = build_problem(st, syn.measure(st, TFS_40M, F_40M[::6], noise=0.02, rng=3))
+    eff = fx.CmOffset("top", (0.004, 0.0, 0.0))
+    direct = residuals(prob, solve_predict(prob, stack_for(st, [eff])), "held")
+    for _ in range(3):                 # the first asks solve directly, then the factorization serves
+        held = Evaluator(prob, st, []).residual(eff, "held")
+        for n, r in held.items():
+            assert np.all(np.isfinite(r.db))
+            np.testing.assert_allclose(r.db, direct[n].db, atol=1e-6)
+    assert prob.counter.updates > 0          # (the factorization did serve)
+
+
+def test_calibration_candidates_leave_out_tfs_the_model_keeps_at_zero():
+    """A sensor whose every TF the model keeps at zero by symmetry (y_cm of 40m-cubes under x and z
+    drives) has no calibration candidate: there is nothing for a gain to scale; the others do."""
+    from ssstack.diagnosis.candidates import candidates
+    from ssstack.diagnosis.features import Features
+    from ssstack.diagnosis.problem import build_problem, solve_predict
+    st = example("40m-cubes")
+    prob = build_problem(st, syn.measure(st, TFS_40M, F_40M[::6], noise=0.02, rng=3))
+    cands = candidates(prob, st, Features((), (), ()), set(), solve_predict(prob, st))
+    labels = {c.label for c in cands if c.cause == "calibration"}
+    assert "sensor x_cm" in labels and "sensor y_cm" not in labels
