@@ -126,7 +126,7 @@ def features(prob: Problem, pred: Prediction, noise_db: float, stack: Stack | No
     changes a TF by 1 dB at 0.18 dB of noise seeds a candidate (a fixed 3 dB had hidden it)."""
     plateaus, peaks, resonances = [], [], []
     thr = max(3.0, 6 * noise_db)
-    thr_peak = PEAK_SIGMAS * noise_db / np.sqrt(SMOOTH)
+    thr_peak = PEAK_SIGMAS * max(noise_db, prob.noise_db) / np.sqrt(SMOOTH)   # (exact data: the problem's least noise)
     floors = floor_levels(stack.measurement if stack is not None else (), prob.data.names)
     for t in prob.data.tfs:
         m = prob.train[t.name]

@@ -338,15 +338,34 @@ def _first_order(prob, stack, applied, lin, c, fmask, cache, floors):
     return Scored(cost - base, c, x)
 
 
-def _screen_linear(prob, stack, applied, got, fmask, cache):
+def fine_factors(prob: Problem, k: float, probes=FACTOR_PROBES, most: int = 128) -> tuple:
+    """Factors about the probe ``k`` out to its neighbours among ``probes`` (and 1), log-spaced at
+    the data's frequency resolution (the median log step of its frequencies; at most ``most``):
+    one pad's factor moves a mode by half its log, so no valley the data can resolve falls
+    between two of them (a 40m-cars pad at 2.36 had stopped in a side valley at 2.04, from the
+    probe 1.90: its valley, 3% wide, lay between the probes 1.90 and 2.63)."""
+    grid = np.sort(np.append(np.asarray(probes, float), 1.0))
+    i = int(np.argmin(np.abs(np.log(grid / k))))
+    lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
+    step = float(np.median(np.diff(np.log(prob.f)))) if len(prob.f) > 1 else np.log(hi / lo)
+    n = int(min(most, max(3, np.ceil(np.log(hi / lo) / max(step, 1e-12)) + 1)))
+    return tuple(float(v) for v in np.geomspace(lo, hi, n) if abs(np.log(v)) > 1e-9)
+
+
+def _screen_linear(prob, stack, applied, got, fmask, cache, lin=None):
     """The sensitivity-screened candidates ``got`` (:func:`_first_order`'s): the best :data:`KEEP`
-    of them by their first-order misfit, each then judged by a full solve at its screened value."""
+    of them by their first-order misfit, each then judged by a full solve at its screened value
+    (a pad's factor first scanned exactly about its best probe, :func:`fine_factors`)."""
     base = _base_cost(prob, stack, applied, fmask, cache)
     ev = Evaluator(prob, stack, applied, fmask)
+    floors = floor_levels(applied, prob.data.names)
     out = []
     for s in sorted(got, key=lambda s: s.cost)[:KEEP]:
         try:
             if s.cand.cause == "spring_nonuniformity":      # exact at its screened factor (Woodbury)
+                if lin is not None:
+                    _, x = screen_factor(lin, s.cand, floors, fine_factors(prob, float(np.exp(s.x[0]))))
+                    s = s._replace(x=x)
                 out.append(s._replace(cost=sum_sq(ev.residual(s.cand.make(s.x))) - base))
                 continue
             # an offset's effect is not linear over the body's size (its inertia moves with it): a
@@ -375,7 +394,7 @@ def screen(prob: Problem, stack: Stack, applied: Sequence[fx.Effect], cands, fma
     scored = [s for s in got[:a] if s is not None]
     scored += _screen_modes(prob, stack, applied, modes, fmask, cache)
     if linear:
-        scored += _screen_linear(prob, stack, applied, [s for s in got[a:] if s is not None], fmask, cache)
+        scored += _screen_linear(prob, stack, applied, [s for s in got[a:] if s is not None], fmask, cache, lin)
     if not scored:
         return []
     scored = _placed(prob, stack, applied, scored, fmask, cache)
