@@ -587,3 +587,18 @@ def test_calibration_candidates_leave_out_tfs_the_model_keeps_at_zero():
     cands = candidates(prob, st, Features((), (), ()), set(), solve_predict(prob, st))
     labels = {c.label for c in cands if c.cause == "calibration"}
     assert "sensor x_cm" in labels and "sensor y_cm" not in labels
+
+
+def test_a_pads_factor_is_scanned_about_its_probe_at_the_datas_resolution():
+    """The fine scan of one pad's factor spans the best probe's neighbours (1 among them) in log
+    steps no wider than the data's frequency step (a valley 3% wide lay between two probes)."""
+    from types import SimpleNamespace
+    from ssstack.diagnosis.fitting import FACTOR_PROBES, fine_factors
+    f = np.geomspace(2.0, 1000.0, 600)
+    k = min(FACTOR_PROBES, key=lambda v: abs(v - 1.9))
+    got = np.asarray(fine_factors(SimpleNamespace(f=f), k))
+    grid = np.sort(np.append(FACTOR_PROBES, 1.0))
+    i = int(np.argmin(np.abs(grid - k)))
+    assert got[0] == pytest.approx(grid[i - 1]) and got[-1] == pytest.approx(grid[i + 1])
+    assert np.max(np.diff(np.log(got))) <= np.log(f[1] / f[0]) * (1 + 1e-9)
+    assert np.all(np.abs(np.log(got)) > 1e-9)          # the factor 1 (no change) is not a probe
