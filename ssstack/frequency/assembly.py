@@ -104,12 +104,27 @@ class Assembly:
         return G
 
     def excitation_force(self, f_hz) -> np.ndarray:
-        """Right-hand side for every excitation, shape (nf, n, n_exc)."""
+        """Right-hand side for every excitation, shape (nf, n, n_exc): the ground columns as one product of
+        the terms' coefficients (1, ``i w``, each model's ``k_m(f)``) with their stacked columns."""
         f = np.atleast_1d(np.asarray(f_hz, float))
         R = np.zeros((len(f), self.n, len(self.exc_names)), dtype=complex)
         ig = np.nonzero(self.exc_ground >= 0)[0]
         if len(ig):
-            R[:, :, ig] = self.ground_force(f, self.exc_ground[ig])
+            cols = self.exc_ground[ig]
+            terms = [self.G0[:, cols]]
+            coeffs = [np.ones(len(f), dtype=complex)]
+            if np.any(self.Gc):
+                terms.append(self.Gc[:, cols])
+                coeffs.append(2j * np.pi * f)
+            for model, Gm in zip(self.models, self.Gm):
+                terms.append(Gm[:, cols])
+                coeffs.append(np.asarray(model.at(f), dtype=complex))
+            T = np.array(terms, dtype=complex).reshape(len(terms), -1)
+            G = (np.array(coeffs).T @ T).reshape(len(f), self.n, len(ig))
+            if len(ig) == R.shape[2]:
+                R = G
+            else:
+                R[:, :, ig] = G
         il = np.nonzero(self.exc_load >= 0)[0]
         if len(il):
             R[:, :, il] = self.F[:, self.exc_load[il]]

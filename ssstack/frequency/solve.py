@@ -14,15 +14,19 @@ of a sweep) are solved together by :func:`frequency_responses`.
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 
 from reduction.linsolve import SumSystem, choose, solve_sums
+from reduction.threads import one_blas_thread
 
 from .assembly import Assembly, assemble
 from ..model.errors import NonFiniteError, UnstableError
 from .frf import FRF, signal_units
 from ..model.stack import Stack
 from .restraint import check_stack
+from .structured import solve_structured, structure
 
 
 def _terms(asm: Assembly, f: np.ndarray):
@@ -54,23 +58,58 @@ def solve_dofs_batch(asms, f_hz, method: str = "auto") -> list[np.ndarray]:
     """DOF responses of several assemblies (e.g. variants of one stack) at the same
     frequencies: the direct solve, one (nf, n, n_exc) array per assembly.
 
-    This is the one entry point of the direct solve. The dense systems of one size are
-    solved together in batched LAPACK calls; each result is the same, bit for bit, as
-    that assembly's solve alone.
+    This is the one entry point of the direct solve. A stack with flexible bodies is solved by its
+    structure (:mod:`ssstack.frequency.structured`) when that is estimated faster, the points it cannot
+    vouch for by the dense path; the other dense systems of one size are solved together in batched
+    LAPACK calls (each result the same, bit for bit, as that assembly's solve alone).
 
     Parameters
     ----------
     asms : sequence of Assembly
     f_hz : array_like
         Frequencies (Hz).
-    method : {"auto", "dense", "banded"}
+    method : {"auto", "dense", "banded", "structured"}
+        ``"structured"``: the structured path for every assembly that has the structure, whatever the
+        estimate (the others as ``"auto"``).
     """
     f = np.atleast_1d(np.asarray(f_hz, dtype=float))
-    systems = [_system(asm, f) for asm in asms]
+    out: list = [None] * len(asms)
+    if method in ("auto", "structured") and len(f):
+        for i, asm in enumerate(asms):
+            st = structure_of(asm)
+            if st is not None and (method == "structured" or st.plan.worth_it):
+                out[i] = _structured(st, asm, f)
+    rest = [i for i, x in enumerate(out) if x is None]
+    systems = [_system(asms[i], f) for i in rest]
     try:
-        return solve_sums(systems, method)
+        for i, x in zip(rest, solve_sums(systems, "auto" if method == "structured" else method)):
+            out[i] = x
     except np.linalg.LinAlgError as exc:
         raise np.linalg.LinAlgError(f"{exc} Hz (a mode with no damping exactly at that frequency?)") from None
+    return out
+
+
+@one_blas_thread
+def _structured(st, asm, f):
+    try:
+        return solve_structured(st, asm, f)[0]
+    except np.linalg.LinAlgError as exc:
+        raise np.linalg.LinAlgError(f"{exc} Hz (a mode with no damping exactly at that frequency?)") from None
+
+
+def structure_of(asm: Assembly):
+    """The structure of a flexible stack's assembly (:func:`ssstack.frequency.structured.structure`),
+    worked out once per assembly; None for the others."""
+    key = id(asm)
+    hit = _STRUCTURES.get(key)
+    if hit is not None and hit[0]() is asm:
+        return hit[1]
+    st = structure(asm, [name.rsplit(".", 1)[0] for name in asm.dof_names])
+    _STRUCTURES[key] = (weakref.ref(asm, lambda _, k=key: _STRUCTURES.pop(k, None)), st)
+    return st
+
+
+_STRUCTURES: dict = {}
 
 
 class _Excitation:

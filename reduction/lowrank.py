@@ -1,0 +1,305 @@
+r"""Solving :math:`Z_k X_k = R_k` when :math:`Z = B + L^T \operatorname{diag}(k) L`: a block-diagonal part
+with a diagonal block, plus a sum of rank-one terms along few axes.
+
+At each point ``k``
+
+.. math:: Z = \begin{bmatrix} B_{kk} & 0 \\ 0 & \operatorname{diag}(d) \end{bmatrix} + L^T \operatorname{diag}(\kappa) L,
+          \qquad B_{kk} = \sum_t c_t A_t,
+
+with ``L`` (m, n) real (the axes), ``kappa`` (m,) and ``d`` (ne,) complex: the *kept* unknowns carry a
+dense ``B_kk``, the *eliminated* ones a diagonal ``d`` that stays away from zero (a modal stiffness).
+With ``p = kappa (L x)`` and ``x_e = d^{-1} (R_e - L_e^T p)`` the system is, exactly,
+
+.. math:: \begin{bmatrix} B_{kk} & L_k^T \\ \kappa L_k & -(I + \kappa H) \end{bmatrix}
+          \begin{bmatrix} x_k \\ p \end{bmatrix} =
+          \begin{bmatrix} R_k \\ -\kappa L_e d^{-1} R_e \end{bmatrix}, \qquad H = L_e d^{-1} L_e^T,
+
+``n_k + m`` unknowns instead of ``n``, and sparse: unknowns that share no term do not touch. Given
+*units* (groups of unknowns that belong together, e.g. one body's DOFs or the axes between two bodies),
+:func:`plan` orders the units by breadth-first levels from the root that makes the cheapest elimination:
+the levels make the reduced matrix block tridiagonal, and the kernel
+(:mod:`reduction.lowrank_kernel`) factors it block by block, in tiles of points in lockstep, pivoting
+within each block. Each solution gets one step of refinement against the residual of the true ``Z`` (a
+structured product, the same cost as the reduction) and its normwise backward error
+``||R - Z x|| / (|Z| ||x|| + ||R||)`` (``|Z|`` bounded by the sum of the terms' moduli), so that the
+caller re-solves, by the dense path, every point where the restricted pivoting was not good enough.
+
+Needs numba (:func:`kernel` is None without it).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import NamedTuple
+
+import numpy as np
+
+
+#: The kernel's time per complex multiply-add over LAPACK's (zgesv of ~70 unknowns), measured: the
+#: structured path is taken when its estimated work times this is below the dense LU's.
+KERNEL_SLOWDOWN = 2.0
+#: Work (complex multiply-adds over all points) from which the tiles are shared among the cores.
+THREAD_WORK = 4e6
+
+
+class Arrays(NamedTuple):
+    """The plan's index and value arrays, as the kernel reads them (see :func:`plan`)."""
+
+    kpos: np.ndarray
+    korig: np.ndarray
+    apos: np.ndarray
+    eorig: np.ndarray
+    rlo: np.ndarray
+    rhi: np.ndarray
+    zlo: np.ndarray
+    rend: np.ndarray
+    cend: np.ndarray
+    bt: np.ndarray
+    bi: np.ndarray
+    bj: np.ndarray
+    bv: np.ndarray
+    lka: np.ndarray
+    lki: np.ndarray
+    lkv: np.ndarray
+    lea: np.ndarray
+    lee: np.ndarray
+    lev: np.ndarray
+    ha: np.ndarray
+    hb: np.ndarray
+    hp: np.ndarray
+    he: np.ndarray
+    hv: np.ndarray
+    la: np.ndarray
+    lj: np.ndarray
+    lv: np.ndarray
+    lrow: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class Plan:
+    """How one structure is solved: ``arrays`` for the kernel, the reduced order's ``groups`` (sizes),
+    and the estimated work per point (complex multiply-adds) of this path (``work``) and of the dense
+    LU (``dense_work``)."""
+
+    n: int
+    q: int
+    kept: np.ndarray
+    elim: np.ndarray
+    arrays: Arrays
+    groups: tuple
+    work: float
+    dense_work: float
+
+    @property
+    def worth_it(self) -> bool:
+        """The structured path is estimated faster than the dense LU."""
+        return KERNEL_SLOWDOWN * self.work < self.dense_work
+
+
+def _i(x):
+    return np.ascontiguousarray(x, dtype=np.int64)
+
+
+def _f(x):
+    return np.ascontiguousarray(x, dtype=float)
+
+
+def _h_pairs(Le: np.ndarray):
+    """The pairs of axes ``a <= b`` that share eliminated unknowns, and for each pair (CSR by ``hp``) those
+    unknowns ``e`` with ``L[a,e] L[b,e]``: ``H_ab = sum_e L[a,e] L[b,e] / d_e``."""
+    a, b, e = [], [], []
+    for k in range(Le.shape[1]):
+        ax = np.flatnonzero(Le[:, k])
+        i, j = np.triu_indices(len(ax))
+        a.append(ax[i])
+        b.append(ax[j])
+        e.append(np.full(len(i), k))
+    a, b, e = (np.concatenate(x) if x else np.zeros(0, int) for x in (a, b, e))
+    order = np.lexsort((e, b, a))
+    a, b, e = a[order], b[order], e[order]
+    first = np.r_[True, (a[1:] != a[:-1]) | (b[1:] != b[:-1])] if len(a) else np.zeros(0, bool)
+    hp = np.r_[np.flatnonzero(first), len(a)]
+    return a[first], b[first], hp, e, Le[a, e] * Le[b, e]
+
+
+def _reduced_pattern(kept_mats, Lk, Le) -> np.ndarray:
+    nk, m = Lk.shape[1], Lk.shape[0]
+    pat = np.zeros((nk + m, nk + m), dtype=bool)
+    for A in kept_mats:
+        pat[:nk, :nk] |= A != 0
+    pat[:nk, nk:] = (Lk != 0).T
+    pat[nk:, :nk] = Lk != 0
+    nzE = (Le != 0).astype(float)
+    pat[nk:, nk:] = (nzE @ nzE.T) > 0
+    pat |= np.eye(nk + m, dtype=bool)
+    return pat
+
+
+def _levels(adj: list, root: int) -> list:
+    """Breadth-first levels of the unit graph from ``root`` (the next unvisited unit when it runs out)."""
+    seen, levels, todo = {root}, [], [root]
+    while len(seen) <= len(adj):
+        while todo:
+            levels.append(todo)
+            nxt = sorted({v for u in todo for v in adj[u]} - seen)
+            seen.update(nxt)
+            todo = nxt
+        rest = [u for u in range(len(adj)) if u not in seen]
+        if not rest:
+            break
+        todo = [rest[0]]
+        seen.add(rest[0])
+    return levels
+
+
+def _ends(sizes):
+    """Each reduced row's group end, the next group's end, and the previous group's start."""
+    ends = np.cumsum(sizes)
+    rend = np.repeat(ends, sizes)
+    cend = np.repeat(np.r_[ends[1:], ends[-1:]], sizes)
+    zlo = np.repeat(np.r_[0, 0, ends[:-2]][:len(sizes)], sizes)
+    return _i(rend), _i(cend), _i(zlo)
+
+
+def _elimination_work(sizes, q: int) -> float:
+    """Complex multiply-adds of the blockwise LU and one solve (per point)."""
+    rend, cend, _ = _ends(sizes)
+    span = cend - np.arange(len(cend)) - 1
+    return float(np.sum(span * span) + 2 * q * np.sum(span))
+
+
+def _order(pattern: np.ndarray, units: np.ndarray, q: int):
+    """The cheapest breadth-first level order of the units: (order of unknowns, group sizes, work)."""
+    labels, unit = np.unique(units, return_inverse=True)
+    U = np.zeros((len(labels), len(units)), dtype=float)
+    U[unit, np.arange(len(units))] = 1.0
+    touch = (U @ pattern.astype(float) @ U.T) > 0
+    adj = [set(np.flatnonzero(touch[u])) - {u} for u in range(len(labels))]
+    best = None
+    for root in range(len(labels)):
+        levels = _levels(adj, root)
+        groups = [np.flatnonzero(np.isin(unit, lev)) for lev in levels]
+        sizes = np.array([len(g) for g in groups])
+        work = _elimination_work(sizes, q)
+        if best is None or work < best[2]:
+            best = (np.concatenate(groups), sizes, work)
+    return best
+
+
+def plan(kept, kept_mats, L, units, q: int) -> Plan:
+    """Plan the solve of ``Z = B + L^T diag(kappa) L`` (see the module docstring).
+
+    Parameters
+    ----------
+    kept : (nk,) int array
+        The unknowns with a dense block ``B_kk = sum_t c_t kept_mats[t]``; the others are eliminated.
+    kept_mats : sequence of (nk, nk) real arrays
+    L : (m, n) real array
+        The axes.
+    units : (nk + m,) array of labels
+        The unit of each kept unknown, then of each axis.
+    q : int
+        Right-hand sides.
+
+    Returns
+    -------
+    Plan
+    """
+    L = _f(L)
+    m, n = L.shape
+    kept = _i(kept)
+    elim = _i(np.setdiff1d(np.arange(n), kept))
+    nk, Lk, Le = len(kept), L[:, kept], L[:, elim]
+    pattern = _reduced_pattern(kept_mats, Lk, Le)
+    order, sizes, work = _order(pattern, np.asarray(units), q)
+    pos = np.empty(nk + m, dtype=np.int64)
+    pos[order] = np.arange(nk + m)
+    P = pattern[np.ix_(order, order)]
+    rlo = np.argmax(P, axis=1)
+    rhi = P.shape[1] - np.argmax(P[:, ::-1], axis=1)
+    rend, cend, zlo = _ends(sizes)
+    bt, bi, bj = np.nonzero(np.array([np.asarray(A, float) for A in kept_mats]).reshape(-1, nk, nk))
+    bv = np.array([kept_mats[t][i, j] for t, i, j in zip(bt, bi, bj)], dtype=float)
+    lka, lki = np.nonzero(Lk)
+    lea, lee = np.nonzero(Le)
+    ha, hb, hp, he, hv = _h_pairs(Le)
+    la, lj = np.nonzero(L)
+    arrays = Arrays(pos[:nk], kept, pos[nk:], elim, _i(rlo), _i(rhi), zlo, rend, cend, _i(bt), _i(bi), _i(bj), _f(bv),
+                    _i(lka), _i(lki), _f(Lk[lka, lki]), _i(lea), _i(lee), _f(Le[lea, lee]), _i(ha), _i(hb),
+                    _i(hp), _i(he), _f(hv), _i(la), _i(lj), _f(L[la, lj]), _f(np.abs(L).sum(axis=1)))
+    extra = len(hv) / 2 + float(np.sum(cend - zlo)) / 4 + 3 * q * len(la) + 2 * q * len(lea)
+    dense = float(sum((n - k - 1) * (n - k - 1 + 2 * q) for k in range(n)))
+    return Plan(n, q, kept, elim, arrays, tuple(int(s) for s in sizes), work + extra, dense)
+
+
+@lru_cache(maxsize=1)
+def kernel():
+    """The compiled kernel (:func:`reduction.lowrank_kernel.run`), or None without numba."""
+    try:
+        from .lowrank_kernel import run
+    except ImportError:
+        return None
+    return run
+
+
+def _cores() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:
+        return max(1, os.cpu_count() or 1)
+
+
+def solve(pl: Plan, kept_coeffs, d, kappa, R, *, refine: int = 1, threads: int | None = None):
+    """Solve at every point with the plan's structure.
+
+    Parameters
+    ----------
+    pl : Plan
+    kept_coeffs : (T, nf) complex array
+        The coefficients of the kept block's terms.
+    d : (nf, ne) complex array
+        The eliminated unknowns' diagonal.
+    kappa : (nf, m) complex array
+        The axes' coefficients.
+    R : (nf, n, q) complex array
+    refine : int
+        Steps of iterative refinement (residual of the true ``Z``).
+    threads : int, optional
+        Threads over tiles of points (default: the cores when the work is large, else one).
+
+    Returns
+    -------
+    X : (nf, n, q) complex array
+    omega : (nf,) float array
+        Normwise backward error of each point's solution; inf where the elimination broke down.
+    """
+    run = kernel()
+    if run is None:
+        raise ImportError("the structured solve needs numba (pip install ssstack[fast])")
+    from .lowrank_kernel import WIDTH
+    nf = np.shape(R)[0]
+    pad = -nf % WIDTH                 # the tiles are full: the last point repeated
+    R = np.ascontiguousarray(_padded(np.asarray(R, dtype=complex), pad, 0))
+    cb, dT, kT = (_padded(np.asarray(x, dtype=complex), pad, 1) for x in
+                  (np.reshape(kept_coeffs, (-1, nf)), np.transpose(d), np.transpose(kappa)))
+    parts = [np.ascontiguousarray(p) for x in (cb, dT, kT) for p in (x.real, x.imag)]
+    tiles = (nf + pad) // WIDTH
+    if threads is None:
+        threads = _cores() if pl.work * nf > THREAD_WORK else 1
+    X = np.empty(R.shape, dtype=complex)
+    omega = np.empty(nf + pad)
+    cuts = np.linspace(0, tiles, max(1, min(threads, tiles)) + 1).astype(int)
+    args = (pl.arrays, *parts, R, refine)
+    if len(cuts) == 2:
+        run(*args, 0, tiles, X, omega)
+    else:
+        from concurrent.futures import ThreadPoolExecutor
+        with ThreadPoolExecutor(len(cuts) - 1) as ex:
+            list(ex.map(lambda ab: run(*args, ab[0], ab[1], X, omega), zip(cuts[:-1], cuts[1:])))
+    return X[:nf], omega[:nf]
+
+
+def _padded(x: np.ndarray, pad: int, axis: int) -> np.ndarray:
+    return np.concatenate([x, np.repeat(np.take(x, [-1], axis=axis), pad, axis=axis)], axis=axis) if pad else x
