@@ -36,6 +36,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .bordered import l2_cache_bytes
 
 #: The kernel's time per complex multiply-add over LAPACK's (zgesv of ~70 unknowns), measured: the
 #: structured path is taken when its estimated work times this is below the dense LU's.
@@ -51,10 +52,7 @@ class Arrays(NamedTuple):
     korig: np.ndarray
     apos: np.ndarray
     eorig: np.ndarray
-    rlo: np.ndarray
-    rhi: np.ndarray
     zlo: np.ndarray
-    rend: np.ndarray
     cend: np.ndarray
     bt: np.ndarray
     bi: np.ndarray
@@ -164,10 +162,10 @@ def _ends(sizes):
 
 
 def _elimination_work(sizes, q: int) -> float:
-    """Complex multiply-adds of the blockwise LU and one solve (per point)."""
-    rend, cend, _ = _ends(sizes)
+    """Complex multiply-adds of the blockwise ``L D L^T`` and two solves (a refinement step), per point."""
+    _, cend, _ = _ends(sizes)
     span = cend - np.arange(len(cend)) - 1
-    return float(np.sum(span * span) + 2 * q * np.sum(span))
+    return float(np.sum(span * (span + 1)) / 2 + 4 * q * np.sum(span))
 
 
 def _order(pattern: np.ndarray, units: np.ndarray, q: int):
@@ -209,6 +207,8 @@ def plan(kept, kept_mats, L, units, q: int) -> Plan:
     """
     L = _f(L)
     m, n = L.shape
+    if any(not np.array_equal(A, np.transpose(A)) for A in kept_mats):
+        raise ValueError("the kept block's terms must be symmetric")
     kept = _i(kept)
     elim = _i(np.setdiff1d(np.arange(n), kept))
     nk, Lk, Le = len(kept), L[:, kept], L[:, elim]
@@ -216,9 +216,6 @@ def plan(kept, kept_mats, L, units, q: int) -> Plan:
     order, sizes, work = _order(pattern, np.asarray(units), q)
     pos = np.empty(nk + m, dtype=np.int64)
     pos[order] = np.arange(nk + m)
-    P = pattern[np.ix_(order, order)]
-    rlo = np.argmax(P, axis=1)
-    rhi = P.shape[1] - np.argmax(P[:, ::-1], axis=1)
     rend, cend, zlo = _ends(sizes)
     bt, bi, bj = np.nonzero(np.array([np.asarray(A, float) for A in kept_mats]).reshape(-1, nk, nk))
     bv = np.array([kept_mats[t][i, j] for t, i, j in zip(bt, bi, bj)], dtype=float)
@@ -226,7 +223,7 @@ def plan(kept, kept_mats, L, units, q: int) -> Plan:
     lea, lee = np.nonzero(Le)
     ha, hb, hp, he, hv = _h_pairs(Le)
     la, lj = np.nonzero(L)
-    arrays = Arrays(pos[:nk], kept, pos[nk:], elim, _i(rlo), _i(rhi), zlo, rend, cend, _i(bt), _i(bi), _i(bj), _f(bv),
+    arrays = Arrays(pos[:nk], kept, pos[nk:], elim, zlo, cend, _i(bt), _i(bi), _i(bj), _f(bv),
                     _i(lka), _i(lki), _f(Lk[lka, lki]), _i(lea), _i(lee), _f(Le[lea, lee]), _i(ha), _i(hb),
                     _i(hp), _i(he), _f(hv), _i(la), _i(lj), _f(L[la, lj]), _f(np.abs(L).sum(axis=1)))
     extra = len(hv) / 2 + float(np.sum(cend - zlo)) / 4 + 3 * q * len(la) + 2 * q * len(lea)
@@ -278,20 +275,20 @@ def solve(pl: Plan, kept_coeffs, d, kappa, R, *, refine: int = 1, threads: int |
     run = kernel()
     if run is None:
         raise ImportError("the structured solve needs numba (pip install ssstack[fast])")
-    from .lowrank_kernel import WIDTH
     nf = np.shape(R)[0]
-    pad = -nf % WIDTH                 # the tiles are full: the last point repeated
+    W = tile_points(pl)
+    pad = -nf % W                # the tiles are full: the last point repeated
     R = np.ascontiguousarray(_padded(np.asarray(R, dtype=complex), pad, 0))
     cb, dT, kT = (_padded(np.asarray(x, dtype=complex), pad, 1) for x in
                   (np.reshape(kept_coeffs, (-1, nf)), np.transpose(d), np.transpose(kappa)))
     parts = [np.ascontiguousarray(p) for x in (cb, dT, kT) for p in (x.real, x.imag)]
-    tiles = (nf + pad) // WIDTH
+    tiles = (nf + pad) // W
     if threads is None:
         threads = _cores() if pl.work * nf > THREAD_WORK else 1
     X = np.empty(R.shape, dtype=complex)
     omega = np.empty(nf + pad)
     cuts = np.linspace(0, tiles, max(1, min(threads, tiles)) + 1).astype(int)
-    args = (pl.arrays, *parts, R, refine)
+    args = (pl.arrays, *parts, R, W, refine)
     if len(cuts) == 2:
         run(*args, 0, tiles, X, omega)
     else:
@@ -299,6 +296,15 @@ def solve(pl: Plan, kept_coeffs, d, kappa, R, *, refine: int = 1, threads: int |
         with ThreadPoolExecutor(len(cuts) - 1) as ex:
             list(ex.map(lambda ab: run(*args, ab[0], ab[1], X, omega), zip(cuts[:-1], cuts[1:])))
     return X[:nf], omega[:nf]
+
+
+def tile_points(pl: Plan, cache: int | None = None) -> int:
+    """Points per tile: the factorization's working set (a group and the next, ``N`` rows deep at most)
+    within the L2 cache, 8 to 32 (a multiple of 8; measured: 32 fastest on ~50 unknowns, 64 no faster)."""
+    a = pl.arrays
+    cache = l2_cache_bytes() if cache is None else cache
+    span = int(np.max(a.cend - a.zlo)) if len(a.zlo) else 1
+    return int(np.clip(cache // (16 * len(a.zlo) * max(span, 1)) // 8 * 8, 8, 32))
 
 
 def _padded(x: np.ndarray, pad: int, axis: int) -> np.ndarray:

@@ -13,94 +13,72 @@ import numba
 import numpy as np
 
 _JIT = {"nogil": True, "cache": True, "boundscheck": False, "error_model": "numpy", "fastmath": {"contract"}}
-#: Points per tile; the caller pads the points to a multiple of it. The inner loops read it from the
-#: arrays' shape (a run-time trip count: LLVM's loop vectorizer, with its alias checks, then makes them
-#: SIMD; a compile-time 16 is unrolled into scalar code instead).
-WIDTH = 16
 
 
 @numba.njit(**_JIT)
-def build(Ar, Ai, f0, P, cbr, cbi, idr, idi, kr, ki):
-    """The reduced matrix of the tile: kept rows ``[B_kk, L_k^T]``, axis rows
-    ``k_a [L_k, -H] - I`` with ``H = L_e diag(1/d) L_e^T``; zero elsewhere in the span the
-    factorization reads (from the previous group to the end of the next)."""
+def _lower(Ar, Ai, r, c, vr, vi):
+    """Add ``vr + i vi`` (arrays over the points) at ``(r, c)`` of the symmetric tile's lower triangle."""
+    if c > r:
+        r, c = c, r
+    for b in range(Ar.shape[2]):
+        Ar[r, c, b] += vr[b]
+        Ai[r, c, b] += vi[b]
+
+
+@numba.njit(**_JIT)
+def build(Ar, Ai, f0, P, cbr, cbi, idr, idi, ikr, iki, acr, aci):
+    """The lower triangle of the reduced (complex symmetric) matrix of the tile:
+    ``[[B_kk, L_k^T], [L_k, -(diag(1/k) + H)]]`` with ``H = L_e diag(1/d) L_e^T``, zero elsewhere in the
+    span the factorization reads (from the previous group's start to the diagonal)."""
     w = Ar.shape[2]
-    kpos, apos, lo, hi = P.kpos, P.apos, P.rlo, P.rhi
+    kpos, apos = P.kpos, P.apos
     for r in range(Ar.shape[0]):
-        for c in range(P.zlo[r], P.cend[r]):
+        for c in range(P.zlo[r], r + 1):
             for b in range(w):
                 Ar[r, c, b] = 0.0
                 Ai[r, c, b] = 0.0
     for s in range(len(P.bv)):
         r, c, t, v = kpos[P.bi[s]], kpos[P.bj[s]], P.bt[s], P.bv[s]
-        for b in range(w):
-            Ar[r, c, b] += cbr[t, f0 + b] * v
-            Ai[r, c, b] += cbi[t, f0 + b] * v
+        if c <= r:
+            for b in range(w):
+                Ar[r, c, b] += cbr[t, f0 + b] * v
+                Ai[r, c, b] += cbi[t, f0 + b] * v
     for s in range(len(P.lkv)):
-        ra, ci, v = apos[P.lka[s]], kpos[P.lki[s]], P.lkv[s]
+        r, c, v = max(apos[P.lka[s]], kpos[P.lki[s]]), min(apos[P.lka[s]], kpos[P.lki[s]]), P.lkv[s]
         for b in range(w):
-            Ar[ci, ra, b] += v
-            Ar[ra, ci, b] += v
-    acr, aci = np.empty(WIDTH), np.empty(WIDTH)
+            Ar[r, c, b] += v
     for h in range(len(P.ha)):
-        acr[:] = 0.0
-        aci[:] = 0.0
+        for b in range(w):
+            acr[b] = 0.0
+            aci[b] = 0.0
         for s in range(P.hp[h], P.hp[h + 1]):
             e, v = P.he[s], P.hv[s]
             for b in range(w):
-                acr[b] += v * idr[e, b]
-                aci[b] += v * idi[e, b]
-        ra, rb = apos[P.ha[h]], apos[P.hb[h]]
-        for b in range(w):
-            Ar[ra, rb, b] -= acr[b]
-            Ai[ra, rb, b] -= aci[b]
-        if ra != rb:
-            for b in range(w):
-                Ar[rb, ra, b] -= acr[b]
-                Ai[rb, ra, b] -= aci[b]
+                acr[b] -= v * idr[e, b]
+                aci[b] -= v * idi[e, b]
+        _lower(Ar, Ai, apos[P.ha[h]], apos[P.hb[h]], acr, aci)
     for a in range(len(apos)):
         r = apos[a]
-        for c in range(lo[r], hi[r]):
-            for b in range(w):
-                xr, xi = Ar[r, c, b], Ai[r, c, b]
-                Ar[r, c, b] = xr * kr[a, f0 + b] - xi * ki[a, f0 + b]
-                Ai[r, c, b] = xr * ki[a, f0 + b] + xi * kr[a, f0 + b]
         for b in range(w):
-            Ar[r, r, b] -= 1.0
+            Ar[r, r, b] -= ikr[a, b]
+            Ai[r, r, b] -= iki[a, b]
 
 
 @numba.njit(**_JIT)
-def factor(Ar, Ai, piv, nz, rend, cend, flags):
-    """LU of the tile in place, block by block: at column ``k`` partial pivoting among the rows of
-    ``k``'s group (``k .. rend[k]``, the largest ``|re| + |im|``), elimination of the rows below through
-    the next group (``cend[k]``); multipliers kept below the diagonal, rows swapped right of ``k`` only
-    (LINPACK order: :func:`solve` applies swaps and eliminations in turn). ``nz[i, k]``: some point has
-    a non-zero multiplier. A zero or non-finite pivot sets ``flags[b]`` and a unit pivot."""
-    w = Ar.shape[2]
-    N = Ar.shape[0]
+def factor(Ar, Ai, tr, ti, nz, cend, flags):
+    """``L D L^T`` of the symmetric tile in place (its lower triangle), block by block, without pivoting:
+    at column ``k`` the rows below through the next group (``cend[k]``) are eliminated; ``D`` on the
+    diagonal, the multipliers below it; ``nz[i, k]``: some point has a non-zero multiplier (``t`` (N, W)
+    scratch: column ``k`` before scaling). A zero or non-finite pivot sets ``flags[b]`` and a unit pivot."""
+    N, w = Ar.shape[0], Ar.shape[2]
     for k in range(N):
         e = cend[k]
         for b in range(w):
-            pm = k
             vm = abs(Ar[k, k, b]) + abs(Ai[k, k, b])
-            for i in range(k + 1, rend[k]):
-                a = abs(Ar[i, k, b]) + abs(Ai[i, k, b])
-                if a > vm:
-                    vm = a
-                    pm = i
-            piv[k, b] = pm
             if not vm > 0.0 or not np.isfinite(vm):
                 flags[b] = 1
                 Ar[k, k, b] = 1.0
                 Ai[k, k, b] = 0.0
-            elif pm != k:
-                for j in range(k, e):
-                    t = Ar[k, j, b]
-                    Ar[k, j, b] = Ar[pm, j, b]
-                    Ar[pm, j, b] = t
-                    t = Ai[k, j, b]
-                    Ai[k, j, b] = Ai[pm, j, b]
-                    Ai[pm, j, b] = t
         for i in range(k + 1, e):
             any_ = False
             for b in range(w):
@@ -108,38 +86,33 @@ def factor(Ar, Ai, piv, nz, rend, cend, flags):
                     any_ = True
                     break
             nz[i, k] = any_
+            for b in range(w):
+                yr, yi = Ar[i, k, b], Ai[i, k, b]
+                tr[i, b] = yr
+                ti[i, b] = yi
             if not any_:
                 continue
             for b in range(w):
                 dr, di = Ar[k, k, b], Ai[k, k, b]
                 den = 1.0 / (dr * dr + di * di)
-                yr, yi = Ar[i, k, b], Ai[i, k, b]
+                yr, yi = tr[i, b], ti[i, b]
                 Ar[i, k, b] = (yr * dr + yi * di) * den
                 Ai[i, k, b] = (yi * dr - yr * di) * den
-            for j in range(k + 1, e):
+            for j in range(k + 1, i + 1):
+                if not nz[j, k]:
+                    continue
                 for b in range(w):
                     lr, li = Ar[i, k, b], Ai[i, k, b]
-                    ur, ui = Ar[k, j, b], Ai[k, j, b]
+                    ur, ui = tr[j, b], ti[j, b]
                     Ar[i, j, b] -= lr * ur - li * ui
                     Ai[i, j, b] -= lr * ui + li * ur
 
 
 @numba.njit(**_JIT)
-def solve(Ar, Ai, piv, nz, yr, yi, cend):
+def solve(Ar, Ai, nz, yr, yi, cend):
     """``y = A^-1 y`` with the factors of :func:`factor` (``y`` (N, q, W))."""
-    w = yr.shape[2]
-    N, q = yr.shape[0], yr.shape[1]
+    N, q, w = yr.shape[0], yr.shape[1], yr.shape[2]
     for k in range(N):
-        for b in range(w):
-            p = piv[k, b]
-            if p != k:
-                for j in range(q):
-                    t = yr[k, j, b]
-                    yr[k, j, b] = yr[p, j, b]
-                    yr[p, j, b] = t
-                    t = yi[k, j, b]
-                    yi[k, j, b] = yi[p, j, b]
-                    yi[p, j, b] = t
         for i in range(k + 1, cend[k]):
             if not nz[i, k]:
                 continue
@@ -148,13 +121,7 @@ def solve(Ar, Ai, piv, nz, yr, yi, cend):
                     lr, li = Ar[i, k, b], Ai[i, k, b]
                     yr[i, j, b] -= lr * yr[k, j, b] - li * yi[k, j, b]
                     yi[i, j, b] -= lr * yi[k, j, b] + li * yr[k, j, b]
-    for k in range(N - 1, -1, -1):
-        for c in range(k + 1, cend[k]):
-            for j in range(q):
-                for b in range(w):
-                    ur, ui = Ar[k, c, b], Ai[k, c, b]
-                    yr[k, j, b] -= ur * yr[c, j, b] - ui * yi[c, j, b]
-                    yi[k, j, b] -= ur * yi[c, j, b] + ui * yr[c, j, b]
+    for k in range(N):
         for j in range(q):
             for b in range(w):
                 dr, di = Ar[k, k, b], Ai[k, k, b]
@@ -162,12 +129,21 @@ def solve(Ar, Ai, piv, nz, yr, yi, cend):
                 xr, xi = yr[k, j, b], yi[k, j, b]
                 yr[k, j, b] = (xr * dr + xi * di) * den
                 yi[k, j, b] = (xi * dr - xr * di) * den
+    for k in range(N - 1, -1, -1):
+        for i in range(k + 1, cend[k]):
+            if not nz[i, k]:
+                continue
+            for j in range(q):
+                for b in range(w):
+                    lr, li = Ar[i, k, b], Ai[i, k, b]
+                    yr[k, j, b] -= lr * yr[i, j, b] - li * yi[i, j, b]
+                    yi[k, j, b] -= lr * yi[i, j, b] + li * yr[i, j, b]
 
 
 @numba.njit(**_JIT)
-def reduce_rhs(sr, si, yr, yi, tr, ti, f0, P, idr, idi, kr, ki):
+def reduce_rhs(sr, si, yr, yi, tr, ti, P, idr, idi):
     """The reduced right-hand side of ``s`` (n, q, W): ``s_k`` on the kept rows,
-    ``-k_a (L_e d^-1 s_e)_a`` on the axis rows (``t`` (m, q, W) scratch)."""
+    ``-(L_e d^-1 s_e)_a`` on the axis rows (``t`` (m, q, W) scratch)."""
     w = sr.shape[2]
     q = sr.shape[1]
     for i in range(len(P.kpos)):
@@ -189,9 +165,8 @@ def reduce_rhs(sr, si, yr, yi, tr, ti, f0, P, idr, idi, kr, ki):
         r = P.apos[a]
         for j in range(q):
             for b in range(w):
-                xr, xi = tr[a, j, b], ti[a, j, b]
-                yr[r, j, b] = -(xr * kr[a, f0 + b] - xi * ki[a, f0 + b])
-                yi[r, j, b] = -(xr * ki[a, f0 + b] + xi * kr[a, f0 + b])
+                yr[r, j, b] = -tr[a, j, b]
+                yi[r, j, b] = -ti[a, j, b]
 
 
 @numba.njit(**_JIT)
@@ -314,8 +289,8 @@ def backward_errors(xr, xi, Rr, Ri, sr, si, f0, P, cbr, cbi, dr, di, kr, ki, ome
 
 
 @numba.njit(**_JIT)
-def _load(R, Rr, Ri, dr, di, idr, idi, f0):
-    """The tile's right-hand sides (split) and ``1/d``."""
+def _load(R, Rr, Ri, dr, di, idr, idi, kr, ki, ikr, iki, f0):
+    """The tile's right-hand sides (split), ``1/d`` and ``1/k``."""
     w = Rr.shape[2]
     n, q = R.shape[1], R.shape[2]
     for i in range(n):
@@ -330,10 +305,16 @@ def _load(R, Rr, Ri, dr, di, idr, idi, f0):
             den = 1.0 / (a * a + c * c)
             idr[e, b] = a * den
             idi[e, b] = -c * den
+    for e in range(kr.shape[0]):
+        for b in range(w):
+            a, c = kr[e, f0 + b], ki[e, f0 + b]
+            den = 1.0 / (a * a + c * c)
+            ikr[e, b] = a * den
+            iki[e, b] = -c * den
 
 
 @numba.njit(**_JIT)
-def run(P, cbr, cbi, dr, di, kr, ki, R, refine, t0, t1, X, omega):
+def run(P, cbr, cbi, dr, di, kr, ki, R, W, refine, t0, t1, X, omega):
     """``X[k] = Z_k^-1 R[k]`` at the points of tiles ``t0 .. t1 - 1`` (``W`` points each), with ``refine``
     steps of refinement; ``omega[k]`` the backward error (:func:`backward_errors`; inf where a pivot was
     zero or ``d`` vanished).
@@ -342,13 +323,17 @@ def run(P, cbr, cbi, dr, di, kr, ki, R, refine, t0, t1, X, omega):
     ----------
     P : :class:`reduction.lowrank.Plan` arrays
     cbr, cbi : (T, nf) the kept block's coefficients; dr, di : (ne, nf) the diagonal; kr, ki : (m, nf) the axes'
-    R : (nf, n, q) complex128; X : (nf, n, q) complex128 (out); omega : (nf,) float64 (out)
+    R : (nf, n, q) complex128 (nf a multiple of ``W``); X : (nf, n, q) complex128 (out); omega : (nf,) (out)
+    W : int, points per tile. The inner loops read it from the arrays' shapes: a run-time trip count,
+    which LLVM's loop vectorizer makes SIMD (with its alias checks); a compile-time constant is unrolled
+    into scalar code instead.
     """
     nf, n, q = R.shape
-    W = WIDTH
-    N, ne, m = len(P.rlo), dr.shape[0], kr.shape[0]
+    N, ne, m = len(P.zlo), dr.shape[0], kr.shape[0]
     Ar, Ai = np.empty((N, N, W)), np.empty((N, N, W))
-    piv = np.empty((N, W), dtype=np.int64)
+    tcr, tci = np.empty((N, W)), np.empty((N, W))
+    acr, aci = np.empty(W), np.empty(W)
+    ikr, iki = np.empty((m, W)), np.empty((m, W))
     nz = np.zeros((N, N), dtype=np.bool_)
     yr, yi = np.empty((N, q, W)), np.empty((N, q, W))
     Rr, Ri, xr, xi = np.empty((n, q, W)), np.empty((n, q, W)), np.empty((n, q, W)), np.empty((n, q, W))
@@ -356,27 +341,28 @@ def run(P, cbr, cbi, dr, di, kr, ki, R, refine, t0, t1, X, omega):
     tr, ti, ur, ui = np.empty((m, q, W)), np.empty((m, q, W)), np.empty((ne, q, W)), np.empty((ne, q, W))
     idr, idi = np.empty((ne, W)), np.empty((ne, W))
     flags = np.zeros(W, dtype=np.int64)
-    rows, zn = np.empty((n, WIDTH)), np.empty(WIDTH)
+    rows, zn = np.empty((n, W)), np.empty(W)
     for tile in range(t0, t1):
         f0 = tile * W
-        _load(R, Rr, Ri, dr, di, idr, idi, f0)
-        build(Ar, Ai, f0, P, cbr, cbi, idr, idi, kr, ki)
+        _load(R, Rr, Ri, dr, di, idr, idi, kr, ki, ikr, iki, f0)
+        build(Ar, Ai, f0, P, cbr, cbi, idr, idi, ikr, iki, acr, aci)
         flags[:] = 0
-        factor(Ar, Ai, piv, nz, P.rend, P.cend, flags)
-        reduce_rhs(Rr, Ri, yr, yi, tr, ti, f0, P, idr, idi, kr, ki)
-        solve(Ar, Ai, piv, nz, yr, yi, P.cend)
+        factor(Ar, Ai, tcr, tci, nz, P.cend, flags)
+        reduce_rhs(Rr, Ri, yr, yi, tr, ti, P, idr, idi)
+        solve(Ar, Ai, nz, yr, yi, P.cend)
         recover(yr, yi, Rr, Ri, xr, xi, ur, ui, P, idr, idi)
         for _ in range(refine):
             residual(xr, xi, Rr, Ri, sr, si, tr, ti, f0, P, cbr, cbi, dr, di, kr, ki)
-            reduce_rhs(sr, si, yr, yi, tr, ti, f0, P, idr, idi, kr, ki)
-            solve(Ar, Ai, piv, nz, yr, yi, P.cend)
+            reduce_rhs(sr, si, yr, yi, tr, ti, P, idr, idi)
+            solve(Ar, Ai, nz, yr, yi, P.cend)
             recover(yr, yi, sr, si, dxr, dxi, ur, ui, P, idr, idi)
             xr += dxr
             xi += dxi
         residual(xr, xi, Rr, Ri, sr, si, tr, ti, f0, P, cbr, cbi, dr, di, kr, ki)
         backward_errors(xr, xi, Rr, Ri, sr, si, f0, P, cbr, cbi, dr, di, kr, ki, omega, rows, zn)
         for b in range(W):
-            if flags[b] or not np.isfinite(idr[:, b]).all() or not np.isfinite(idi[:, b]).all():
+            if flags[b] or not (np.isfinite(idr[:, b]).all() and np.isfinite(idi[:, b]).all()
+                                and np.isfinite(ikr[:, b]).all() and np.isfinite(iki[:, b]).all()):
                 omega[f0 + b] = np.inf
             for i in range(n):
                 for j in range(q):
