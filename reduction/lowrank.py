@@ -78,6 +78,7 @@ class Arrays(NamedTuple):
 @dataclass(frozen=True, eq=False)
 class Plan:
     """How one structure is solved: ``arrays`` for the kernel, the reduced order's ``groups`` (sizes),
+    ``pairs`` (pairs, ne) the products ``L[a,e] L[b,e]`` of each pair of axes (``H = pairs @ (1/d)``),
     and the estimated work per point (complex multiply-adds) of this path (``work``) and of the dense
     LU (``dense_work``)."""
 
@@ -86,6 +87,7 @@ class Plan:
     kept: np.ndarray
     elim: np.ndarray
     arrays: Arrays
+    pairs: np.ndarray
     groups: tuple
     work: float
     dense_work: float
@@ -228,7 +230,9 @@ def plan(kept, kept_mats, L, units, q: int) -> Plan:
                     _i(hp), _i(he), _f(hv), _i(la), _i(lj), _f(L[la, lj]), _f(np.abs(L).sum(axis=1)))
     extra = len(hv) / 2 + float(np.sum(cend - zlo)) / 4 + 3 * q * len(la) + 2 * q * len(lea)
     dense = float(sum((n - k - 1) * (n - k - 1 + 2 * q) for k in range(n)))
-    return Plan(n, q, kept, elim, arrays, tuple(int(s) for s in sizes), work + extra, dense)
+    pairs = np.zeros((len(ha), len(elim)))
+    np.add.at(pairs, (np.repeat(np.arange(len(ha)), np.diff(hp)), he), hv)
+    return Plan(n, q, kept, elim, arrays, pairs, tuple(int(s) for s in sizes), work + extra, dense)
 
 
 @lru_cache(maxsize=1)
@@ -282,6 +286,8 @@ def solve(pl: Plan, kept_coeffs, d, kappa, R, *, refine: int = 1, threads: int |
     cb, dT, kT = (_padded(np.asarray(x, dtype=complex), pad, 1) for x in
                   (np.reshape(kept_coeffs, (-1, nf)), np.transpose(d), np.transpose(kappa)))
     parts = [np.ascontiguousarray(p) for x in (cb, dT, kT) for p in (x.real, x.imag)]
+    inv = 1.0 / dT                                   # H on the pairs of axes: two real products
+    parts += [pl.pairs @ np.ascontiguousarray(inv.real), pl.pairs @ np.ascontiguousarray(inv.imag)]
     tiles = (nf + pad) // W
     if threads is None:
         threads = _cores() if pl.work * nf > THREAD_WORK else 1

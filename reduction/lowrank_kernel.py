@@ -26,9 +26,10 @@ def _lower(Ar, Ai, r, c, vr, vi):
 
 
 @numba.njit(**_JIT)
-def build(Ar, Ai, f0, P, cbr, cbi, idr, idi, ikr, iki, acr, aci):
+def build(Ar, Ai, f0, P, cbr, cbi, Hr, Hi, ikr, iki, acr, aci):
     """The lower triangle of the reduced (complex symmetric) matrix of the tile:
-    ``[[B_kk, L_k^T], [L_k, -(diag(1/k) + H)]]`` with ``H = L_e diag(1/d) L_e^T``, zero elsewhere in the
+    ``[[B_kk, L_k^T], [L_k, -(diag(1/k) + H)]]``, ``H = L_e diag(1/d) L_e^T`` given by its pairs of axes
+    (``Hr, Hi`` (pairs, nf): one matrix product for all points, by the caller), zero elsewhere in the
     span the factorization reads (from the previous group's start to the diagonal)."""
     w = Ar.shape[2]
     kpos, apos = P.kpos, P.apos
@@ -49,13 +50,8 @@ def build(Ar, Ai, f0, P, cbr, cbi, idr, idi, ikr, iki, acr, aci):
             Ar[r, c, b] += v
     for h in range(len(P.ha)):
         for b in range(w):
-            acr[b] = 0.0
-            aci[b] = 0.0
-        for s in range(P.hp[h], P.hp[h + 1]):
-            e, v = P.he[s], P.hv[s]
-            for b in range(w):
-                acr[b] -= v * idr[e, b]
-                aci[b] -= v * idi[e, b]
+            acr[b] = -Hr[h, f0 + b]
+            aci[b] = -Hi[h, f0 + b]
         _lower(Ar, Ai, apos[P.ha[h]], apos[P.hb[h]], acr, aci)
     for a in range(len(apos)):
         r = apos[a]
@@ -109,9 +105,9 @@ def factor(Ar, Ai, tr, ti, nz, cend, flags):
 
 
 @numba.njit(**_JIT)
-def solve(Ar, Ai, nz, yr, yi, cend):
-    """``y = A^-1 y`` with the factors of :func:`factor` (``y`` (N, q, W))."""
-    N, q, w = yr.shape[0], yr.shape[1], yr.shape[2]
+def solve(Ar, Ai, nz, y, cend):
+    """``y = A^-1 y`` with the factors of :func:`factor` (``y`` (N, 2, q, W): real and imaginary parts)."""
+    N, q, w = y.shape[0], y.shape[2], y.shape[3]
     for k in range(N):
         for i in range(k + 1, cend[k]):
             if not nz[i, k]:
@@ -119,16 +115,16 @@ def solve(Ar, Ai, nz, yr, yi, cend):
             for j in range(q):
                 for b in range(w):
                     lr, li = Ar[i, k, b], Ai[i, k, b]
-                    yr[i, j, b] -= lr * yr[k, j, b] - li * yi[k, j, b]
-                    yi[i, j, b] -= lr * yi[k, j, b] + li * yr[k, j, b]
+                    y[i, 0, j, b] -= lr * y[k, 0, j, b] - li * y[k, 1, j, b]
+                    y[i, 1, j, b] -= lr * y[k, 1, j, b] + li * y[k, 0, j, b]
     for k in range(N):
         for j in range(q):
             for b in range(w):
                 dr, di = Ar[k, k, b], Ai[k, k, b]
                 den = 1.0 / (dr * dr + di * di)
-                xr, xi = yr[k, j, b], yi[k, j, b]
-                yr[k, j, b] = (xr * dr + xi * di) * den
-                yi[k, j, b] = (xi * dr - xr * di) * den
+                xr, xi = y[k, 0, j, b], y[k, 1, j, b]
+                y[k, 0, j, b] = (xr * dr + xi * di) * den
+                y[k, 1, j, b] = (xi * dr - xr * di) * den
     for k in range(N - 1, -1, -1):
         for i in range(k + 1, cend[k]):
             if not nz[i, k]:
@@ -136,108 +132,94 @@ def solve(Ar, Ai, nz, yr, yi, cend):
             for j in range(q):
                 for b in range(w):
                     lr, li = Ar[i, k, b], Ai[i, k, b]
-                    yr[k, j, b] -= lr * yr[i, j, b] - li * yi[i, j, b]
-                    yi[k, j, b] -= lr * yi[i, j, b] + li * yr[i, j, b]
+                    y[k, 0, j, b] -= lr * y[i, 0, j, b] - li * y[i, 1, j, b]
+                    y[k, 1, j, b] -= lr * y[i, 1, j, b] + li * y[i, 0, j, b]
 
 
 @numba.njit(**_JIT)
-def reduce_rhs(sr, si, yr, yi, tr, ti, P, idr, idi):
-    """The reduced right-hand side of ``s`` (n, q, W): ``s_k`` on the kept rows,
-    ``-(L_e d^-1 s_e)_a`` on the axis rows (``t`` (m, q, W) scratch)."""
-    w = sr.shape[2]
-    q = sr.shape[1]
+def _times(dst, src, cr, ci, sign):
+    """``dst (+)= sign * c * src`` on one row (2, q, W) with ``c = cr + i ci`` per point (``sign`` 0: set)."""
+    q, w = src.shape[1], src.shape[2]
+    for j in range(q):
+        for b in range(w):
+            xr, xi = src[0, j, b], src[1, j, b]
+            vr, vi = cr[b] * xr - ci[b] * xi, cr[b] * xi + ci[b] * xr
+            if sign == 0:
+                dst[0, j, b] = vr
+                dst[1, j, b] = vi
+            else:
+                dst[0, j, b] += sign * vr
+                dst[1, j, b] += sign * vi
+
+
+@numba.njit(**_JIT)
+def reduce_rhs(s, y, u, t, P, idr, idi):
+    """The reduced right-hand side of ``s`` (n, 2, q, W): ``s_k`` on the kept rows, ``-(L_e d^-1 s_e)_a``
+    on the axis rows (``u`` (ne, 2, q, W), ``t`` (m, 2, q, W) scratch; the real products over whole rows)."""
+    y2, s2, u2, t2 = y.reshape(y.shape[0], -1), s.reshape(s.shape[0], -1), u.reshape(u.shape[0], -1), \
+        t.reshape(t.shape[0], -1)
+    L = y2.shape[1]
     for i in range(len(P.kpos)):
-        for j in range(q):
-            for b in range(w):
-                yr[P.kpos[i], j, b] = sr[P.korig[i], j, b]
-                yi[P.kpos[i], j, b] = si[P.korig[i], j, b]
-    tr[:] = 0.0
-    ti[:] = 0.0
-    for s in range(len(P.lev)):
-        a, e, v = P.lea[s], P.lee[s], P.lev[s]
-        o = P.eorig[e]
-        for j in range(q):
-            for b in range(w):
-                xr, xi = sr[o, j, b], si[o, j, b]
-                tr[a, j, b] += v * (xr * idr[e, b] - xi * idi[e, b])
-                ti[a, j, b] += v * (xr * idi[e, b] + xi * idr[e, b])
+        y2[P.kpos[i]] = s2[P.korig[i]]
+    for e in range(len(P.eorig)):
+        _times(u[e], s[P.eorig[e]], idr[e], idi[e], 0)
+    t2[:] = 0.0
+    for z in range(len(P.lev)):
+        a, e, v = P.lea[z], P.lee[z], P.lev[z]
+        for c in range(L):
+            t2[a, c] += v * u2[e, c]
     for a in range(len(P.apos)):
         r = P.apos[a]
-        for j in range(q):
-            for b in range(w):
-                yr[r, j, b] = -tr[a, j, b]
-                yi[r, j, b] = -ti[a, j, b]
+        for c in range(L):
+            y2[r, c] = -t2[a, c]
 
 
 @numba.njit(**_JIT)
-def recover(yr, yi, sr, si, xr, xi, ur, ui, P, idr, idi):
+def recover(y, s, x, u, P, idr, idi):
     """The full solution from the reduced one: kept DOFs as solved, eliminated ones
-    ``x_e = (s_e - (L_e^T p)_e) / d_e`` (``u`` (ne, q, W) scratch)."""
-    w = sr.shape[2]
-    q = sr.shape[1]
+    ``x_e = (s_e - (L_e^T p)_e) / d_e`` (``u`` (ne, 2, q, W) scratch)."""
+    y2, s2, x2, u2 = y.reshape(y.shape[0], -1), s.reshape(s.shape[0], -1), x.reshape(x.shape[0], -1), \
+        u.reshape(u.shape[0], -1)
+    L = y2.shape[1]
     for i in range(len(P.kpos)):
-        for j in range(q):
-            for b in range(w):
-                xr[P.korig[i], j, b] = yr[P.kpos[i], j, b]
-                xi[P.korig[i], j, b] = yi[P.kpos[i], j, b]
-    ur[:] = 0.0
-    ui[:] = 0.0
-    for s in range(len(P.lev)):
-        r, e, v = P.apos[P.lea[s]], P.lee[s], P.lev[s]
-        for j in range(q):
-            for b in range(w):
-                ur[e, j, b] += v * yr[r, j, b]
-                ui[e, j, b] += v * yi[r, j, b]
+        x2[P.korig[i]] = y2[P.kpos[i]]
     for e in range(len(P.eorig)):
-        o = P.eorig[e]
-        for j in range(q):
-            for b in range(w):
-                pr, pi = sr[o, j, b] - ur[e, j, b], si[o, j, b] - ui[e, j, b]
-                xr[o, j, b] = pr * idr[e, b] - pi * idi[e, b]
-                xi[o, j, b] = pr * idi[e, b] + pi * idr[e, b]
+        u2[e] = s2[P.eorig[e]]
+    for z in range(len(P.lev)):
+        r, e, v = P.apos[P.lea[z]], P.lee[z], P.lev[z]
+        for c in range(L):
+            u2[e, c] -= v * y2[r, c]
+    for e in range(len(P.eorig)):
+        _times(x[P.eorig[e]], u[e], idr[e], idi[e], 0)
 
 
 @numba.njit(**_JIT)
-def residual(xr, xi, Rr, Ri, sr, si, tr, ti, f0, P, cbr, cbi, dr, di, kr, ki):
-    """``s = R - Z x`` with ``Z = B + L^T diag(k) L`` as a structured product (``t`` (m, q, W) scratch)."""
-    w = xr.shape[2]
-    q = xr.shape[1]
-    sr[:] = Rr
-    si[:] = Ri
-    for s in range(len(P.bv)):
-        r, c, t, v = P.korig[P.bi[s]], P.korig[P.bj[s]], P.bt[s], P.bv[s]
-        for j in range(q):
-            for b in range(w):
-                cr, ci = cbr[t, f0 + b] * v, cbi[t, f0 + b] * v
-                sr[r, j, b] -= cr * xr[c, j, b] - ci * xi[c, j, b]
-                si[r, j, b] -= cr * xi[c, j, b] + ci * xr[c, j, b]
+def residual(x, R, s, t, cw, f0, P, cbr, cbi, dr, di, kr, ki):
+    """``s = R - Z x`` with ``Z = B + L^T diag(k) L`` as a structured product (``t`` (m, 2, q, W),
+    ``cw`` (2, W) scratch)."""
+    x2, s2, t2 = x.reshape(x.shape[0], -1), s.reshape(s.shape[0], -1), t.reshape(t.shape[0], -1)
+    L, w = x2.shape[1], x.shape[3]
+    s[:] = R
+    for z in range(len(P.bv)):
+        r, c, tt, v = P.korig[P.bi[z]], P.korig[P.bj[z]], P.bt[z], P.bv[z]
+        for b in range(w):
+            cw[0, b] = cbr[tt, f0 + b] * v
+            cw[1, b] = cbi[tt, f0 + b] * v
+        _times(s[r], x[c], cw[0], cw[1], -1.0)
     for e in range(len(P.eorig)):
         o = P.eorig[e]
-        for j in range(q):
-            for b in range(w):
-                er, ei = dr[e, f0 + b], di[e, f0 + b]
-                sr[o, j, b] -= er * xr[o, j, b] - ei * xi[o, j, b]
-                si[o, j, b] -= er * xi[o, j, b] + ei * xr[o, j, b]
-    tr[:] = 0.0
-    ti[:] = 0.0
-    for s in range(len(P.lv)):
-        a, o, v = P.la[s], P.lj[s], P.lv[s]
-        for j in range(q):
-            for b in range(w):
-                tr[a, j, b] += v * xr[o, j, b]
-                ti[a, j, b] += v * xi[o, j, b]
-    for a in range(tr.shape[0]):
-        for j in range(q):
-            for b in range(w):
-                yr, yi = tr[a, j, b], ti[a, j, b]
-                tr[a, j, b] = yr * kr[a, f0 + b] - yi * ki[a, f0 + b]
-                ti[a, j, b] = yr * ki[a, f0 + b] + yi * kr[a, f0 + b]
-    for s in range(len(P.lv)):
-        a, o, v = P.la[s], P.lj[s], P.lv[s]
-        for j in range(q):
-            for b in range(w):
-                sr[o, j, b] -= v * tr[a, j, b]
-                si[o, j, b] -= v * ti[a, j, b]
+        _times(s[o], x[o], dr[e, f0:f0 + w], di[e, f0:f0 + w], -1.0)
+    t2[:] = 0.0
+    for z in range(len(P.lv)):
+        a, o, v = P.la[z], P.lj[z], P.lv[z]
+        for c in range(L):
+            t2[a, c] += v * x2[o, c]
+    for a in range(t.shape[0]):
+        _times(t[a], t[a], kr[a, f0:f0 + w], ki[a, f0:f0 + w], 0)
+    for z in range(len(P.lv)):
+        a, o, v = P.la[z], P.lj[z], P.lv[z]
+        for c in range(L):
+            s2[o, c] -= v * t2[a, c]
 
 
 @numba.njit(**_JIT)
@@ -266,20 +248,19 @@ def z_norm_bound(f0, P, cbr, cbi, dr, di, kr, ki, rows, out):
 
 
 @numba.njit(**_JIT)
-def backward_errors(xr, xi, Rr, Ri, sr, si, f0, P, cbr, cbi, dr, di, kr, ki, omega, rows, zn):
+def backward_errors(x, R, s, f0, P, cbr, cbi, dr, di, kr, ki, omega, rows, zn):
     """``omega[f0 + b]``: the largest over right-hand sides of ``||s||_inf / (|Z| ||x||_inf + ||R||_inf)``
     (``s = R - Z x``; 0 where a right-hand side and its residual are zero)."""
-    w = xr.shape[2]
-    n, q = xr.shape[0], xr.shape[1]
+    n, q, w = x.shape[0], x.shape[2], x.shape[3]
     z_norm_bound(f0, P, cbr, cbi, dr, di, kr, ki, rows, zn)
     for b in range(w):
         worst = 0.0
         for j in range(q):
             rs, xs, bs = 0.0, 0.0, 0.0
             for i in range(n):
-                rs = max(rs, abs(sr[i, j, b]) + abs(si[i, j, b]))
-                xs = max(xs, abs(xr[i, j, b]) + abs(xi[i, j, b]))
-                bs = max(bs, abs(Rr[i, j, b]) + abs(Ri[i, j, b]))
+                rs = max(rs, abs(s[i, 0, j, b]) + abs(s[i, 1, j, b]))
+                xs = max(xs, abs(x[i, 0, j, b]) + abs(x[i, 1, j, b]))
+                bs = max(bs, abs(R[i, 0, j, b]) + abs(R[i, 1, j, b]))
             den = zn[b] * xs + bs
             if rs > 0.0:
                 worst = max(worst, rs / den if den > 0.0 else np.inf)
@@ -289,16 +270,16 @@ def backward_errors(xr, xi, Rr, Ri, sr, si, f0, P, cbr, cbi, dr, di, kr, ki, ome
 
 
 @numba.njit(**_JIT)
-def _load(R, Rr, Ri, dr, di, idr, idi, kr, ki, ikr, iki, f0):
+def _load(R, Rt, dr, di, idr, idi, kr, ki, ikr, iki, f0):
     """The tile's right-hand sides (split), ``1/d`` and ``1/k``."""
-    w = Rr.shape[2]
+    w = Rt.shape[3]
     n, q = R.shape[1], R.shape[2]
     for i in range(n):
         for j in range(q):
             for b in range(w):
                 z = R[f0 + b, i, j]
-                Rr[i, j, b] = z.real
-                Ri[i, j, b] = z.imag
+                Rt[i, 0, j, b] = z.real
+                Rt[i, 1, j, b] = z.imag
     for e in range(dr.shape[0]):
         for b in range(w):
             a, c = dr[e, f0 + b], di[e, f0 + b]
@@ -314,7 +295,7 @@ def _load(R, Rr, Ri, dr, di, idr, idi, kr, ki, ikr, iki, f0):
 
 
 @numba.njit(**_JIT)
-def run(P, cbr, cbi, dr, di, kr, ki, R, W, refine, t0, t1, X, omega):
+def run(P, cbr, cbi, dr, di, kr, ki, Hr, Hi, R, W, refine, t0, t1, X, omega):
     """``X[k] = Z_k^-1 R[k]`` at the points of tiles ``t0 .. t1 - 1`` (``W`` points each), with ``refine``
     steps of refinement; ``omega[k]`` the backward error (:func:`backward_errors`; inf where a pivot was
     zero or ``d`` vanished).
@@ -323,6 +304,7 @@ def run(P, cbr, cbi, dr, di, kr, ki, R, W, refine, t0, t1, X, omega):
     ----------
     P : :class:`reduction.lowrank.Plan` arrays
     cbr, cbi : (T, nf) the kept block's coefficients; dr, di : (ne, nf) the diagonal; kr, ki : (m, nf) the axes'
+    Hr, Hi : (pairs, nf) ``H`` on the plan's pairs of axes
     R : (nf, n, q) complex128 (nf a multiple of ``W``); X : (nf, n, q) complex128 (out); omega : (nf,) (out)
     W : int, points per tile. The inner loops read it from the arrays' shapes: a run-time trip count,
     which LLVM's loop vectorizer makes SIMD (with its alias checks); a compile-time constant is unrolled
@@ -332,38 +314,35 @@ def run(P, cbr, cbi, dr, di, kr, ki, R, W, refine, t0, t1, X, omega):
     N, ne, m = len(P.zlo), dr.shape[0], kr.shape[0]
     Ar, Ai = np.empty((N, N, W)), np.empty((N, N, W))
     tcr, tci = np.empty((N, W)), np.empty((N, W))
-    acr, aci = np.empty(W), np.empty(W)
-    ikr, iki = np.empty((m, W)), np.empty((m, W))
+    acr, aci, cw = np.empty(W), np.empty(W), np.empty((2, W))
+    ikr, iki, idr, idi = np.empty((m, W)), np.empty((m, W)), np.empty((ne, W)), np.empty((ne, W))
     nz = np.zeros((N, N), dtype=np.bool_)
-    yr, yi = np.empty((N, q, W)), np.empty((N, q, W))
-    Rr, Ri, xr, xi = np.empty((n, q, W)), np.empty((n, q, W)), np.empty((n, q, W)), np.empty((n, q, W))
-    sr, si, dxr, dxi = np.empty((n, q, W)), np.empty((n, q, W)), np.empty((n, q, W)), np.empty((n, q, W))
-    tr, ti, ur, ui = np.empty((m, q, W)), np.empty((m, q, W)), np.empty((ne, q, W)), np.empty((ne, q, W))
-    idr, idi = np.empty((ne, W)), np.empty((ne, W))
+    y = np.empty((N, 2, q, W))
+    Rt, x, s, dx = np.empty((n, 2, q, W)), np.empty((n, 2, q, W)), np.empty((n, 2, q, W)), np.empty((n, 2, q, W))
+    t, u = np.empty((m, 2, q, W)), np.empty((ne, 2, q, W))
     flags = np.zeros(W, dtype=np.int64)
     rows, zn = np.empty((n, W)), np.empty(W)
     for tile in range(t0, t1):
         f0 = tile * W
-        _load(R, Rr, Ri, dr, di, idr, idi, kr, ki, ikr, iki, f0)
-        build(Ar, Ai, f0, P, cbr, cbi, idr, idi, ikr, iki, acr, aci)
+        _load(R, Rt, dr, di, idr, idi, kr, ki, ikr, iki, f0)
+        build(Ar, Ai, f0, P, cbr, cbi, Hr, Hi, ikr, iki, acr, aci)
         flags[:] = 0
         factor(Ar, Ai, tcr, tci, nz, P.cend, flags)
-        reduce_rhs(Rr, Ri, yr, yi, tr, ti, P, idr, idi)
-        solve(Ar, Ai, nz, yr, yi, P.cend)
-        recover(yr, yi, Rr, Ri, xr, xi, ur, ui, P, idr, idi)
+        reduce_rhs(Rt, y, u, t, P, idr, idi)
+        solve(Ar, Ai, nz, y, P.cend)
+        recover(y, Rt, x, u, P, idr, idi)
         for _ in range(refine):
-            residual(xr, xi, Rr, Ri, sr, si, tr, ti, f0, P, cbr, cbi, dr, di, kr, ki)
-            reduce_rhs(sr, si, yr, yi, tr, ti, P, idr, idi)
-            solve(Ar, Ai, nz, yr, yi, P.cend)
-            recover(yr, yi, sr, si, dxr, dxi, ur, ui, P, idr, idi)
-            xr += dxr
-            xi += dxi
-        residual(xr, xi, Rr, Ri, sr, si, tr, ti, f0, P, cbr, cbi, dr, di, kr, ki)
-        backward_errors(xr, xi, Rr, Ri, sr, si, f0, P, cbr, cbi, dr, di, kr, ki, omega, rows, zn)
+            residual(x, Rt, s, t, cw, f0, P, cbr, cbi, dr, di, kr, ki)
+            reduce_rhs(s, y, u, t, P, idr, idi)
+            solve(Ar, Ai, nz, y, P.cend)
+            recover(y, s, dx, u, P, idr, idi)
+            x += dx
+        residual(x, Rt, s, t, cw, f0, P, cbr, cbi, dr, di, kr, ki)
+        backward_errors(x, Rt, s, f0, P, cbr, cbi, dr, di, kr, ki, omega, rows, zn)
         for b in range(W):
             if flags[b] or not (np.isfinite(idr[:, b]).all() and np.isfinite(idi[:, b]).all()
                                 and np.isfinite(ikr[:, b]).all() and np.isfinite(iki[:, b]).all()):
                 omega[f0 + b] = np.inf
             for i in range(n):
                 for j in range(q):
-                    X[f0 + b, i, j] = complex(xr[i, j, b], xi[i, j, b])
+                    X[f0 + b, i, j] = complex(x[i, 0, j, b], x[i, 1, j, b])
