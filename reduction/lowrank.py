@@ -170,22 +170,31 @@ def _elimination_work(sizes, q: int) -> float:
     return float(np.sum(span * (span + 1)) / 2 + 4 * q * np.sum(span))
 
 
-def _order(pattern: np.ndarray, units: np.ndarray, q: int):
-    """The cheapest breadth-first level order of the units: (order of unknowns, group sizes, work)."""
+def _order(pattern: np.ndarray, units: np.ndarray, nk: int, q: int):
+    """The cheapest breadth-first level order of the units: (order of unknowns, group sizes, work).
+
+    Within a level the units with axes come first. An order is *safe* when every kept unknown comes after
+    every axis it touches: its pivot is then its block with the springs' stiffness (a kept block may be
+    a bare mass, singular at zero frequency); the cheapest safe order is taken, else the cheapest."""
     labels, unit = np.unique(units, return_inverse=True)
     U = np.zeros((len(labels), len(units)), dtype=float)
     U[unit, np.arange(len(units))] = 1.0
     touch = (U @ pattern.astype(float) @ U.T) > 0
     adj = [set(np.flatnonzero(touch[u])) - {u} for u in range(len(labels))]
-    best = None
+    has_axes = np.zeros(len(labels), dtype=bool)
+    has_axes[unit[nk:]] = True
+    best = {}
     for root in range(len(labels)):
-        levels = _levels(adj, root)
-        groups = [np.flatnonzero(np.isin(unit, lev)) for lev in levels]
+        levels = [sorted(lev, key=lambda u: not has_axes[u]) for lev in _levels(adj, root)]
+        level_of = {u: i for i, lev in enumerate(levels) for u in lev}
+        safe = all(level_of[v] <= level_of[u] for u in range(len(labels)) if not has_axes[u]
+                   for v in adj[u] if has_axes[v])
+        groups = [np.concatenate([np.flatnonzero(unit == u) for u in lev]) for lev in levels]
         sizes = np.array([len(g) for g in groups])
         work = _elimination_work(sizes, q)
-        if best is None or work < best[2]:
-            best = (np.concatenate(groups), sizes, work)
-    return best
+        if safe not in best or work < best[safe][2]:
+            best[safe] = (np.concatenate(groups), sizes, work)
+    return best.get(True, best.get(False))
 
 
 def plan(kept, kept_mats, L, units, q: int) -> Plan:
@@ -215,7 +224,7 @@ def plan(kept, kept_mats, L, units, q: int) -> Plan:
     elim = _i(np.setdiff1d(np.arange(n), kept))
     nk, Lk, Le = len(kept), L[:, kept], L[:, elim]
     pattern = _reduced_pattern(kept_mats, Lk, Le)
-    order, sizes, work = _order(pattern, np.asarray(units), q)
+    order, sizes, work = _order(pattern, np.asarray(units), nk, q)
     pos = np.empty(nk + m, dtype=np.int64)
     pos[order] = np.arange(nk + m)
     rend, cend, zlo = _ends(sizes)

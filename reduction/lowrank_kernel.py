@@ -223,23 +223,26 @@ def residual(x, R, s, t, cw, f0, P, cbr, cbi, dr, di, kr, ki):
 
 
 @numba.njit(**_JIT)
-def z_norm_bound(f0, P, cbr, cbi, dr, di, kr, ki, rows, out):
+def z_norm_bound(f0, P, cbr, cbi, dr, di, kr, ki, rows, kabs, out):
     """``out[b]``: an upper bound of ``||Z||_inf`` at point ``f0 + b``, each row's sum of ``|term|``
-    (``rows`` (n, W) scratch)."""
+    (``rows`` (n, W), ``kabs`` (m, W) scratch)."""
     w = rows.shape[1]
     rows[:] = 0.0
-    for s in range(len(P.bv)):
-        t, r, v = P.bt[s], P.korig[P.bi[s]], abs(P.bv[s])
+    for z in range(len(P.bv)):
+        t, r, v = P.bt[z], P.korig[P.bi[z]], abs(P.bv[z])
         for b in range(w):
             rows[r, b] += v * np.sqrt(cbr[t, f0 + b] ** 2 + cbi[t, f0 + b] ** 2)
     for e in range(len(P.eorig)):
         r = P.eorig[e]
         for b in range(w):
             rows[r, b] += np.sqrt(dr[e, f0 + b] ** 2 + di[e, f0 + b] ** 2)
-    for s in range(len(P.lv)):
-        a, r, v = P.la[s], P.lj[s], abs(P.lv[s]) * P.lrow[P.la[s]]
+    for a in range(kabs.shape[0]):
         for b in range(w):
-            rows[r, b] += v * np.sqrt(kr[a, f0 + b] ** 2 + ki[a, f0 + b] ** 2)
+            kabs[a, b] = P.lrow[a] * np.sqrt(kr[a, f0 + b] ** 2 + ki[a, f0 + b] ** 2)
+    for z in range(len(P.lv)):
+        a, r, v = P.la[z], P.lj[z], abs(P.lv[z])
+        for b in range(w):
+            rows[r, b] += v * kabs[a, b]
     for b in range(w):
         out[b] = 0.0
     for r in range(rows.shape[0]):
@@ -248,11 +251,11 @@ def z_norm_bound(f0, P, cbr, cbi, dr, di, kr, ki, rows, out):
 
 
 @numba.njit(**_JIT)
-def backward_errors(x, R, s, f0, P, cbr, cbi, dr, di, kr, ki, omega, rows, zn):
+def backward_errors(x, R, s, f0, P, cbr, cbi, dr, di, kr, ki, omega, rows, kabs, zn):
     """``omega[f0 + b]``: the largest over right-hand sides of ``||s||_inf / (|Z| ||x||_inf + ||R||_inf)``
     (``s = R - Z x``; 0 where a right-hand side and its residual are zero)."""
     n, q, w = x.shape[0], x.shape[2], x.shape[3]
-    z_norm_bound(f0, P, cbr, cbi, dr, di, kr, ki, rows, zn)
+    z_norm_bound(f0, P, cbr, cbi, dr, di, kr, ki, rows, kabs, zn)
     for b in range(w):
         worst = 0.0
         for j in range(q):
@@ -338,7 +341,7 @@ def run(P, cbr, cbi, dr, di, kr, ki, Hr, Hi, R, W, refine, t0, t1, X, omega):
             recover(y, s, dx, u, P, idr, idi)
             x += dx
         residual(x, Rt, s, t, cw, f0, P, cbr, cbi, dr, di, kr, ki)
-        backward_errors(x, Rt, s, f0, P, cbr, cbi, dr, di, kr, ki, omega, rows, zn)
+        backward_errors(x, Rt, s, f0, P, cbr, cbi, dr, di, kr, ki, omega, rows, t[:, 0, 0], zn)
         for b in range(W):
             if flags[b] or not (np.isfinite(idr[:, b]).all() and np.isfinite(idi[:, b]).all()
                                 and np.isfinite(ikr[:, b]).all() and np.isfinite(iki[:, b]).all()):
