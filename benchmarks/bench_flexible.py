@@ -7,9 +7,10 @@
 2. The flexible stack's FRF (500 frequencies, every excitation) against the rigid 40m-cubes', given the
    model (matrices assembled), and separately the model build (stack file to matrices: with the body FE
    cached by geometry, as every build after the first in a session, and the first build solving it),
-   interleaved repeat by repeat, with the ratio and the solve path each stack took; the floor of the dense
-   solve (one batched LU of the flexible size) and that of body-block elimination (the evaluated alternative,
-   :func:`block_chain_floor`: why the direct solve stays dense).
+   interleaved repeat by repeat, with the ratio and the solve path each stack took; the flexible FRF also
+   by the structured path on one thread and by the dense LU (the path before the structured one), its
+   agreement with the dense LU, the floor of the dense solve (one batched LU of the flexible size) and
+   body-block elimination (an alternative evaluated before, :func:`block_chain_floor`).
 
 Run: ``OPENBLAS_NUM_THREADS=1 python benchmarks/bench_flexible.py`` (a few minutes; on a loaded
 machine BLAS threads oversubscribe the cores and Lanczos slows 2-3x).
@@ -26,7 +27,7 @@ from _common import median_time
 from reduction.linsolve import FACTOR_ONCE_N
 from ssstack import example, frequency_response
 from ssstack.frequency.assembly import assemble
-from ssstack.frequency.solve import choose_method, solve_dofs
+from ssstack.frequency.solve import choose_method, solve_dofs, structure_of
 
 IN = 0.0254
 
@@ -55,52 +56,88 @@ def _build(name: str, fresh: bool):
     return st, assemble(st)
 
 
-def frf_table(repeats: int = 5):
-    """The FRF given the model (matrices assembled), and the model build, for both stacks, interleaved
-    repeat by repeat (rigid, flexible, rigid, ...) so that a changing load hits both alike."""
-    f = np.logspace(-1, 3, 500)
-    names = ("40m-cubes", "40m-cubes-flexible")
-    built = {n: _build(n, False) for n in names}
-    t = {(n, k): [] for n in names for k in ("frf", "build", "fresh")}
+def _frf_runs(built, f, repeats):
+    """The timed runs, interleaved repeat by repeat: each stack's FRF by the default path, the flexible one
+    also by the structured path on one thread and by the dense LU (the path before), and the model builds."""
+    import reduction.lowrank as lowrank
+
+    names = list(built)
+    runs = {(names[0], "frf"): {}, (names[1], "frf"): {}, (names[1], "one thread"): {"THREAD_WORK": np.inf},
+            (names[1], "dense"): {"method": "dense"}}
+    t = {k: [] for k in [*runs, *((n, "build") for n in names), *((n, "fresh") for n in names)]}
     for _ in range(repeats):
-        for n in names:
+        for (n, kind), opt in runs.items():
             st, asm = built[n]
+            saved = lowrank.THREAD_WORK
+            lowrank.THREAD_WORK = opt.get("THREAD_WORK", saved)
             t0 = time.perf_counter()
-            frequency_response(st, f, assembly=asm)
-            t1 = time.perf_counter()
-            _build(n, False)
-            t[n, "frf"].append(t1 - t0)
-            t[n, "build"].append(time.perf_counter() - t1)
+            frequency_response(st, f, assembly=asm, method=opt.get("method", "auto"))
+            t[n, kind].append(time.perf_counter() - t0)
+            lowrank.THREAD_WORK = saved
+            if kind == "frf":
+                t1 = time.perf_counter()
+                _build(n, False)
+                t[n, "build"].append(time.perf_counter() - t1)
     for n in names:
         t0 = time.perf_counter()
         _build(n, True)
         t[n, "fresh"].append(time.perf_counter() - t0)
-    med = {k: float(np.median(v)) for k, v in t.items()}
+    return {k: float(np.median(v)) for k, v in t.items()}
+
+
+def frf_table(repeats: int = 15):
+    """The FRF given the model (matrices assembled), and the model build, for both stacks, interleaved
+    repeat by repeat (rigid, flexible, ...) so that a changing load hits both alike; the flexible stack
+    also by the structured path on one thread and by the dense LU."""
+    f = np.logspace(-1, 3, 500)
+    names = ("40m-cubes", "40m-cubes-flexible")
+    built = {n: _build(n, False) for n in names}
+    for n in names:                                  # the compiled kernels loaded (numba's cache) before timing
+        frequency_response(*built[n][:1], f, assembly=built[n][1])
+    med = _frf_runs(built, f, repeats)
     print(f"\n| stack | DOFs | solve path | FRF given the model s (500 freq., median of {repeats}) "
           "| model build s (FE cached) | first build s (FE solved) |")
     print("|---|---|---|---|---|---|")
     for n in names:
-        print(f"| {n} | {built[n][0].n_dofs} | {solve_path(built[n][1])} | {med[n, 'frf']:.4f} | {med[n, 'build']:.4f} "
-              f"| {med[n, 'fresh']:.2f} |")
-    r = med[names[1], "frf"] / med[names[0], "frf"]
-    print(f"\nFRF flexible / rigid: {r:.1f}x (target <= 2x); model build (cached) flexible / rigid: "
-          f"{med[names[1], 'build'] / med[names[0], 'build']:.1f}x")
-    n1 = built[names[1]][0].n_dofs
+        print(f"| {n} | {built[n][0].n_dofs} | {solve_path(built[n][1], len(f))} | {med[n, 'frf']:.4f} "
+              f"| {med[n, 'build']:.4f} | {med[n, 'fresh']:.2f} |")
+    rig, flex = names
+    r = med[flex, "frf"] / med[rig, "frf"]
+    print(f"\nFRF flexible / rigid: {r:.2f}x (target <= 2x); model build (cached) flexible / rigid: "
+          f"{med[flex, 'build'] / med[rig, 'build']:.1f}x")
+    print(f"the flexible FRF by the structured path on one thread: {med[flex, 'one thread']:.4f} s "
+          f"({med[flex, 'one thread'] / med[rig, 'frf']:.2f}x the rigid); by the dense LU (the path before): "
+          f"{med[flex, 'dense']:.4f} s ({med[flex, 'dense'] / med[rig, 'frf']:.2f}x)")
+    st, asm = built[flex]
+    Y = frequency_response(st, f, assembly=asm).values
+    Yd = frequency_response(st, f, assembly=asm, method="dense").values
+    peak = np.abs(Yd).max(axis=0)
+    scale = np.where(peak < 1e-9 * peak.max(axis=0), peak.max(axis=0), peak)
+    print(f"structured against dense: {np.max(np.abs(Y - Yd).max(axis=0) / scale):.1e} of each TF's peak "
+          "(a TF that vanishes by symmetry: of its excitation's largest response)")
+    n1 = built[flex][0].n_dofs
     Z = np.random.default_rng(0).standard_normal((len(f), n1, n1)) * (1 + 1j)
     R = np.ones((len(f), n1, 3), complex)
     _, lu = median_time(lambda: np.linalg.solve(Z, R), repeats)
     print(f"one batched dense LU solve of {len(f)} {n1}x{n1} complex systems alone: {lu:.4f} s "
-          f"({lu / med[names[0], 'frf']:.1f}x the rigid stack's whole FRF)")
-    st, asm = built[names[1]]
+          f"({lu / med[rig, 'frf']:.1f}x the rigid stack's whole FRF)")
     X, tb = median_time(lambda: block_chain_floor(st, asm, f), repeats)
-    Xd = solve_dofs(asm, f)
-    print(f"body-block elimination (chain, low-rank couplings, no refinement step) of {names[1]}: {tb:.4f} s "
-          f"({tb / med[names[0], 'frf']:.1f}x the rigid FRF; differs from the direct solve by "
+    Xd = solve_dofs(asm, f, "dense")
+    print(f"body-block elimination (chain, low-rank couplings, no refinement step) of {flex}: {tb:.4f} s "
+          f"({tb / med[rig, 'frf']:.1f}x the rigid FRF; differs from the direct solve by "
           f"{np.max(np.abs(X - Xd)) / np.max(np.abs(Xd)):.1e} of its largest response)")
 
 
-def solve_path(asm) -> str:
-    """The direct solve's path for these matrices (:func:`ssstack.frequency.solve.choose_method`)."""
+def solve_path(asm, nf: int = 500) -> str:
+    """The direct solve's path for these matrices (:func:`ssstack.frequency.solve.choose_method`, or the
+    structured path of a flexible stack)."""
+    import reduction.lowrank as lowrank
+
+    s = structure_of(asm)
+    if s is not None and s.plan.worth_it:
+        threads = lowrank.cores() if s.plan.work * nf > lowrank.THREAD_WORK else 1
+        return (f"structured: {len(s.plan.elim)} elastic modes onto {len(s.plan.arrays.apos)} spring axes, "
+                f"L D L^T in blocks {'/'.join(map(str, s.plan.groups))}, {threads} thread(s)")
     m = choose_method(asm)
     if m == "banded":
         return "banded (zgbsv after RCM)"

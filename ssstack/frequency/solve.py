@@ -49,7 +49,7 @@ def solve_dofs(asm: Assembly, f_hz, method: str = "auto") -> np.ndarray:
     asm : Assembly
     f_hz : array_like
         Frequencies (Hz).
-    method : {"auto", "dense", "banded"}
+    method : {"auto", "dense", "banded", "structured"}
     """
     return solve_dofs_batch([asm], f_hz, method)[0]
 
@@ -153,7 +153,7 @@ def frequency_response(stack: Stack, f_hz, *, method: str = "auto", assembly: As
     stack : Stack
     f_hz : array_like
         Frequencies (Hz), >= 0.
-    method : {"auto", "dense", "banded"}
+    method : {"auto", "dense", "banded", "structured"}
     assembly : Assembly, optional
         Reuse matrices already assembled.
 
@@ -183,7 +183,7 @@ def frequency_responses(stacks, f_hz, *, method: str = "auto", assemblies=None) 
     stacks : sequence of Stack
     f_hz : array_like
         Frequencies (Hz), >= 0.
-    method : {"auto", "dense", "banded"}
+    method : {"auto", "dense", "banded", "structured"}
     assemblies : sequence of (Assembly or None), optional
         Matrices already assembled (None entries are assembled here).
 
