@@ -22,6 +22,7 @@ are built in blocks (:class:`TermSum`) and solved by numpy's batched LAPACK solv
 from __future__ import annotations
 
 from functools import lru_cache
+from importlib import import_module
 from pathlib import Path
 
 import numpy as np
@@ -104,14 +105,18 @@ def tile_width(n_points: int, n_rows: int, n_cols: int, cache: int | None = None
     return int(max(4, 4 * -(-w // 4)))
 
 
+def compiled(module: str, name: str = "run"):
+    """Function ``name`` of the numba module ``reduction.<module>``, or None without numba."""
+    try:
+        return getattr(import_module(f"{__package__}.{module}"), name)
+    except ImportError:
+        return None
+
+
 @lru_cache(maxsize=1)
 def kernel():
     """The compiled kernel (:func:`reduction.bordered_kernel.run`), or None without numba."""
-    try:
-        from .bordered_kernel import run
-    except ImportError:
-        return None
-    return run
+    return compiled("bordered_kernel")
 
 
 def _real_stack(mats, nv: int, shape) -> np.ndarray:

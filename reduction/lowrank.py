@@ -36,7 +36,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .bordered import l2_cache_bytes
+from .bordered import compiled, l2_cache_bytes
 
 #: The kernel's time per complex multiply-add over LAPACK's (zgesv of ~70 unknowns), measured: the
 #: structured path is taken when its estimated work times this is below the dense LU's.
@@ -247,11 +247,7 @@ def plan(kept, kept_mats, L, units, q: int) -> Plan:
 @lru_cache(maxsize=1)
 def kernel():
     """The compiled kernel (:func:`reduction.lowrank_kernel.run`), or None without numba."""
-    try:
-        from .lowrank_kernel import run
-    except ImportError:
-        return None
-    return run
+    return compiled("lowrank_kernel")
 
 
 def cores() -> int:

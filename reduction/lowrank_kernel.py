@@ -105,18 +105,24 @@ def factor(Ar, Ai, tr, ti, nz, cend, flags):
 
 
 @numba.njit(**_JIT)
+def _sub_times(y, d, s, Ar, Ai, i, k):
+    """``y[d] -= A[i, k] y[s]`` (rows of (N, 2, q, W), the multiplier per point)."""
+    q, w = y.shape[2], y.shape[3]
+    for j in range(q):
+        for b in range(w):
+            lr, li = Ar[i, k, b], Ai[i, k, b]
+            y[d, 0, j, b] -= lr * y[s, 0, j, b] - li * y[s, 1, j, b]
+            y[d, 1, j, b] -= lr * y[s, 1, j, b] + li * y[s, 0, j, b]
+
+
+@numba.njit(**_JIT)
 def solve(Ar, Ai, nz, y, cend):
     """``y = A^-1 y`` with the factors of :func:`factor` (``y`` (N, 2, q, W): real and imaginary parts)."""
     N, q, w = y.shape[0], y.shape[2], y.shape[3]
     for k in range(N):
         for i in range(k + 1, cend[k]):
-            if not nz[i, k]:
-                continue
-            for j in range(q):
-                for b in range(w):
-                    lr, li = Ar[i, k, b], Ai[i, k, b]
-                    y[i, 0, j, b] -= lr * y[k, 0, j, b] - li * y[k, 1, j, b]
-                    y[i, 1, j, b] -= lr * y[k, 1, j, b] + li * y[k, 0, j, b]
+            if nz[i, k]:
+                _sub_times(y, i, k, Ar, Ai, i, k)
     for k in range(N):
         for j in range(q):
             for b in range(w):
@@ -127,13 +133,8 @@ def solve(Ar, Ai, nz, y, cend):
                 y[k, 1, j, b] = (xi * dr - xr * di) * den
     for k in range(N - 1, -1, -1):
         for i in range(k + 1, cend[k]):
-            if not nz[i, k]:
-                continue
-            for j in range(q):
-                for b in range(w):
-                    lr, li = Ar[i, k, b], Ai[i, k, b]
-                    y[k, 0, j, b] -= lr * y[i, 0, j, b] - li * y[i, 1, j, b]
-                    y[k, 1, j, b] -= lr * y[i, 1, j, b] + li * y[i, 0, j, b]
+            if nz[i, k]:
+                _sub_times(y, k, i, Ar, Ai, i, k)
 
 
 @numba.njit(**_JIT)
