@@ -8,21 +8,24 @@ At each point ``k``
 
 with ``L`` (m, n) real (the axes), ``kappa`` (m,) and ``d`` (ne,) complex: the *kept* unknowns carry a
 dense ``B_kk``, the *eliminated* ones a diagonal ``d`` that stays away from zero (a modal stiffness).
-With ``p = kappa (L x)`` and ``x_e = d^{-1} (R_e - L_e^T p)`` the system is, exactly,
+With ``p = kappa (L x)`` and ``x_e = d^{-1} (R_e - L_e^T p)`` the system is, exactly (the axis rows
+divided by ``kappa``: complex symmetric),
 
-.. math:: \begin{bmatrix} B_{kk} & L_k^T \\ \kappa L_k & -(I + \kappa H) \end{bmatrix}
+.. math:: \begin{bmatrix} B_{kk} & L_k^T \\ L_k & -(\operatorname{diag}(1/\kappa) + H) \end{bmatrix}
           \begin{bmatrix} x_k \\ p \end{bmatrix} =
-          \begin{bmatrix} R_k \\ -\kappa L_e d^{-1} R_e \end{bmatrix}, \qquad H = L_e d^{-1} L_e^T,
+          \begin{bmatrix} R_k \\ -L_e d^{-1} R_e \end{bmatrix}, \qquad H = L_e d^{-1} L_e^T,
 
 ``n_k + m`` unknowns instead of ``n``, and sparse: unknowns that share no term do not touch. Given
 *units* (groups of unknowns that belong together, e.g. one body's DOFs or the axes between two bodies),
-:func:`plan` orders the units by breadth-first levels from the root that makes the cheapest elimination:
-the levels make the reduced matrix block tridiagonal, and the kernel
-(:mod:`reduction.lowrank_kernel`) factors it block by block, in tiles of points in lockstep, pivoting
-within each block. Each solution gets one step of refinement against the residual of the true ``Z`` (a
-structured product, the same cost as the reduction) and its normwise backward error
-``||R - Z x|| / (|Z| ||x|| + ||R||)`` (``|Z|`` bounded by the sum of the terms' moduli), so that the
-caller re-solves, by the dense path, every point where the restricted pivoting was not good enough.
+:func:`plan` orders the units by breadth-first levels from the root that makes the cheapest elimination,
+each kept unit after the axes that touch it where an order allows (its pivot then includes them: a kept
+block may be a bare mass, singular at zero frequency). The levels make the reduced matrix block
+tridiagonal; ``H`` on its pairs of axes is two real matrix products for all points, and the kernel
+(:mod:`reduction.lowrank_kernel`) factors it ``L D L^T`` block by block, without pivoting, in tiles of
+points in lockstep. Each solution gets one step of refinement against the residual of the true ``Z`` (a
+structured product) and its normwise backward error ``||R - Z x|| / (|Z| ||x|| + ||R||)`` (``|Z|``
+bounded by the sum of the terms' moduli), so that the caller re-solves, by a pivoting solver, every
+point where the elimination order was not good enough.
 
 Needs numba (:func:`kernel` is None without it).
 """
@@ -66,9 +69,6 @@ class Arrays(NamedTuple):
     lev: np.ndarray
     ha: np.ndarray
     hb: np.ndarray
-    hp: np.ndarray
-    he: np.ndarray
-    hv: np.ndarray
     la: np.ndarray
     lj: np.ndarray
     lv: np.ndarray
@@ -107,21 +107,11 @@ def _f(x):
 
 
 def _h_pairs(Le: np.ndarray):
-    """The pairs of axes ``a <= b`` that share eliminated unknowns, and for each pair (CSR by ``hp``) those
-    unknowns ``e`` with ``L[a,e] L[b,e]``: ``H_ab = sum_e L[a,e] L[b,e] / d_e``."""
-    a, b, e = [], [], []
-    for k in range(Le.shape[1]):
-        ax = np.flatnonzero(Le[:, k])
-        i, j = np.triu_indices(len(ax))
-        a.append(ax[i])
-        b.append(ax[j])
-        e.append(np.full(len(i), k))
-    a, b, e = (np.concatenate(x) if x else np.zeros(0, int) for x in (a, b, e))
-    order = np.lexsort((e, b, a))
-    a, b, e = a[order], b[order], e[order]
-    first = np.r_[True, (a[1:] != a[:-1]) | (b[1:] != b[:-1])] if len(a) else np.zeros(0, bool)
-    hp = np.r_[np.flatnonzero(first), len(a)]
-    return a[first], b[first], hp, e, Le[a, e] * Le[b, e]
+    """The pairs of axes ``a <= b`` that share eliminated unknowns, and their products ``L[a,e] L[b,e]``
+    (pairs, ne): ``H_ab = sum_e L[a,e] L[b,e] / d_e``."""
+    nz = (Le != 0).astype(float)
+    a, b = np.nonzero(np.triu(nz @ nz.T > 0))
+    return a, b, Le[a] * Le[b]
 
 
 def _reduced_pattern(kept_mats, Lk, Le) -> np.ndarray:
@@ -232,15 +222,13 @@ def plan(kept, kept_mats, L, units, q: int) -> Plan:
     bv = np.array([kept_mats[t][i, j] for t, i, j in zip(bt, bi, bj)], dtype=float)
     lka, lki = np.nonzero(Lk)
     lea, lee = np.nonzero(Le)
-    ha, hb, hp, he, hv = _h_pairs(Le)
+    ha, hb, pairs = _h_pairs(Le)
     la, lj = np.nonzero(L)
     arrays = Arrays(pos[:nk], kept, pos[nk:], elim, zlo, cend, _i(bt), _i(bi), _i(bj), _f(bv),
                     _i(lka), _i(lki), _f(Lk[lka, lki]), _i(lea), _i(lee), _f(Le[lea, lee]), _i(ha), _i(hb),
-                    _i(hp), _i(he), _f(hv), _i(la), _i(lj), _f(L[la, lj]), _f(np.abs(L).sum(axis=1)))
-    extra = len(hv) / 2 + float(np.sum(cend - zlo)) / 4 + 3 * q * len(la) + 2 * q * len(lea)
+                    _i(la), _i(lj), _f(L[la, lj]), _f(np.abs(L).sum(axis=1)))
+    extra = np.count_nonzero(pairs) / 2 + float(np.sum(cend - zlo)) / 4 + 3 * q * len(la) + 2 * q * len(lea)
     dense = float(sum((n - k - 1) * (n - k - 1 + 2 * q) for k in range(n)))
-    pairs = np.zeros((len(ha), len(elim)))
-    np.add.at(pairs, (np.repeat(np.arange(len(ha)), np.diff(hp)), he), hv)
     return Plan(n, q, kept, elim, arrays, pairs, tuple(int(s) for s in sizes), work + extra, dense)
 
 
