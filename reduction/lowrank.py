@@ -276,7 +276,7 @@ def solve(pl: Plan, kept_coeffs, d, kappa, R, *, refine: int = 1, threads: int |
     nf = np.shape(R)[0]
     W = tile_points(pl)
     pad = -nf % W                # the tiles are full: the last point repeated
-    R = np.ascontiguousarray(_padded(np.asarray(R, dtype=complex), pad, 0))
+    R = np.ascontiguousarray(R, dtype=complex)
     cb, dT, kT = (_padded(np.asarray(x, dtype=complex), pad, 1) for x in
                   (np.reshape(kept_coeffs, (-1, nf)), np.transpose(d), np.transpose(kappa)))
     parts = [np.ascontiguousarray(p) for x in (cb, dT, kT) for p in (x.real, x.imag)]
@@ -295,7 +295,7 @@ def solve(pl: Plan, kept_coeffs, d, kappa, R, *, refine: int = 1, threads: int |
         from concurrent.futures import ThreadPoolExecutor
         with ThreadPoolExecutor(len(cuts) - 1) as ex:
             list(ex.map(lambda ab: run(*args, ab[0], ab[1], X, omega), zip(cuts[:-1], cuts[1:])))
-    return X[:nf], omega[:nf]
+    return X, omega[:nf]
 
 
 def tile_points(pl: Plan, cache: int | None = None) -> int:

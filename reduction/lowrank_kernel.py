@@ -277,11 +277,11 @@ def backward_errors(x, R, s, f0, P, cbr, cbi, dr, di, kr, ki, omega, rows, kabs,
 def _load(R, Rt, dr, di, idr, idi, kr, ki, ikr, iki, f0):
     """The tile's right-hand sides (split), ``1/d`` and ``1/k``."""
     w = Rt.shape[3]
-    n, q = R.shape[1], R.shape[2]
+    nf, n, q = R.shape
     for i in range(n):
         for j in range(q):
             for b in range(w):
-                z = R[f0 + b, i, j]
+                z = R[min(f0 + b, nf - 1), i, j]         # a last tile past the points: the last point again
                 Rt[i, 0, j, b] = z.real
                 Rt[i, 1, j, b] = z.imag
     for e in range(dr.shape[0]):
@@ -309,7 +309,8 @@ def run(P, cbr, cbi, dr, di, kr, ki, Hr, Hi, R, W, refine, t0, t1, X, omega):
     P : :class:`reduction.lowrank.Plan` arrays
     cbr, cbi : (T, nf) the kept block's coefficients; dr, di : (ne, nf) the diagonal; kr, ki : (m, nf) the axes'
     Hr, Hi : (pairs, nf) ``H`` on the plan's pairs of axes
-    R : (nf, n, q) complex128 (nf a multiple of ``W``); X : (nf, n, q) complex128 (out); omega : (nf,) (out)
+    R : (nf, n, q) complex128; X : (nf, n, q) complex128 (out); omega : (tiles * W,) (out)
+    (the coefficient arrays padded to ``tiles * W`` points)
     W : int, points per tile. The inner loops read it from the arrays' shapes: a run-time trip count,
     which LLVM's loop vectorizer makes SIMD (with its alias checks); a compile-time constant is unrolled
     into scalar code instead.
@@ -343,7 +344,7 @@ def run(P, cbr, cbi, dr, di, kr, ki, Hr, Hi, R, W, refine, t0, t1, X, omega):
             x += dx
         residual(x, Rt, s, t, cw, f0, P, cbr, cbi, dr, di, kr, ki)
         backward_errors(x, Rt, s, f0, P, cbr, cbi, dr, di, kr, ki, omega, rows, t[:, 0, 0], zn)
-        for b in range(W):
+        for b in range(min(W, nf - f0)):
             if flags[b] or not (np.isfinite(idr[:, b]).all() and np.isfinite(idi[:, b]).all()
                                 and np.isfinite(ikr[:, b]).all() and np.isfinite(iki[:, b]).all()):
                 omega[f0 + b] = np.inf

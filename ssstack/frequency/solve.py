@@ -136,7 +136,8 @@ def _frequencies(f_hz) -> np.ndarray:
 
 def _frf(stack: Stack, asm: Assembly, f: np.ndarray, X: np.ndarray) -> FRF:
     """The sensors' responses from the DOF responses ``X``."""
-    Y = asm.S @ X                      # (nf, n_sensors, n_exc): one product per frequency
+    nf, n, m = X.shape                 # Y (nf, n_sensors, n_exc) by one matrix product for all frequencies
+    Y = np.ascontiguousarray((asm.S @ X.transpose(1, 0, 2).reshape(n, nf * m)).reshape(-1, nf, m).transpose(1, 0, 2))
     iw = 2j * np.pi * f
     Y *= iw[:, None, None] ** asm.sensor_power[None, :, None]
     check_finite_response(stack, f, Y)
