@@ -77,7 +77,8 @@ class Arrays(NamedTuple):
 
 @dataclass(frozen=True, eq=False)
 class Plan:
-    """How one structure is solved: ``arrays`` for the kernel, the reduced order's ``groups`` (sizes),
+    """How one structure is solved: ``arrays`` for the kernel, the elimination order's ``groups`` (its runs
+    of axes and of kept unknowns, alternately),
     ``pairs`` (pairs, ne) the products ``L[a,e] L[b,e]`` of each pair of axes (``H = pairs @ (1/d)``),
     and the estimated work per point (complex multiply-adds) of this path (``work``) and of the dense
     LU (``dense_work``)."""
@@ -127,64 +128,66 @@ def _reduced_pattern(kept_mats, Lk, Le) -> np.ndarray:
     return pat
 
 
-def _levels(adj: list, root: int) -> list:
-    """Breadth-first levels of the unit graph from ``root`` (the next unvisited unit when it runs out)."""
-    seen, levels, todo = {root}, [], [root]
-    while len(seen) <= len(adj):
-        while todo:
-            levels.append(todo)
-            nxt = sorted({v for u in todo for v in adj[u]} - seen)
-            seen.update(nxt)
-            todo = nxt
-        rest = [u for u in range(len(adj)) if u not in seen]
-        if not rest:
-            break
-        todo = [rest[0]]
-        seen.add(rest[0])
-    return levels
+def _order(pattern: np.ndarray, units: np.ndarray, nk: int, Lk: np.ndarray) -> np.ndarray:
+    """A minimum-degree order of the reduced unknowns in which a kept unit's unknowns come only once the
+    eliminated axes restrain it together with the kept units released before it (``L`` on those axes and
+    those units' unknowns of full column rank): eliminated in that order, no leading block is a bare mass
+    (singular at zero frequency) or a group of bodies floating on their own springs. The axes are always
+    eligible; so every kept unit is once all axes are gone, if the whole system is restrained."""
+    N = len(pattern)
+    M = pattern.copy()
+    alive = np.ones(N, dtype=bool)
+    units_kept = {u: np.flatnonzero(units[:nk] == u) for u in dict.fromkeys(units[:nk])}
+    released: list = []
+    order = []
+    for _ in range(N):
+        eligible = alive.copy()
+        for u, cols in units_kept.items():
+            if u not in released:
+                eligible[cols] = False
+        if not eligible.any():                     # nothing restrains what is left: take it as it comes
+            eligible = alive.copy()
+        degree = np.where(eligible, (M & alive[None, :]).sum(axis=1), N + 1)
+        k = int(np.argmin(degree))
+        nb = np.flatnonzero(M[k] & alive)
+        M[np.ix_(nb, nb)] = True
+        alive[k] = False
+        order.append(k)
+        if k >= nk:
+            _release(units_kept, released, Lk[~alive[nk:]])
+    return np.array(order)
 
 
-def _ends(sizes):
-    """Each reduced row's group end, the next group's end, and the previous group's start."""
-    ends = np.cumsum(sizes)
-    rend = np.repeat(ends, sizes)
-    cend = np.repeat(np.r_[ends[1:], ends[-1:]], sizes)
-    zlo = np.repeat(np.r_[0, 0, ends[:-2]][:len(sizes)], sizes)
-    return _i(rend), _i(cend), _i(zlo)
+def _release(units_kept: dict, released: list, Lgone: np.ndarray) -> None:
+    """Release, one after another, the kept units that the eliminated axes' rows ``Lgone`` restrain
+    together with those released before."""
+    for u, cols in units_kept.items():
+        if u in released:
+            continue
+        every = np.concatenate([units_kept[v] for v in released] + [cols])
+        sub = Lgone[:, every]
+        if sub.shape[0] >= len(every) and np.linalg.matrix_rank(sub) == len(every):
+            released.append(u)
 
 
-def _elimination_work(sizes, q: int) -> float:
-    """Complex multiply-adds of the blockwise ``L D L^T`` and two solves (a refinement step), per point."""
-    _, cend, _ = _ends(sizes)
-    span = cend - np.arange(len(cend)) - 1
-    return float(np.sum(span * (span + 1)) / 2 + 4 * q * np.sum(span))
-
-
-def _order(pattern: np.ndarray, units: np.ndarray, nk: int, q: int):
-    """The cheapest breadth-first level order of the units: (order of unknowns, group sizes, work).
-
-    Within a level the units with axes come first. An order is *safe* when every kept unknown comes after
-    every axis it touches: its pivot is then its block with the springs' stiffness (a kept block may be
-    a bare mass, singular at zero frequency); the cheapest safe order is taken, else the cheapest."""
-    labels, unit = np.unique(units, return_inverse=True)
-    U = np.zeros((len(labels), len(units)), dtype=float)
-    U[unit, np.arange(len(units))] = 1.0
-    touch = (U @ pattern.astype(float) @ U.T) > 0
-    adj = [set(np.flatnonzero(touch[u])) - {u} for u in range(len(labels))]
-    has_axes = np.zeros(len(labels), dtype=bool)
-    has_axes[unit[nk:]] = True
-    best = {}
-    for root in range(len(labels)):
-        levels = [sorted(lev, key=lambda u: not has_axes[u]) for lev in _levels(adj, root)]
-        level_of = {u: i for i, lev in enumerate(levels) for u in lev}
-        safe = all(level_of[v] <= level_of[u] for u in range(len(labels)) if not has_axes[u]
-                   for v in adj[u] if has_axes[v])
-        groups = [np.concatenate([np.flatnonzero(unit == u) for u in lev]) for lev in levels]
-        sizes = np.array([len(g) for g in groups])
-        work = _elimination_work(sizes, q)
-        if safe not in best or work < best[safe][2]:
-            best[safe] = (np.concatenate(groups), sizes, work)
-    return best.get(True, best.get(False))
+def _symbolic(P: np.ndarray, q: int):
+    """The fill of ``L D L^T`` on the ordered pattern ``P``: each column's last row + 1 (``cend``), the first
+    column that reaches each row (``zlo``), the work per point (complex multiply-adds: the factorization and four
+    triangular solves) and the runs of the order by kind (for the record)."""
+    F = np.tril(P).copy()
+    N = len(F)
+    work = 0.0
+    cend = np.arange(1, N + 1)
+    for k in range(N):
+        rows = k + 1 + np.flatnonzero(F[k + 1:, k])
+        if len(rows):
+            F[np.ix_(rows, rows)] |= True
+            cend[k] = rows[-1] + 1
+        work += len(rows) * (len(rows) + 1) / 2 + 4 * q * len(rows)
+    # the kernel reads column k from row k + 1 to cend[k]: each row is zeroed from the first such column
+    reach = cend[None, :] > np.arange(N)[:, None]
+    zlo = np.minimum(np.argmax(reach, axis=1), np.arange(N))
+    return _i(cend), _i(zlo), work
 
 
 def plan(kept, kept_mats, L, units, q: int) -> Plan:
@@ -214,10 +217,12 @@ def plan(kept, kept_mats, L, units, q: int) -> Plan:
     elim = _i(np.setdiff1d(np.arange(n), kept))
     nk, Lk, Le = len(kept), L[:, kept], L[:, elim]
     pattern = _reduced_pattern(kept_mats, Lk, Le)
-    order, sizes, work = _order(pattern, np.asarray(units), nk, q)
+    order = _order(pattern, np.asarray(units), nk, Lk)
     pos = np.empty(nk + m, dtype=np.int64)
     pos[order] = np.arange(nk + m)
-    rend, cend, zlo = _ends(sizes)
+    cend, zlo, work = _symbolic(pattern[np.ix_(order, order)], q)
+    kind = order < nk
+    sizes = np.diff(np.r_[0, np.flatnonzero(kind[1:] != kind[:-1]) + 1, len(order)])
     bt, bi, bj = np.nonzero(np.array([np.asarray(A, float) for A in kept_mats]).reshape(-1, nk, nk))
     bv = np.array([kept_mats[t][i, j] for t, i, j in zip(bt, bi, bj)], dtype=float)
     lka, lki = np.nonzero(Lk)
