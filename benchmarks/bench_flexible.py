@@ -137,7 +137,8 @@ def solve_path(asm, nf: int = 500) -> str:
     if s is not None and s.plan.worth_it:
         threads = lowrank.cores() if s.plan.work * nf > lowrank.THREAD_WORK else 1
         return (f"structured: {len(s.plan.elim)} elastic modes onto {len(s.plan.arrays.apos)} spring axes, "
-                f"L D L^T in blocks {'/'.join(map(str, s.plan.groups))}, {threads} thread(s)")
+                f"L D L^T of {sum(s.plan.groups)} unknowns (~{s.plan.work:.0f} multiply-adds per frequency "
+                f"with the residuals, dense LU ~{s.plan.dense_work:.0f}), {threads} thread(s)")
     m = choose_method(asm)
     if m == "banded":
         return "banded (zgbsv after RCM)"

@@ -15,13 +15,12 @@ divided by ``kappa``: complex symmetric),
           \begin{bmatrix} x_k \\ p \end{bmatrix} =
           \begin{bmatrix} R_k \\ -L_e d^{-1} R_e \end{bmatrix}, \qquad H = L_e d^{-1} L_e^T,
 
-``n_k + m`` unknowns instead of ``n``, and sparse: unknowns that share no term do not touch. Given
-*units* (groups of unknowns that belong together, e.g. one body's DOFs or the axes between two bodies),
-:func:`plan` orders the units by breadth-first levels from the root that makes the cheapest elimination,
-each kept unit after the axes that touch it where an order allows (its pivot then includes them: a kept
-block may be a bare mass, singular at zero frequency). The levels make the reduced matrix block
-tridiagonal; ``H`` on its pairs of axes is two real matrix products for all points, and the kernel
-(:mod:`reduction.lowrank_kernel`) factors it ``L D L^T`` block by block, without pivoting, in tiles of
+``n_k + m`` unknowns instead of ``n``, and sparse: unknowns that share no term do not touch.
+:func:`plan` orders them by minimum degree, releasing each *unit* of kept unknowns (e.g. one body's
+DOFs) only once the eliminated axes restrain it together with the units released before it (a kept
+block may be a bare mass, singular at zero frequency), and finds the fill by a symbolic factorization.
+``H`` on its pairs of axes is two real matrix products for all points, and the kernel
+(:mod:`reduction.lowrank_kernel`) factors the reduced matrix ``L D L^T``, without pivoting, in tiles of
 points in lockstep. Each solution gets one step of refinement against the residual of the true ``Z`` (a
 structured product) and its normwise backward error ``||R - Z x|| / (|Z| ||x|| + ||R||)`` (``|Z|``
 bounded by the sum of the terms' moduli), so that the caller re-solves, by a pivoting solver, every
@@ -201,7 +200,7 @@ def plan(kept, kept_mats, L, units, q: int) -> Plan:
     L : (m, n) real array
         The axes.
     units : (nk + m,) array of labels
-        The unit of each kept unknown, then of each axis.
+        The unit of each kept unknown (e.g. its body), then of each axis (not used by the order).
     q : int
         Right-hand sides.
 
