@@ -291,13 +291,14 @@ def solve(pl: Plan, kept_coeffs, d, kappa, R, *, refine: int = 1, threads: int |
         threads = cores() if pl.work * nf > THREAD_WORK else 1
     X = np.empty(R.shape, dtype=complex)
     omega = np.empty(nf + pad)
-    cuts = np.linspace(0, tiles, max(1, min(threads, tiles)) + 1).astype(int)
+    threads = max(1, min(threads, tiles))
     args = (pl.arrays, *parts, R, W, refine)
-    if len(cuts) == 2:
+    if threads == 1:
         run(*args, 0, tiles, X, omega)
-    else:
+    else:                 # a few tiles per task, taken by whichever thread is free (a busy core does less)
+        cuts = np.linspace(0, tiles, min(tiles, 3 * threads) + 1).astype(int)
         from concurrent.futures import ThreadPoolExecutor
-        with ThreadPoolExecutor(len(cuts) - 1) as ex:
+        with ThreadPoolExecutor(threads) as ex:
             list(ex.map(lambda ab: run(*args, ab[0], ab[1], X, omega), zip(cuts[:-1], cuts[1:])))
     return X, omega[:nf]
 
