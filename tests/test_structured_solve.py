@@ -96,9 +96,10 @@ def test_a_dashpot_at_zero_hz_falls_back_to_the_dense_path(coarse):
     _assert_tf_close(asm.S @ X, asm.S @ solve_dofs(asm, F, "dense"))
 
 
-def _random_chain(rng, parents, n_modes, nf=40):
-    """Bodies (6 rigid DOFs with a random SPD mass, some elastic modes) joined to their parents (-1: the
-    ground) by 7-8 random axes each; Z = blockdiag(-w^2 M, d) + L^T diag(k) L and a dense copy."""
+def _random_chain(rng, parents, n_modes, nf=40, massless=()):
+    """Bodies (6 rigid DOFs with a random SPD mass, some elastic modes; ``massless``: none, like a node)
+    joined to their parents (-1: the ground) by 7-8 random axes each; Z = blockdiag(-w^2 M, d) + L^T diag(k) L
+    and a dense copy."""
     nb = len(parents)
     ne = sum(n_modes)
     n = 6 * nb + ne
@@ -117,7 +118,7 @@ def _random_chain(rng, parents, n_modes, nf=40):
     M = np.zeros((6 * nb, 6 * nb))
     for b in range(nb):
         G = rng.standard_normal((6, 6))
-        M[6 * b:6 * b + 6, 6 * b:6 * b + 6] = G @ G.T + 6 * np.eye(6)
+        M[6 * b:6 * b + 6, 6 * b:6 * b + 6] = 0.0 if b in massless else G @ G.T + 6 * np.eye(6)
     f = np.r_[0.0, np.logspace(-1, 1.5, nf - 1)]
     w = 2 * np.pi * f
     om = rng.uniform(2, 40, ne) * 2 * np.pi
@@ -132,12 +133,13 @@ def _random_chain(rng, parents, n_modes, nf=40):
     return (np.arange(6 * nb), [M], L, np.array(units)), (-(w * w)[None, :], d, k, R), Z
 
 
-@pytest.mark.parametrize("parents,n_modes", [((-1, 0, 1), (5, 7, 2)),           # a chain
-                                             ((-1, 0, 0, 1), (4, 3, 6, 0)),      # a tree, a rigid body
-                                             ((-1,), (9,))])
-def test_random_structures_equal_the_dense_solve(parents, n_modes):
+@pytest.mark.parametrize("parents,n_modes,massless", [((-1, 0, 1), (5, 7, 2), ()),          # a chain
+                                                      ((-1, 0, 0, 1), (4, 3, 6, 0), ()),     # a tree, a rigid body
+                                                      ((-1, 0, 1), (3, 0, 4), (1,)),       # a massless link
+                                                      ((-1,), (9,), ())])
+def test_random_structures_equal_the_dense_solve(parents, n_modes, massless):
     rng = np.random.default_rng(len(parents))
-    (kept, mats, L, units), (cb, d, k, R), Z = _random_chain(rng, parents, n_modes)
+    (kept, mats, L, units), (cb, d, k, R), Z = _random_chain(rng, parents, n_modes, massless=massless)
     pl = plan(kept, mats, L, units, R.shape[2])
     X, omega = solve(pl, cb, d, k, R)
     ref = np.linalg.solve(Z, R)
