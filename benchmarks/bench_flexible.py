@@ -22,8 +22,8 @@ import time
 from dataclasses import replace
 
 import numpy as np
-
 from _common import median_time
+
 from reduction.linsolve import FACTOR_ONCE_N
 from ssstack import example, frequency_response
 from ssstack.frequency.assembly import assemble
@@ -59,7 +59,7 @@ def _build(name: str, fresh: bool):
 def _frf_runs(built, f, repeats):
     """The timed runs, interleaved repeat by repeat: each stack's FRF by the default path, the flexible one
     also by the structured path on one thread and by the dense LU (the path before), and the model builds."""
-    import reduction.lowrank as lowrank
+    from reduction import lowrank
 
     names = list(built)
     runs = {(names[0], "frf"): {}, (names[1], "frf"): {}, (names[1], "one thread"): {"THREAD_WORK": np.inf},
@@ -131,7 +131,7 @@ def frf_table(repeats: int = 15):
 def solve_path(asm, nf: int = 500) -> str:
     """The direct solve's path for these matrices (:func:`ssstack.frequency.solve.choose_method`, or the
     structured path of a flexible stack)."""
-    import reduction.lowrank as lowrank
+    from reduction import lowrank
 
     s = structure_of(asm)
     if s is not None and s.plan.worth_it:

@@ -34,6 +34,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from functools import lru_cache
+from itertools import pairwise
 from typing import NamedTuple
 
 import numpy as np
@@ -299,7 +300,7 @@ def solve(pl: Plan, kept_coeffs, d, kappa, R, *, refine: int = 1, threads: int |
         cuts = np.linspace(0, tiles, min(tiles, 3 * threads) + 1).astype(int)
         from concurrent.futures import ThreadPoolExecutor
         with ThreadPoolExecutor(threads) as ex:
-            list(ex.map(lambda ab: run(*args, ab[0], ab[1], X, omega), zip(cuts[:-1], cuts[1:])))
+            list(ex.map(lambda ab: run(*args, ab[0], ab[1], X, omega), pairwise(cuts)))
     return X, omega[:nf]
 
 

@@ -151,8 +151,8 @@ def test_random_structures_equal_the_dense_solve(parents, n_modes, massless):
 
 def test_a_vanishing_axis_stiffness_is_flagged():
     rng = np.random.default_rng(5)
-    (kept, mats, L, units), (cb, d, k, R), Z = _random_chain(rng, (-1, 0), (3, 4))
+    (kept, mats, L, units), (cb, d, k, R), _ = _random_chain(rng, (-1, 0), (3, 4))
     k = k.copy()
     k[7, 2] = 0.0                                          # axis 2 has no stiffness at point 7
-    X, omega = solve(plan(kept, mats, L, units, R.shape[2]), cb, d, k, R)
+    _, omega = solve(plan(kept, mats, L, units, R.shape[2]), cb, d, k, R)
     assert np.isinf(omega[7]) and np.all(omega[np.arange(len(omega)) != 7] <= TOLERANCE)

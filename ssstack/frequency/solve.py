@@ -21,10 +21,10 @@ import numpy as np
 from reduction.linsolve import SumSystem, choose, solve_sums
 from reduction.threads import one_blas_thread
 
-from .assembly import Assembly, assemble
 from ..model.errors import NonFiniteError, UnstableError
-from .frf import FRF, signal_units
 from ..model.stack import Stack
+from .assembly import Assembly, assemble
+from .frf import FRF, signal_units
 from .restraint import check_stack
 from .structured import solve_structured, structure
 
