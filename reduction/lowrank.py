@@ -282,25 +282,30 @@ def solve(pl: Plan, kept_coeffs, d, kappa, R, *, refine: int = 1, threads: int |
     W = tile_points(pl)
     pad = -nf % W                # the tiles are full: the last point repeated
     R = np.ascontiguousarray(R, dtype=complex)
-    cb, dT, kT = (_padded(np.asarray(x, dtype=complex), pad, 1) for x in
-                  (np.reshape(kept_coeffs, (-1, nf)), np.transpose(d), np.transpose(kappa)))
-    parts = [np.ascontiguousarray(p) for x in (cb, dT, kT) for p in (x.real, x.imag)]
-    inv = 1.0 / dT                                   # H on the pairs of axes: two real products
-    parts += [pl.pairs @ np.ascontiguousarray(inv.real), pl.pairs @ np.ascontiguousarray(inv.imag)]
+    parts = [p for x in (np.reshape(kept_coeffs, (-1, nf)), np.transpose(d), np.transpose(kappa))
+             for p in _parts(np.asarray(x, dtype=complex), pad)]
+    inv = _parts(1.0 / np.transpose(d), pad)
+    H = (np.empty((len(pl.pairs), nf + pad)), np.empty((len(pl.pairs), nf + pad)))
     tiles = (nf + pad) // W
     if threads is None:
         threads = cores() if pl.work * nf > THREAD_WORK else 1
     X = np.empty(R.shape, dtype=complex)
     omega = np.empty(nf + pad)
     threads = max(1, min(threads, tiles))
-    args = (pl.arrays, *parts, R, W, refine)
+
+    def task(ab):         # H on the pairs of axes for these tiles' points (two real products), then the tiles
+        a, b = ab[0] * W, ab[1] * W
+        for h, i in zip(H, inv):
+            h[:, a:b] = pl.pairs @ i[:, a:b]
+        run(pl.arrays, *parts, *H, R, W, refine, ab[0], ab[1], X, omega)
+
     if threads == 1:
-        run(*args, 0, tiles, X, omega)
+        task((0, tiles))
     else:                 # a few tiles per task, taken by whichever thread is free (a busy core does less)
         cuts = np.linspace(0, tiles, min(tiles, 3 * threads) + 1).astype(int)
         from concurrent.futures import ThreadPoolExecutor
         with ThreadPoolExecutor(threads) as ex:
-            list(ex.map(lambda ab: run(*args, ab[0], ab[1], X, omega), pairwise(cuts)))
+            list(ex.map(task, pairwise(cuts)))
     return X, omega[:nf]
 
 
@@ -314,5 +319,13 @@ def tile_points(pl: Plan, cache: int | None = None) -> int:
     return int(np.clip(cache // (16 * len(a.zlo) * max(span, 1)) // 8 * 8, 8, 64))
 
 
-def _padded(x: np.ndarray, pad: int, axis: int) -> np.ndarray:
-    return np.concatenate([x, np.repeat(np.take(x, [-1], axis=axis), pad, axis=axis)], axis=axis) if pad else x
+def _parts(x: np.ndarray, pad: int) -> tuple:
+    """The real and imaginary parts of ``x`` (rows, nf), contiguous, each row's last point repeated ``pad``
+    times."""
+    out = []
+    for part in (x.real, x.imag):
+        y = np.empty((x.shape[0], x.shape[1] + pad))
+        y[:, :x.shape[1]] = part
+        y[:, x.shape[1]:] = part[:, -1:]
+        out.append(y)
+    return tuple(out)
