@@ -310,13 +310,15 @@ def solve(pl: Plan, kept_coeffs, d, kappa, R, *, refine: int = 1, threads: int |
 
 
 def tile_points(pl: Plan, cache: int | None = None) -> int:
-    """Points per tile: the factorization's working set (a group and the next, ``N`` rows deep at most)
-    within the L2 cache, 8 to 64 (a multiple of 8; measured on 54 unknowns: 8 points 1.9x the time of
-    32, 16 1.2x, 32 to 64 within 5 %)."""
+    """Points per tile: a power of two, 8 to 64, the largest whose tile rows within the factorization's reach
+    (``N`` by the widest span, 16 bytes a point) fit in twice the L2 cache (one column's rows are active at a
+    time). Measured on the 54 unknowns of 40m-cubes-flexible, one thread: 16 points 20.5 ms, 32 17.3, 48 17.0,
+    64 16.1, 80 17.3, 96 17.7, 128 15.9 (but fewer tiles to share among threads)."""
     a = pl.arrays
     cache = l2_cache_bytes() if cache is None else cache
-    span = int(np.max(a.cend - a.zlo)) if len(a.zlo) else 1
-    return int(np.clip(cache // (16 * len(a.zlo) * max(span, 1)) // 8 * 8, 8, 64))
+    span = max(1, int(np.max(a.cend - a.zlo))) if len(a.zlo) else 1
+    fit = 2 * cache // (16 * max(1, len(a.zlo)) * span)
+    return int(np.clip(2 ** int(np.log2(max(fit, 1))), 8, 64))
 
 
 def _parts(x: np.ndarray, pad: int) -> tuple:
