@@ -54,6 +54,7 @@ from scipy.linalg.lapack import dgebal, dgesdd, dgesdd_lwork, dgesv, zgesv
 
 from .descriptor import DescriptorSystem
 from .gramians import RealModal, inverse, modal_factors, modal_route, real_modal
+from .modal_peaks import engine_kernel
 from .norms import ModalForm, hinf_norm
 from .rounding import (bound_reason, bound_uncertainty, hammarling, hsv_perturbed, projection_rounding,
                        roundoff_floor, schur_form)
@@ -504,13 +505,17 @@ _EPS = np.finfo(float).eps
 
 def _scaled(A, B, C):
     """The state coordinates scaled, ``x = S x_s`` with ``S`` diagonal (powers of 2, so exact),
-    by LAPACK's balancing of ``A`` (rows and columns of equal norm): a 1e6 kg body on soft
+    by LAPACK's balancing of ``A`` (rows and columns of equal norm; with numba its scaling step by step
+    in one compiled pass, :func:`reduction.modal_kernel.balance`): a 1e6 kg body on soft
     pads has velocity and position rows of ``E^-1 A`` 1e6 apart. The transfer function and
     the Hankel singular values are unchanged; the Schur form, the Gramian factors and the
     balancing projection are computed on better scaled numbers."""
     if not A.size:
         return A, B, C
-    As, _, _, s, _ = dgebal(A, scale=1, permute=0)      # As = S^-1 A S, exactly
+    run = engine_kernel("auto")
+    As, s = run.balance(np.ascontiguousarray(A, float)) if run is not None else (None, ())
+    if not len(s):                  # no numba, or norms near over- or underflow: LAPACK's own
+        As, _, _, s, _ = dgebal(A, scale=1, permute=0)      # As = S^-1 A S, exactly
     return As, B / s[:, None], C * s[None, :]
 
 

@@ -169,9 +169,9 @@ def _pivoted_factor(P):
 def modal_factors(rm: RealModal, B, C, WB=None, CV=None, engine: str = "auto"):
     """Factors ``(L_P, L_Q)`` of the Gramians in the real modal coordinates ``x_r = Wr x``:
     ``P = Vr L_P L_P^T Vr^T`` and ``Q = Wr^T L_Q L_Q^T Wr``; ``WB = W B`` and ``CV = C V`` (the
-    modal form's) when already computed. With numba the Gramians are formed in one compiled pass
-    each (:func:`reduction.modal_kernel.modal_gramian`, the same numbers); ``engine``: ``"auto"``,
-    ``"kernel"`` or ``"numpy"``."""
+    modal form's) when already computed. With numba both Gramians are formed in one compiled pass
+    (:func:`reduction.modal_kernel.modal_gramians`, the same numbers);
+    ``engine``: ``"auto"``, ``"kernel"`` or ``"numpy"``."""
     lam = rm.lam
     WB = rm.left(rm.Wr @ B) if WB is None else WB
     CV = rm.right(C @ rm.Vr) if CV is None else CV
@@ -179,9 +179,7 @@ def modal_factors(rm: RealModal, B, C, WB=None, CV=None, engine: str = "auto"):
     if run is not None:
         role = np.zeros(len(lam), np.int64)
         role[rm.pairs], role[rm.pairs + 1] = 1, 2
-        lam = np.ascontiguousarray(lam, complex)
-        P = run.modal_gramian(lam, np.ascontiguousarray(WB, complex), role, 1.0, False)
-        Q = run.modal_gramian(lam, np.ascontiguousarray(CV.T, complex), role, 0.5, True)
+        P, Q = run.modal_gramians(np.ascontiguousarray(lam, complex), role, WB @ WB.conj().T, CV.conj().T @ CV)
         return _pivoted_factor(P), _pivoted_factor(Q)
     inv = np.add.outer(-lam, -np.conj(lam))
     np.reciprocal(inv, out=inv)              # -1 / (lam_i + conj lam_j), once for both

@@ -270,39 +270,130 @@ def floor_worst(w, poles, V, W, CV, WB, dA, dB, dC):
 
 
 @numba.njit(**_JIT)
-def modal_gramian(lam, F, role, h, adjoint):
-    """A Gramian in the real modal coordinates, as :func:`reduction.gramians.modal_factors` forms it:
-    ``X_ij = -(F F^H)_ij / (lam_i + conj lam_j)`` (conjugated for the adjoint's, ``F = (C V)^T``; the
-    states' ``F = W B``), turned into the real coordinates by ``M X M^H`` (the 2 x 2 blocks
-    ``h [[1, 1], [i, -i]]`` on the pairs; ``role`` 1 and 2 the pair's first and second index, 0 a
-    real mode), real part — in one pass, without the n x n temporaries of numpy."""
-    n, q = F.shape
-    X = np.empty((n, n), np.complex128)
+def modal_gramians(lam, role, S, U):
+    """Both Gramians in the real modal coordinates, as :func:`reduction.gramians.modal_factors` forms
+    them with numpy, from ``S = W B (W B)^H`` and ``U = (C V)^H C V`` (overwritten):
+    ``P~_ij = -S_ij / (lam_i + conj lam_j)`` and ``Q~_ij = -U_ij / (conj lam_i + lam_j)`` (one reciprocal for
+    both), turned into the real coordinates by ``M X M^H`` (the 2 x 2 blocks ``h [[1, 1], [i, -i]]`` on
+    the pairs, ``h = 1`` for ``P``, ``1/2`` for ``Q``; ``role`` 1 and 2 the pair's first and second index,
+    0 a real mode), real part. Only the upper triangle, which is all the pivoted Cholesky reads (the
+    lower stays zero)."""
+    n = lam.shape[0]
     for i in range(n):
-        for j in range(n):
-            s = 0j
-            for t in range(q):
-                s += F[i, t] * np.conj(F[j, t])
-            v = -s / (lam[i] + np.conj(lam[j]))
-            X[i, j] = np.conj(v) if adjoint else v
-    Y = np.empty((n, n), np.complex128)
-    for i in range(n):
-        r = role[i]
-        for j in range(n):
-            if r == 0:
-                Y[i, j] = X[i, j]
-            elif r == 1:
-                Y[i, j] = h * (X[i, j] + X[i + 1, j])
-            else:
-                Y[i, j] = (1j * h) * (X[i - 1, j] - X[i, j])
-    Z = np.empty((n, n))
-    for i in range(n):
-        for j in range(n):
-            r = role[j]
-            if r == 0:
-                Z[i, j] = Y[i, j].real
-            elif r == 1:
-                Z[i, j] = h * (Y[i, j].real + Y[i, j + 1].real)
-            else:
-                Z[i, j] = h * (Y[i, j - 1].imag - Y[i, j].imag)
+        a, b = lam[i].real, lam[i].imag
+        for j in range(i, n):                # d = 1 / (-lam_i - conj lam_j) = conj(z) / |z|^2
+            zr = -a - lam[j].real
+            zi = -b + lam[j].imag
+            g = 1.0 / (zr * zr + zi * zi)
+            dr, di = zr * g, -zi * g
+            s, u = S[i, j], U[i, j]
+            S[i, j] = complex(s.real * dr - s.imag * di, s.real * di + s.imag * dr)
+            U[i, j] = complex(u.real * dr + u.imag * di, u.imag * dr - u.real * di)
+    return _to_real_upper(S, role, 1.0), _to_real_upper(U, role, 0.5)
+
+
+@numba.njit(**_JIT, inline="always")   # not inlined, it ran 3x slower from numba's cache
+def _to_real_upper(X, role, h):
+    """The upper triangle of ``Re(M X M^H)`` from that of the Hermitian ``X``, ``M`` the pairs' blocks
+    ``h [[1, 1], [i, -i]]`` (1 on a real mode): :func:`modal_gramians`' last stage, block by block."""
+    n = X.shape[0]
+    Z = np.zeros((n, n))
+    yr = np.empty(2)
+    yi = np.empty(2)
+    i = 0
+    while i < n:
+        ni = 2 if role[i] == 1 else 1
+        j = i
+        while j < n:
+            nj = 2 if role[j] == 1 else 1
+            for a in range(ni):
+                for b in range(nj):          # rows: h (x_a + x_b), i h (x_a - x_b)
+                    c = j + b
+                    r0, i0 = X[i, c].real, X[i, c].imag
+                    if ni == 1:
+                        yr[b], yi[b] = r0, i0
+                        continue
+                    if i + 1 <= c:
+                        r1, i1 = X[i + 1, c].real, X[i + 1, c].imag
+                    else:                    # the diagonal block's lower entry: the upper one's conjugate
+                        r1, i1 = X[c, i + 1].real, -X[c, i + 1].imag
+                    if a == 0:
+                        yr[b], yi[b] = h * (r0 + r1), h * (i0 + i1)
+                    else:
+                        yr[b], yi[b] = -h * (i0 - i1), h * (r0 - r1)
+                row = i + a                  # columns: h (Re y_a + Re y_b), h (Im y_a - Im y_b)
+                if nj == 2:
+                    if row <= j:
+                        Z[row, j] = h * (yr[0] + yr[1])
+                    if row <= j + 1:
+                        Z[row, j + 1] = h * (yi[0] - yi[1])
+                elif row <= j:
+                    Z[row, j] = yr[0]
+            j += nj
+        i += ni
     return Z
+
+
+
+_SFMIN1 = np.finfo(float).tiny / np.finfo(float).eps     # LAPACK's DLAMCH('S') / DLAMCH('P')
+_SFMAX1 = 1.0 / _SFMIN1
+_SAFE = 1e-140      # norms in (_SAFE, 1 / _SAFE): their squares are normal numbers, dgebal's guards idle
+
+
+@numba.njit(**_JIT, fastmath={"reassoc", "contract"})     # the norms' sums vectorized
+def balance(A):
+    """``(S^-1 A S, s)``, ``S = diag(s)`` powers of 2: LAPACK ``dgebal``'s scaling (``job = 'S'``, LAPACK
+    3.12: row and column 2-norms, radix 2, a step kept when it lowers their sum below 0.95 of it), sweep
+    by sweep the same decisions, on a C-ordered copy and its transpose (each norm one contiguous pass;
+    ``dgebal`` makes four BLAS calls per state and sweep). ``s`` is empty when a row's or column's norm
+    leaves ``(_SAFE, 1 / _SAFE)``, where ``dgebal``'s guards against overflow and underflow could act
+    (they cannot inside: a norm bounds its largest entry from above, and from below within ``sqrt(n)``):
+    the caller then takes ``dgebal`` itself."""
+    n = A.shape[0]
+    X = A.copy()
+    XT = A.T.copy()
+    s = np.ones(n)
+    noconv = True
+    while noconv:
+        noconv = False
+        for i in range(n):
+            c2 = 0.0
+            r2 = 0.0
+            for k in range(n):                  # column i (row i of the transpose) and row i
+                c2 += XT[i, k] * XT[i, k]
+                r2 += X[i, k] * X[i, k]
+            c, r = np.sqrt(c2), np.sqrt(r2)
+            if not (_SAFE < c < 1.0 / _SAFE and _SAFE < r < 1.0 / _SAFE):
+                if _zero(XT[i]) or _zero(X[i]):  # dgebal skips a zero row or column
+                    continue
+                return X, np.empty(0)
+            g, f, tot = r / 2.0, 1.0, c + r
+            while c < g:
+                f, c, r, g = f * 2.0, c * 2.0, r / 2.0, g / 2.0
+            g = c / 2.0
+            while g >= r:
+                f, c, g, r = f / 2.0, c / 2.0, g / 2.0, r * 2.0
+            if c + r >= 0.95 * tot:
+                continue
+            if f < 1.0 and s[i] < 1.0 and f * s[i] <= _SFMIN1:
+                continue
+            if f > 1.0 and s[i] > 1.0 and s[i] >= _SFMAX1 / f:
+                continue
+            g = 1.0 / f
+            s[i] *= f
+            noconv = True
+            for k in range(n):
+                X[i, k] *= g
+                XT[k, i] *= g
+            for k in range(n):
+                X[k, i] *= f
+                XT[i, k] *= f
+    return X, s
+
+
+@numba.njit(**_JIT)
+def _zero(x):
+    for v in x:
+        if v != 0.0:
+            return False
+    return True

@@ -111,3 +111,23 @@ def test_compiled_modal_gramians_agree_with_numpy():
     for L in (LPk, LPn):
         assert np.allclose(L @ L.T, Pr, rtol=0, atol=1e-10 * np.abs(Pr).max())
     assert np.allclose(LQk @ LQk.T, LQn @ LQn.T, rtol=0, atol=1e-13 * np.abs(LQn @ LQn.T).max())
+
+
+@pytest.mark.skipif(kernel() is None, reason="numba is not installed")
+def test_compiled_balancing_takes_the_scaling_of_lapack():
+    """The compiled balancing (:func:`reduction.modal_kernel.balance`) against LAPACK's ``dgebal``
+    (scaling only) on matrices whose rows and columns are up to 1e16 apart, some entries zero: the same
+    powers of 2, the same scaled matrix (bit for bit: powers of 2 scale exactly)."""
+    from scipy.linalg.lapack import dgebal
+
+    from reduction.modal_kernel import balance
+    rng = np.random.default_rng(5)
+    for _ in range(60):
+        n = int(rng.integers(1, 40))
+        A = rng.normal(size=(n, n)) * 10.0 ** rng.uniform(-8, 8, (n, 1)) * 10.0 ** rng.uniform(-8, 8, (1, n))
+        A[rng.random((n, n)) < rng.uniform(0, 0.7)] = 0.0
+        As, _, _, s, _ = dgebal(A, scale=1, permute=0)
+        X, s2 = balance(A)
+        assert np.array_equal(s2, s) and np.array_equal(X, As)
+    X, s2 = balance(np.array([[1e-200, 1.0], [1.0, 1.0]]) * 1e-150)     # norms near underflow: not taken
+    assert len(s2) == 0
