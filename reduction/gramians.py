@@ -68,7 +68,11 @@ class RealModal(NamedTuple):
         return self.right(self.Vr), self.left(self.Wr)
 
     def right(self, X):
-        """``X M`` (columns of ``X @ Vr`` turned into ``X @ V``): ``v = Re v + i Im v`` on the pairs."""
+        """``X M`` (columns of ``X @ Vr`` turned into ``X @ V``): ``v = Re v + i Im v`` on the pairs (with
+        numba in one compiled pass, :func:`reduction.modal_kernel.modal_complex`)."""
+        run = engine_kernel("auto")
+        if run is not None:
+            return run.modal_complex(np.ascontiguousarray(X, float), self.pairs, 1.0, 1.0, False)
         a, b = self.pairs, self.pairs + 1
         Y = X.astype(complex)
         Y[:, a], Y[:, b] = X[:, a] + 1j * X[:, b], X[:, a] - 1j * X[:, b]
@@ -76,6 +80,9 @@ class RealModal(NamedTuple):
 
     def left(self, X):
         """``M^-1 X`` (rows of ``Wr @ X`` turned into ``W @ X``)."""
+        run = engine_kernel("auto")
+        if run is not None:
+            return run.modal_complex(np.ascontiguousarray(X, float), self.pairs, 0.5, -1.0, True)
         a, b = self.pairs, self.pairs + 1
         Y = X.astype(complex)
         Y[a], Y[b] = 0.5 * (X[a] - 1j * X[b]), 0.5 * (X[a] + 1j * X[b])
@@ -161,6 +168,9 @@ def _pivoted_factor(P):
     U, piv, rank, info = dpstrf(P, lower=0, tol=_TINY)
     if info < 0:
         raise np.linalg.LinAlgError(f"pivoted Cholesky failed (dpstrf info {info})")
+    run = engine_kernel("auto")
+    if run is not None:
+        return run.pivoted_rows(U, piv, rank)
     L = np.empty((n, rank))                 # piv is a permutation: every row is set
     L[piv - 1] = np.triu(U[:rank]).T
     return L

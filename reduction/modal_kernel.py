@@ -335,6 +335,37 @@ def _to_real_upper(X, role, h):
 
 
 
+
+@numba.njit(**_JIT)
+def modal_complex(X, pairs, h, sign, by_rows):
+    """The real modal coordinates' columns (or rows, ``by_rows``) of ``X`` turned complex, as
+    :meth:`reduction.gramians.RealModal.right` and ``left``: on a pair ``(a, a + 1)``
+    ``h (x_a + sign i x_b)`` and ``h (x_a - sign i x_b)``, the others as they are."""
+    Y = X.astype(np.complex128)
+    q = X.shape[1] if by_rows else X.shape[0]
+    for a in pairs:
+        for t in range(q):
+            xa, xb = (X[a, t], X[a + 1, t]) if by_rows else (X[t, a], X[t, a + 1])
+            ya, yb = complex(h * xa, sign * h * xb), complex(h * xa, -sign * h * xb)
+            if by_rows:
+                Y[a, t], Y[a + 1, t] = ya, yb
+            else:
+                Y[t, a], Y[t, a + 1] = ya, yb
+    return Y
+
+
+@numba.njit(**_JIT)
+def pivoted_rows(U, piv, rank):
+    """``L`` with ``L[piv - 1] = triu(U[:rank]).T``: the factor of ``P = L L^T`` from LAPACK ``dpstrf``'s
+    (upper, 1-based pivots), as :func:`reduction.gramians._pivoted_factor`."""
+    n = U.shape[0]
+    L = np.zeros((n, rank))
+    for i in range(n):
+        row = piv[i] - 1
+        for j in range(min(i + 1, rank)):
+            L[row, j] = U[j, i]
+    return L
+
 _SFMIN1 = np.finfo(float).tiny / np.finfo(float).eps     # LAPACK's DLAMCH('S') / DLAMCH('P')
 _SFMAX1 = 1.0 / _SFMIN1
 _SAFE = 1e-140      # norms in (_SAFE, 1 / _SAFE): their squares are normal numbers, dgebal's guards idle
