@@ -53,7 +53,7 @@ import scipy.sparse.linalg
 from scipy.linalg.lapack import dgebal, dgesdd, dgesdd_lwork, dgesv, zgesv
 
 from .descriptor import DescriptorSystem
-from .gramians import RealModal, inverse, modal_factors, modal_route, real_modal
+from .gramians import RealModal, modal_factors, modal_route, real_modal
 from .modal_peaks import engine_kernel
 from .norms import ModalForm, hinf_norm
 from .rounding import (bound_reason, bound_uncertainty, hammarling, hsv_perturbed, projection_rounding,
@@ -327,7 +327,7 @@ def _solve_e(E, A, B):
     one (a stack's ``E = diag(I, M, c)`` has 6 x 6 mass blocks), else dense LU."""
     n = E.shape[0]
     d = np.diag(E)
-    if not np.count_nonzero(E - np.diag(d)):
+    if np.count_nonzero(E) == np.count_nonzero(d):          # diagonal
         return A / d[:, None], B / d[:, None]
     if n > 200 and np.count_nonzero(E) < n * n / 10:
         lu = scipy.sparse.linalg.splu(scipy.sparse.csc_matrix(E))
@@ -383,15 +383,16 @@ def _achieved(p: _Prepared, m: _Modal, red: DescriptorSystem, hsv, r: int, proj,
     """The achieved error ``||G - G_r||_inf`` (and over the band), and its round-off floor: the
     peaks located on the modal form of ``G`` computed once (:func:`_modal`) joined with the reduced
     model's, their values by exact solves."""
-    lam_r, V_r = np.linalg.eig(red.A)
+    rr = real_modal(red.A)                  # one dgeev (optimal workspace), the real V^-1
+    lam_r = rr.lam
     if not np.all(lam_r.real < 0):
         raise ReductionError(f"the reduced model of order {r} is unstable (pole at "
                              f"{lam_r[np.argmax(lam_r.real)]:.4g} rad/s)")
     exact = partial(_error_response, p.std, red)
     modal = red_modal = None
-    if m.form is not None:
-        Wr = inverse(V_r)
-        if Wr is not None and np.abs(V_r).sum(axis=0).max() * np.abs(Wr).sum(axis=0).max() < 1e8:
+    if m.form is not None and rr.Wr is not None:
+        V_r, Wr = rr.complex()
+        if np.abs(V_r).sum(axis=0).max() * np.abs(Wr).sum(axis=0).max() < 1e8:
             red_modal = (V_r, Wr, red.C @ V_r, Wr @ red.B)
             modal = m.form.combined(ModalForm(parts=(lam_r, *red_modal[2:], red.D)))
     err_sys = error_system(p.std, red) if modal is None else None     # the modal form and exact solves suffice

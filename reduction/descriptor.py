@@ -26,7 +26,7 @@ def e_condition(E) -> float:
     a Schur form)."""
     E = np.asarray(E, float)
     d = np.diag(E)
-    if not np.count_nonzero(E - np.diag(d)):
+    if np.count_nonzero(E) == np.count_nonzero(d):          # every nonzero on the diagonal
         ad = np.abs(d)
         return float(ad.max() / ad.min()) if ad.min() > 0 else float("inf")
     lu, piv, info = scipy.linalg.lapack.dgetrf(E)

@@ -93,6 +93,9 @@ class RealModal(NamedTuple):
         the rows of ``W = V^-1``, from the real ones (``v = Re v + i Im v``: ``||v||^2`` is the sum of
         the pair's squared norms; ``w = (Re w - i Im w) / 2``: a quarter of it), without forming
         ``V`` or ``W``."""
+        run = engine_kernel("auto")
+        if run is not None:
+            return run.vector_norms(self.Vr, self.Wr, self.pairs)
         a, b = self.pairs, self.pairs + 1
         v2, w2 = np.sum(self.Vr * self.Vr, axis=0), np.sum(self.Wr * self.Wr, axis=1)
         v2[a] = v2[b] = v2[a] + v2[b]

@@ -160,28 +160,30 @@ def _mu_point(lam, K, D, w):
     p, m = D.shape
     swap = p < m                         # work on G^T: the smaller Gram matrix
     P, M = (m, p) if swap else (p, m)
-    S0 = np.empty((P, M), np.complex128)
-    S1 = np.zeros((P, M), np.complex128)
-    S2 = np.zeros((P, M), np.complex128)
-    for i in range(p):
-        for j in range(m):
-            if swap:
-                S0[j, i] = D[i, j]
-            else:
-                S0[i, j] = D[i, j]
-    s = 1j * w
+    pm = p * m
+    T0 = np.zeros(pm, np.complex128)       # G - D, G', G'' entry by entry, in the order of K's columns
+    T1 = np.zeros(pm, np.complex128)
+    T2 = np.zeros(pm, np.complex128)
     for k in range(n):
-        r = 1.0 / (s - lam[k])
+        zr, zi = -lam[k].real, w - lam[k].imag       # i w - lam_k
+        g = 1.0 / (zr * zr + zi * zi)
+        r = complex(zr * g, -zi * g)
         r2 = r * r
         c1 = -1j * r2
         c2 = -2.0 * r2 * r
-        for i in range(p):
-            for j in range(m):
-                x = K[k, i * m + j]
-                a, b = (j, i) if swap else (i, j)
-                S0[a, b] += r * x
-                S1[a, b] += c1 * x
-                S2[a, b] += c2 * x
+        for t in range(pm):
+            x = K[k, t]
+            T0[t] += r * x
+            T1[t] += c1 * x
+            T2[t] += c2 * x
+    S0 = np.empty((P, M), np.complex128)
+    S1 = np.empty((P, M), np.complex128)
+    S2 = np.empty((P, M), np.complex128)
+    for i in range(p):
+        for j in range(m):
+            a, b = (j, i) if swap else (i, j)
+            t = i * m + j
+            S0[a, b], S1[a, b], S2[a, b] = D[i, j] + T0[t], T1[t], T2[t]
     gram = np.conj(S0.T) @ S0
     mu, X = np.linalg.eigh(gram)
     x1 = np.ascontiguousarray(X[:, M - 1])
@@ -365,6 +367,43 @@ def pivoted_rows(U, piv, rank):
         for j in range(min(i + 1, rank)):
             L[row, j] = U[j, i]
     return L
+
+
+@numba.njit(**_JIT)
+def vector_norms(Vr, Wr, pairs):
+    """``(||v_k||, ||w_k||)`` of the complex eigenvectors and of the rows of their inverse from the real
+    ones, as :meth:`reduction.gramians.RealModal.vector_norms` (a pair: the sum of the squared norms,
+    for ``w`` a quarter of it)."""
+    n = Vr.shape[0]
+    v2, w2 = np.zeros(n), np.zeros(n)
+    for i in range(n):
+        for k in range(n):
+            v2[k] += Vr[i, k] * Vr[i, k]
+            w2[i] += Wr[i, k] * Wr[i, k]
+    for a in pairs:
+        v2[a] = v2[a + 1] = v2[a] + v2[a + 1]
+        w2[a] = w2[a + 1] = 0.25 * (w2[a] + w2[a + 1])
+    return np.sqrt(v2), np.sqrt(w2)
+
+
+@numba.njit(**_JIT)
+def mode_peak_sums(lam, CV, WB, vnorm, wnorm):
+    """``(sum_k ||C v_k|| ||w_k|| / |Re lam_k|, sum_k ||w_k B|| ||v_k|| / |Re lam_k|)``: the bounds of
+    ``||C R(i w)||`` and ``||R(i w) B||`` over all ``w`` of :func:`reduction.rounding.bound_uncertainty`."""
+    p, n = CV.shape
+    m = WB.shape[1]
+    a = b = 0.0
+    for k in range(n):
+        c2 = 0.0
+        for i in range(p):
+            c2 += CV[i, k].real ** 2 + CV[i, k].imag ** 2
+        b2 = 0.0
+        for j in range(m):
+            b2 += WB[k, j].real ** 2 + WB[k, j].imag ** 2
+        re = abs(lam[k].real)
+        a += np.sqrt(c2) * wnorm[k] / re
+        b += np.sqrt(b2) * vnorm[k] / re
+    return a, b
 
 _SFMIN1 = np.finfo(float).tiny / np.finfo(float).eps     # LAPACK's DLAMCH('S') / DLAMCH('P')
 _SFMAX1 = 1.0 / _SFMIN1

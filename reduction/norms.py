@@ -287,16 +287,19 @@ def _peak_grid(p, band, grid_hz):
     """The frequencies (rad/s) to locate peaks on: from the poles, or ``grid_hz``; in ``band``."""
     if grid_hz is not None:
         grid = 2 * np.pi * np.asarray(grid_hz, float)
+        grid = grid[grid > 0]
     else:
         mag = np.abs(p)
         mags = mag[mag > 0] if len(p) else np.array([1.0])
         lo, hi = math.log(mags.min() / 10), math.log(mags.max() * 10)
         count = min(max(math.ceil(PER_DECADE * (hi - lo) / math.log(10)), 100), 400)
-        grid = np.concatenate([np.exp(np.linspace(lo, hi, count)), p.imag[p.imag > 0]])
+        logs = np.arange(count) * ((hi - lo) / (count - 1)) + lo      # np.linspace(lo, hi, count), its steps
+        logs[-1] = hi
+        grid = np.concatenate([np.exp(logs), p.imag[p.imag > 0]])      # all positive
     if band is not None:
         wlo, whi = 2 * np.pi * float(band[0]), 2 * np.pi * float(band[1])
         grid = np.concatenate([grid[(grid > wlo) & (grid < whi)], np.geomspace(wlo, whi, 200)])
-    return np.unique(grid[grid > 0])
+    return np.unique(grid)
 
 
 def _limits(sys_, ev, band, at, vals):

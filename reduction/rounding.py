@@ -183,13 +183,17 @@ def bound_uncertainty(form, vnorm, wnorm, A, B, C, r: int, factors: float) -> fl
     n = A.shape[0]
     if n == 0 or r >= n:
         return 0.0
-    lam = form.lam
-    cv = np.sqrt(np.sum(form.CV.real ** 2 + form.CV.imag ** 2, axis=0)) * wnorm
-    wb = np.sqrt(np.sum(form.WB.real ** 2 + form.WB.imag ** 2, axis=1)) * vnorm
     c = n * _EPS
     dA, dB, dC = c * np.linalg.norm(A), c * np.linalg.norm(B), c * np.linalg.norm(C)
     # sup over all w at once: |i w - lam_k| >= |Re lam_k| (> 0, the system is stable)
-    re = np.abs(lam.real)
-    a, b = float(np.sum(cv / re)), float(np.sum(wb / re))
+    run = engine_kernel("auto")
+    if run is not None:
+        a, b = run.mode_peak_sums(np.ascontiguousarray(form.lam, complex), np.ascontiguousarray(form.CV, complex),
+                                  np.ascontiguousarray(form.WB, complex), vnorm, wnorm)
+    else:
+        cv = np.sqrt(np.sum(form.CV.real ** 2 + form.CV.imag ** 2, axis=0)) * wnorm
+        wb = np.sqrt(np.sum(form.WB.real ** 2 + form.WB.imag ** 2, axis=1)) * vnorm
+        re = np.abs(form.lam.real)
+        a, b = float(np.sum(cv / re)), float(np.sum(wb / re))
     worst = a * (b * dA + dB) + b * dC
     return float(worst + 2 * (n - r) * c * factors)

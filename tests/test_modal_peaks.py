@@ -131,3 +131,26 @@ def test_compiled_balancing_takes_the_scaling_of_lapack():
         assert np.array_equal(s2, s) and np.array_equal(X, As)
     X, s2 = balance(np.array([[1e-200, 1.0], [1.0, 1.0]]) * 1e-150)     # norms near underflow: not taken
     assert len(s2) == 0
+
+
+@pytest.mark.skipif(kernel() is None, reason="numba is not installed")
+def test_compiled_modal_norms_agree_with_numpy():
+    """The eigenvector norms and the bound's mode sums in compiled passes against numpy's, and the norms
+    against those of the complex eigenvectors formed explicitly."""
+    from reduction.gramians import real_modal
+    from reduction.modal_kernel import mode_peak_sums, vector_norms
+    rng = np.random.default_rng(4)
+    n = 11
+    A = rng.normal(size=(n, n)) - 4 * np.eye(n)
+    B, C = rng.normal(size=(n, 2)), rng.normal(size=(3, n))
+    rm = real_modal(A)
+    assert len(rm.pairs)
+    V, W = rm.complex()
+    vn, wn = vector_norms(rm.Vr, rm.Wr, rm.pairs)
+    assert np.allclose(vn, np.linalg.norm(V, axis=0), rtol=1e-14)
+    assert np.allclose(wn, np.linalg.norm(W, axis=1), rtol=1e-12)
+    CV, WB = C @ V, W @ B
+    a, b = mode_peak_sums(rm.lam, CV, WB, vn, wn)
+    re = np.abs(rm.lam.real)
+    assert np.isclose(a, np.sum(np.linalg.norm(CV, axis=0) * wn / re), rtol=1e-13)
+    assert np.isclose(b, np.sum(np.linalg.norm(WB, axis=1) * vn / re), rtol=1e-13)
