@@ -425,8 +425,11 @@ def _solved(sys_: DescriptorSystem, f: float):
     """``C (i w E - A)^-1 B`` at one frequency by one LAPACK solve (a real one at ``f = 0``)."""
     if f == 0:
         lu, piv, X, info = dgesv(-sys_.A, sys_.B)
-    else:
-        lu, piv, X, info = zgesv((2j * np.pi * f) * sys_.E - sys_.A, sys_.B)
+    else:                                 # i w E - A formed in Fortran order: LAPACK takes it in place
+        M = np.empty(sys_.A.shape, complex, order="F")
+        np.negative(sys_.A, out=M.real)
+        np.multiply(sys_.E, 2 * np.pi * f, out=M.imag)
+        lu, piv, X, info = zgesv(M, sys_.B, overwrite_a=1)
     if info != 0:
         raise np.linalg.LinAlgError(f"singular pencil at {f:.6g} Hz (LAPACK gesv info {info})")
     return sys_.C @ X
