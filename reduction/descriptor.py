@@ -95,7 +95,7 @@ def _frozen(a, shape, name):
     a = np.array(a, dtype=float)
     if a.shape != shape:
         raise ValueError(f"{name} must have shape {shape}, got {a.shape}")
-    if not np.isfinite(a).all():
+    if not np.isfinite(a.sum()) and not np.isfinite(a).all():   # a finite sum: all entries are finite
         raise ValueError(f"{name} must be finite")
     a.setflags(write=False)
     return a
@@ -104,7 +104,7 @@ def _frozen(a, shape, name):
 def _names(names, n, prefix):
     if names is None:
         return tuple(f"{prefix}{i}" for i in range(n))
-    names = tuple(str(x) for x in names)
+    names = names if type(names) is tuple and all(type(x) is str for x in names) else tuple(str(x) for x in names)
     if len(names) != n:
         raise ValueError(f"expected {n} {prefix} names, got {len(names)}")
     if len(set(names)) != n:

@@ -44,17 +44,19 @@ def _kind(lam, K, k, tol):
     exactly, the residue to ``tol`` of the largest entry: a real system's pair, rounded), 3 when it is
     real with a real residue (to ``tol``), 0 else."""
     n, pm = K.shape
-    big = 0.0
+    big2 = 0.0                           # squared magnitudes: no square root per entry
     for j in range(pm):
-        big = max(big, abs(K[k, j]))
+        big2 = max(big2, K[k, j].real ** 2 + K[k, j].imag ** 2)
+    lim2 = tol * tol * big2
     if lam[k].imag > 0 and k + 1 < n and lam[k + 1] == np.conj(lam[k]):
         for j in range(pm):
-            if abs(K[k + 1, j] - np.conj(K[k, j])) > tol * big:
+            e = K[k + 1, j] - np.conj(K[k, j])
+            if e.real ** 2 + e.imag ** 2 > lim2:
                 return 0
         return 1
     if lam[k].imag == 0:
         for j in range(pm):
-            if abs(K[k, j].imag) > tol * big:
+            if K[k, j].imag ** 2 > lim2:
                 return 0
         return 3
     return 0
@@ -237,29 +239,38 @@ def newton(lam, K, D, a, b, x, bx, bv, done, vtol, predict, steps):
 @numba.njit(**_JIT)
 def floor_worst(w, poles, V, W, CV, WB, dA, dB, dC):
     """``max_w sigma_max(|C_r R| (dA |R B_r| + dB) + dC |R B_r|)``, ``R = V diag(1 / (i w - poles)) W``, for
-    at most 3 inputs or outputs: :func:`reduction.rounding.roundoff_floor`'s modal case."""
+    at most 3 inputs or outputs: :func:`reduction.rounding.roundoff_floor`'s modal case. The resolvent's
+    products for all frequencies at once (two complex BLAS products), then frequency by frequency."""
     k, m = WB.shape
     p = CV.shape[0]
-    RB = np.empty((k, m))
-    CR = np.empty((p, k))
-    dWB = np.empty((k, m), np.complex128)
-    dCV = np.empty((p, k), np.complex128)
-    X = np.empty((p, m))
-    worst = 0.0
-    for f in range(w.shape[0]):
+    nf = w.shape[0]
+    dWB = np.empty((k, nf * m), np.complex128)     # diag(d_f) W B for every f, side by side
+    dCV = np.empty((nf * p, k), np.complex128)     # C V diag(d_f), stacked
+    for f in range(nf):
         for l in range(k):
             d = 1.0 / (1j * w[f] - poles[l])
             for j in range(m):
-                dWB[l, j] = d * WB[l, j]
+                dWB[l, f * m + j] = d * WB[l, j]
             for i in range(p):
-                dCV[i, l] = CV[i, l] * d
-        RB[:, :] = np.abs(V @ dWB)
-        CR[:, :] = np.abs(dCV @ W)
-        X[:, :] = CR @ (dA @ RB + dB) + dC @ RB
-        cols = m <= p
-        q = m if cols else p
-        other = p if cols else m
-        g = np.zeros(9)
+                dCV[f * p + i, l] = CV[i, l] * d
+    RB = np.abs(np.dot(V, dWB))                    # |R B_r| for every f: (k, nf m)
+    CR = np.abs(np.dot(dCV, W))                    # |C_r R|: (nf p, k)
+    Y = np.dot(dA, RB)
+    Z = np.dot(dC, RB)
+    X = np.empty((p, m))
+    g = np.empty(9)
+    cols = m <= p
+    q = m if cols else p
+    other = p if cols else m
+    worst = 0.0
+    for f in range(nf):
+        for i in range(p):                          # X = CR (dA RB + dB) + dC RB at this f
+            for j in range(m):
+                s = Z[i, f * m + j]
+                for l in range(k):
+                    s += CR[f * p + i, l] * (Y[l, f * m + j] + dB[l, j])
+                X[i, j] = s
+        g[:] = 0.0
         for u in range(q):
             for v in range(u, q):
                 s = 0.0
