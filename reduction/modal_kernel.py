@@ -186,41 +186,20 @@ def _mu_point(lam, K, D, w):
             a, b = (j, i) if swap else (i, j)
             t = i * m + j
             S0[a, b], S1[a, b], S2[a, b] = D[i, j] + T0[t], T1[t], T2[t]
-    gram = np.empty((M, M), np.complex128)   # the products by loops: BLAS calls cost more at 3 x 3
-    for a in range(M):
-        for b in range(M):
-            s = 0j
-            for i in range(P):
-                s += np.conj(S0[i, a]) * S0[i, b]
-            gram[a, b] = s
+    gram = np.conj(S0.T) @ S0
     mu, X = np.linalg.eigh(gram)
-    y = np.zeros(P, np.complex128)           # G x_1 and its derivatives
-    y1 = np.zeros(P, np.complex128)
-    d1 = d2 = 0.0
-    for i in range(P):
-        u = u1 = u2 = 0j
-        for b in range(M):
-            x = X[b, M - 1]
-            u += S0[i, b] * x
-            u1 += S1[i, b] * x
-            u2 += S2[i, b] * x
-        y[i], y1[i] = u, u1
-        d1 += (np.conj(u) * u1).real
-        d2 += (np.conj(u) * u2).real + u1.real ** 2 + u1.imag ** 2
-    d1, d2 = 2.0 * d1, 2.0 * d2
+    x1 = np.ascontiguousarray(X[:, M - 1])
+    y, y1, y2 = S0 @ x1, S1 @ x1, S2 @ x1
+    d1 = 2.0 * np.sum(np.conj(y) * y1).real
+    d2 = 2.0 * (np.sum(np.conj(y) * y2).real + np.sum(y1.real ** 2 + y1.imag ** 2))
     top = mu[M - 1]
     extra = 0.0
     for j in range(M - 1):
         gap = top - mu[j]
         if not gap > 1e-12 * abs(top):
             return top, d1, np.nan
-        cross = 0j
-        for i in range(P):
-            v0 = v1 = 0j
-            for b in range(M):
-                v0 += S0[i, b] * X[b, j]
-                v1 += S1[i, b] * X[b, j]
-            cross += np.conj(v0) * y1[i] + np.conj(v1) * y[i]
+        xj = np.ascontiguousarray(X[:, j])
+        cross = np.sum(np.conj(S0 @ xj) * y1) + np.sum(np.conj(S1 @ xj) * y)
         extra += (cross.real ** 2 + cross.imag ** 2) / gap
     return top, d1, d2 + 2.0 * extra
 
