@@ -416,6 +416,22 @@ def mode_peak_sums(lam, CV, WB, vnorm, wnorm):
         b += np.sqrt(b2) * vnorm[k] / re
     return a, b
 
+
+@numba.njit(**_JIT)
+def local_maxima(vals, count):
+    """The indices of the local maxima of ``vals`` (ends included, ties kept), largest first (a stable
+    order), at most ``count``: :func:`reduction.norms.local_maxima`."""
+    n = vals.shape[0]
+    idx = np.empty(n, np.int64)
+    c = 0
+    for i in range(n):
+        if (i == 0 or vals[i] >= vals[i - 1]) and (i == n - 1 or vals[i] >= vals[i + 1]):
+            idx[c] = i
+            c += 1
+    idx = idx[:c]
+    order = np.argsort(-vals[idx], kind="mergesort")
+    return idx[order[:count]]
+
 _SFMIN1 = np.finfo(float).tiny / np.finfo(float).eps     # LAPACK's DLAMCH('S') / DLAMCH('P')
 _SFMAX1 = 1.0 / _SFMIN1
 _SAFE = 1e-140      # norms in (_SAFE, 1 / _SAFE): their squares are normal numbers, dgebal's guards idle

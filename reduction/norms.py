@@ -376,6 +376,9 @@ def local_maxima(vals, count: int) -> list[int]:
     vals = np.asarray(vals)
     if not len(vals):
         return []
+    run = engine_kernel("auto") if vals.dtype == np.float64 and vals.ndim == 1 else None
+    if run is not None:                    # one compiled pass (the same indices, the same order)
+        return run.local_maxima(vals, count).tolist()
     left = np.concatenate([[True], vals[1:] >= vals[:-1]])
     right = np.concatenate([vals[:-1] >= vals[1:], [True]])
     idx = np.flatnonzero(left & right)

@@ -154,3 +154,18 @@ def test_compiled_modal_norms_agree_with_numpy():
     re = np.abs(rm.lam.real)
     assert np.isclose(a, np.sum(np.linalg.norm(CV, axis=0) * wn / re), rtol=1e-13)
     assert np.isclose(b, np.sum(np.linalg.norm(WB, axis=1) * vn / re), rtol=1e-13)
+
+
+@pytest.mark.skipif(kernel() is None, reason="numba is not installed")
+def test_compiled_local_maxima_agree_with_numpy():
+    """The grid's local maxima in one compiled pass against numpy's, ties and plateaus included (values
+    rounded to one or two digits): the same indices in the same (stable, largest first) order."""
+    from reduction.modal_kernel import local_maxima as compiled
+    rng = np.random.default_rng(8)
+    for _ in range(300):
+        v = np.round(rng.random(int(rng.integers(1, 50))), int(rng.integers(1, 3)))
+        count = int(rng.integers(1, 8))
+        left = np.concatenate([[True], v[1:] >= v[:-1]])
+        right = np.concatenate([v[:-1] >= v[1:], [True]])
+        idx = np.flatnonzero(left & right)
+        assert compiled(v, count).tolist() == idx[np.argsort(-v[idx], kind="stable")][:count].tolist()
