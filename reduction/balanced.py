@@ -277,7 +277,7 @@ def _proper(sys_: DescriptorSystem):
 
 
 def _check_stable(ev):
-    if len(ev) and not np.all(ev.real < 0):
+    if len(ev) and not ev.real.max() < 0:       # (NaN: not stable either)
         worst = ev[np.argmax(ev.real)]
         raise ReductionError(f"balanced truncation needs a stable system (pole at {worst:.4g} rad/s)")
 
@@ -385,7 +385,7 @@ def _achieved(p: _Prepared, m: _Modal, red: DescriptorSystem, hsv, r: int, proj,
     model's, their values by exact solves."""
     rr = real_modal(red.A)                  # one dgeev (optimal workspace), the real V^-1
     lam_r = rr.lam
-    if not np.all(lam_r.real < 0):
+    if len(lam_r) and not lam_r.real.max() < 0:
         raise ReductionError(f"the reduced model of order {r} is unstable (pole at "
                              f"{lam_r[np.argmax(lam_r.real)]:.4g} rad/s)")
     exact = partial(_error_response, p.std, red)

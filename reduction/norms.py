@@ -179,13 +179,13 @@ def hinf_norm(sys_: DescriptorSystem | None, *, candidates: int = 6, rtol: float
     """
     ev = _evaluators(sys_, modal, exact)
     p = np.asarray(poles) if poles is not None else (ev.modal.lam if ev.use_modal else sys_.poles())
-    if len(p) and not np.all(p.real < 0):
+    if len(p) and not p.real.max() < 0:        # (NaN: not stable either)
         if unstable == "inf":
             return float("inf"), float("nan")
         raise ValueError("the H-infinity norm of an unstable system is infinite")
     w = _peak_grid(p, band, grid)
     order = sys_.order if sys_ is not None else len(ev.modal.lam)
-    dc = band is None and (order == 0 or np.all(p != 0))          # G(0) is finite: a candidate
+    dc = band is None and (order == 0 or np.count_nonzero(p) == len(p))   # G(0) is finite: a candidate
     if dc and ev.use_modal:               # located with the grid (one evaluation), exact only if near
         vals = ev.locate(np.concatenate([[0.0], w]))
         dc_modal, vals = vals[0], vals[1:]
