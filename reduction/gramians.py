@@ -70,7 +70,7 @@ class RealModal(NamedTuple):
     def right(self, X):
         """``X M`` (columns of ``X @ Vr`` turned into ``X @ V``): ``v = Re v + i Im v`` on the pairs (with
         numba in one compiled pass, :func:`reduction.modal_kernel.modal_complex`)."""
-        run = engine_kernel("auto")
+        run = engine_kernel("auto") if np.isrealobj(X) else None
         if run is not None:
             return run.modal_complex(np.ascontiguousarray(X, float), self.pairs, 1.0, 1.0, False)
         a, b = self.pairs, self.pairs + 1
@@ -80,7 +80,7 @@ class RealModal(NamedTuple):
 
     def left(self, X):
         """``M^-1 X`` (rows of ``Wr @ X`` turned into ``W @ X``)."""
-        run = engine_kernel("auto")
+        run = engine_kernel("auto") if np.isrealobj(X) else None
         if run is not None:
             return run.modal_complex(np.ascontiguousarray(X, float), self.pairs, 0.5, -1.0, True)
         a, b = self.pairs, self.pairs + 1

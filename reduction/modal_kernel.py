@@ -441,8 +441,9 @@ _SAFE = 1e-140      # norms in (_SAFE, 1 / _SAFE): their squares are normal numb
 def balance(A):
     """``(S^-1 A S, s)``, ``S = diag(s)`` powers of 2: LAPACK ``dgebal``'s scaling (``job = 'S'``, LAPACK
     3.12: row and column 2-norms, radix 2, a step kept when it lowers their sum below 0.95 of it), sweep
-    by sweep the same decisions, on a C-ordered copy and its transpose (each norm one contiguous pass;
-    ``dgebal`` makes four BLAS calls per state and sweep). ``s`` is empty when a row's or column's norm
+    by sweep the same decisions (up to the rounding of the norms, summed here in vectorized order: the
+    same powers of 2 on every matrix tried), on a C-ordered copy and its transpose (each norm one
+    contiguous pass; ``dgebal`` makes four BLAS calls per state and sweep). ``s`` is empty when a row's or column's norm
     leaves ``(_SAFE, 1 / _SAFE)``, where ``dgebal``'s guards against overflow and underflow could act
     (they cannot inside: a norm bounds its largest entry from above, and from below within ``sqrt(n)``):
     the caller then takes ``dgebal`` itself."""
