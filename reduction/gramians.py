@@ -31,9 +31,11 @@ from scipy.linalg.lapack import (
     dgeev_lwork,
     dgetrf,
     dgetri,
+    dgetri_lwork,
     dpstrf,
     zgetrf,
     zgetri,
+    zgetri_lwork,
 )
 
 from .modal_peaks import engine_kernel
@@ -129,13 +131,20 @@ def real_modal(A) -> RealModal:
 
 def inverse(V):
     """``V^-1`` by LAPACK's LU and ``getri`` (a third fewer operations than solving against the
-    identity), None when ``V`` is singular."""
-    getrf, getri = (zgetrf, zgetri) if np.iscomplexobj(V) else (dgetrf, dgetri)
+    identity; its optimal, blocked workspace queried once per order), None when ``V`` is singular."""
+    cplx = bool(np.iscomplexobj(V))
+    getrf, getri = (zgetrf, zgetri) if cplx else (dgetrf, dgetri)
     lu, piv, info = getrf(V)
     if info != 0:
         return None
-    inv, info = getri(lu, piv)
+    inv, info = getri(lu, piv, lwork=_getri_lwork(V.shape[0], cplx), overwrite_lu=1)
     return inv if info == 0 else None
+
+
+@lru_cache(maxsize=64)
+def _getri_lwork(n: int, cplx: bool) -> int:
+    """``getri``'s optimal workspace for order ``n``, queried once per order."""
+    return max(int((zgetri_lwork if cplx else dgetri_lwork)(n)[0].real), 1)
 
 
 def modal_route(rm: RealModal) -> bool:
