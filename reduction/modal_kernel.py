@@ -432,6 +432,43 @@ def local_maxima(vals, count):
     order = np.argsort(-vals[idx], kind="mergesort")
     return idx[order[:count]]
 
+
+@numba.njit(**_JIT)
+def pole_grid(poles, per_decade, least, most):
+    """The pole-anchored grid of :func:`reduction.norms._peak_grid` (no band, no given grid): ``count``
+    log-spaced points (``per_decade`` a decade, between ``least`` and ``most``) from a tenth of the
+    smallest nonzero pole magnitude to ten times the largest (numpy's ``linspace`` steps; the points
+    equal numpy's to 1e-14, the rounding of ``exp`` and of a fused multiply-add), and every pole's
+    positive imaginary part; sorted, repeats dropped."""
+    n = poles.shape[0]
+    small, large = np.inf, 0.0
+    for k in range(n):
+        a = np.hypot(poles[k].real, poles[k].imag)      # numpy's |z|
+        if a > 0:
+            small, large = min(small, a), max(large, a)
+    if large == 0.0:                           # no nonzero pole
+        small = large = 1.0
+    lo, hi = np.log(small / 10), np.log(large * 10)
+    count = min(max(int(np.ceil(per_decade * (hi - lo) / np.log(10.0))), least), most)
+    step = (hi - lo) / (count - 1)
+    g = np.empty(count + n)
+    for i in range(count):
+        g[i] = np.exp(i * step + lo)
+    g[count - 1] = np.exp(hi)
+    c = count
+    for k in range(n):
+        if poles[k].imag > 0:
+            g[c] = poles[k].imag
+            c += 1
+    g = np.sort(g[:c])
+    out = np.empty(c)
+    u = 0
+    for i in range(c):
+        if i == 0 or g[i] != g[i - 1]:
+            out[u] = g[i]
+            u += 1
+    return out[:u]
+
 _SFMIN1 = np.finfo(float).tiny / np.finfo(float).eps     # LAPACK's DLAMCH('S') / DLAMCH('P')
 _SFMAX1 = 1.0 / _SFMIN1
 _SAFE = 1e-140      # norms in (_SAFE, 1 / _SAFE): their squares are normal numbers, dgebal's guards idle

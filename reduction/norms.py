@@ -285,6 +285,9 @@ more damped pole makes no feature narrower than the spacing.)"""
 
 def _peak_grid(p, band, grid_hz):
     """The frequencies (rad/s) to locate peaks on: from the poles, or ``grid_hz``; in ``band``."""
+    run = engine_kernel("auto") if grid_hz is None and band is None else None
+    if run is not None:                    # one compiled pass
+        return run.pole_grid(np.ascontiguousarray(p, complex), float(PER_DECADE), 100, 400)
     if grid_hz is not None:
         grid = 2 * np.pi * np.asarray(grid_hz, float)
         grid = grid[grid > 0]

@@ -169,3 +169,25 @@ def test_compiled_local_maxima_agree_with_numpy():
         right = np.concatenate([v[:-1] >= v[1:], [True]])
         idx = np.flatnonzero(left & right)
         assert compiled(v, count).tolist() == idx[np.argsort(-v[idx], kind="stable")][:count].tolist()
+
+
+@pytest.mark.skipif(kernel() is None, reason="numba is not installed")
+def test_compiled_pole_grid_agrees_with_numpy():
+    """The pole-anchored grid in one compiled pass against the numpy construction it replaces (log-spaced
+    points from a tenth of the slowest pole to ten times the fastest, 48 a decade, 100 to 400, and the
+    poles' frequencies; sorted, unique): the same number of points, each to 1e-13."""
+    import math
+
+    from reduction.modal_kernel import pole_grid
+    from reduction.norms import PER_DECADE
+    rng = np.random.default_rng(6)
+    for _ in range(50):
+        n = int(rng.integers(1, 60))
+        lam = -10 ** rng.uniform(-3, 1, n) + 1j * 10 ** rng.uniform(-2, 4, n) * (rng.random(n) < 0.7)
+        lam[0] = 0.0 if rng.random() < 0.2 else lam[0]
+        mag = np.abs(lam)
+        lo, hi = math.log(mag[mag > 0].min() / 10), math.log(mag.max() * 10)
+        count = min(max(math.ceil(PER_DECADE * (hi - lo) / math.log(10)), 100), 400)
+        want = np.unique(np.concatenate([np.exp(np.linspace(lo, hi, count)), lam.imag[lam.imag > 0]]))
+        got = pole_grid(lam, float(PER_DECADE), 100, 400)
+        assert len(got) == len(want) and np.allclose(got, want, rtol=1e-13, atol=0)
