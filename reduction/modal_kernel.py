@@ -237,12 +237,18 @@ def newton(lam, K, D, a, b, x, bx, bv, done, vtol, predict, steps):
 
 
 @numba.njit(**_JIT)
-def floor_worst(w, poles, V, W, CV, WB, dA, dB, dC):
-    """``max_w sigma_max(|C_r R| (dA |R B_r| + dB) + dC |R B_r|)``, ``R = V diag(1 / (i w - poles)) W``, for
-    at most 3 inputs or outputs: :func:`reduction.rounding.roundoff_floor`'s modal case. The resolvent's
-    products for all frequencies at once (two complex BLAS products), then frequency by frequency."""
+def floor_worst(w_peak, poles, V, W, CV, WB, dA, dB, dC):
+    """``max_w sigma_max(|C_r R| (dA |R B_r| + dB) + dC |R B_r|)``, ``R = V diag(1 / (i w - poles)) W``, over
+    ``w`` the poles' ``|Im|`` and ``w_peak`` (when finite), for at most 3 inputs or outputs:
+    :func:`reduction.rounding.roundoff_floor`'s modal case. The resolvent's products for all
+    frequencies at once (two complex BLAS products), then frequency by frequency."""
     k, m = WB.shape
     p = CV.shape[0]
+    w = np.empty(k + 1)
+    for l in range(k):
+        w[l] = abs(poles[l].imag)
+    w[k] = w_peak if np.isfinite(w_peak) else w[0]
+    w = np.unique(w)
     nf = w.shape[0]
     dWB = np.empty((k, nf * m), np.complex128)     # diag(d_f) W B for every f, side by side
     dCV = np.empty((nf * p, k), np.complex128)     # C V diag(d_f), stacked

@@ -82,6 +82,12 @@ def roundoff_floor(red, f_peak, dA, dB, dC, g_floor, poles=None, modal=None, eng
     conditioned), then ``R = V diag(1 / (i w - poles)) W`` instead of two solves (with numba and at
     most 3 inputs or outputs in one compiled call, :func:`reduction.modal_kernel.floor_worst`);
     ``engine``: ``"auto"``, ``"kernel"`` or ``"numpy"``."""
+    run = engine_kernel(engine) if min(red.D.shape) <= 3 else None
+    if modal is not None and poles is not None and run is not None and red.order:      # one compiled call
+        V, W, CV, WB, lam = (np.ascontiguousarray(x, complex) for x in (*modal, poles))
+        worst = run.floor_worst(float(2 * np.pi * f_peak), lam, V, W, CV, WB,
+                                *(np.ascontiguousarray(x, float) for x in (dA, dB, dC)))
+        return float(max(worst, g_floor))
     if poles is None:
         poles = np.linalg.eigvals(red.A) if red.order else np.zeros(0)
     w = np.abs(np.asarray(poles).imag)
@@ -90,11 +96,6 @@ def roundoff_floor(red, f_peak, dA, dB, dC, g_floor, poles=None, modal=None, eng
     w = np.unique(w)
     if not len(w) or not red.order:
         return float(g_floor)
-    run = engine_kernel(engine) if min(red.D.shape) <= 3 else None
-    if modal is not None and poles is not None and run is not None:       # one compiled call
-        V, W, CV, WB, lam = (np.ascontiguousarray(x, complex) for x in (*modal, poles))
-        worst = run.floor_worst(w, lam, V, W, CV, WB, *(np.ascontiguousarray(x, float) for x in (dA, dB, dC)))
-        return float(max(worst, g_floor))
     if modal is not None and poles is not None:
         V, W, CV, WB = modal
         d = 1.0 / (1j * w[:, None] - np.asarray(poles)[None, :])
