@@ -423,7 +423,7 @@ def mode_peak_sums(lam, CV, WB, vnorm, wnorm):
     return a, b
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_JIT, inline="always")
 def local_maxima(vals, count):
     """The indices of the local maxima of ``vals`` (ends included, ties kept), largest first (a stable
     order), at most ``count``: :func:`reduction.norms.local_maxima`."""
@@ -474,6 +474,33 @@ def pole_grid(poles, per_decade, least, most):
             out[u] = g[i]
             u += 1
     return out[:u]
+
+
+@numba.njit(**_JIT)
+def grid_newton(lam, K, D, w, vals, count, margin, vtol, predict, steps):
+    """From the grid values ``vals`` at ``w`` to the refined peaks, as :func:`reduction.norms.hinf_norm`
+    does it on a modal form in numpy: the grid's local maxima (:func:`local_maxima`, at most ``count``,
+    largest first), those at least ``margin`` of the largest kept, each bracketed by its neighbours on
+    the grid and refined by :func:`newton`. Returns ``(x, value, lo, hi, done)`` as
+    :func:`reduction.modal_peaks.newton_peaks`."""
+    idx = local_maxima(vals, count)
+    n = w.shape[0]
+    top = 0.0
+    for i in idx:
+        top = max(top, vals[i])
+    kept = 0
+    for i in idx:
+        kept += vals[i] >= margin * top
+    a, b, x, bx, bv = np.empty(kept), np.empty(kept), np.empty(kept), np.empty(kept), np.empty(kept)
+    done = np.zeros(kept, np.bool_)
+    c = 0
+    for i in idx:
+        if vals[i] >= margin * top:
+            a[c], b[c] = w[max(i - 1, 0)], w[min(i + 1, n - 1)]
+            x[c], bx[c], bv[c] = w[i], w[i], vals[i]
+            c += 1
+    newton(lam, K, D, a, b, x, bx, bv, done, vtol, predict, steps)
+    return bx, bv, a, b, done
 
 _SFMIN1 = np.finfo(float).tiny / np.finfo(float).eps     # LAPACK's DLAMCH('S') / DLAMCH('P')
 _SFMAX1 = 1.0 / _SFMIN1

@@ -93,7 +93,11 @@ Newton step is taken without evaluating there: Newton's error squares, so the va
 point is the model's to about ``PREDICT^2`` (the caller's exact solve there checks it)."""
 
 
-def newton_peaks(lam, K, D, lo, hi, x0, v0, vtol: float, steps: int = 8, engine: str = "auto"):
+NEWTON_STEPS = 8
+"""Newton steps per candidate before it is left to sampling (a peak where singular values cross)."""
+
+
+def newton_peaks(lam, K, D, lo, hi, x0, v0, vtol: float, steps: int = NEWTON_STEPS, engine: str = "auto"):
     """Maxima of ``sigma_max`` on the modal form in the brackets ``[lo, hi]`` (rad/s) around
     ``x0`` (values ``v0``, never fallen below); ``engine``: ``"auto"`` (the compiled kernel when numba
     imports), ``"kernel"`` or ``"numpy"``.

@@ -23,7 +23,7 @@ import scipy.linalg
 from scipy.optimize import minimize_scalar
 
 from .descriptor import DescriptorSystem
-from .modal_peaks import engine_kernel, newton_peaks
+from .modal_peaks import NEWTON_STEPS, PREDICT, engine_kernel, newton_peaks
 
 
 class ModalForm:
@@ -191,10 +191,7 @@ def hinf_norm(sys_: DescriptorSystem | None, *, candidates: int = 6, rtol: float
         dc_modal, vals = vals[0], vals[1:]
     else:
         vals = ev.locate(w)
-    idx = local_maxima(vals, candidates)
-    lo = np.log(w[np.maximum(np.array(idx) - 1, 0)])
-    hi = np.log(w[np.minimum(np.array(idx) + 1, len(w) - 1)])
-    peaks = _refine(ev, lo, hi, w[idx], vals[idx], rtol)
+    peaks = _located(ev, w, vals, candidates, rtol)
     if ev.use_modal and len(peaks.x):      # only those near the largest get exact values (DC too)
         top = max(peaks.value.max(), dc_modal) if dc else peaks.value.max()
         near = peaks.value >= (1 - MODAL_MARGIN) * top
@@ -215,6 +212,30 @@ MODAL_MARGIN = 1e-2
 """Peaks located on a modal form get an exact value when their modal value is within this
 fraction of the largest modal one (the modal form is used only with well-conditioned
 eigenvectors: it ranks the peaks far better than that)."""
+
+
+def _located(ev, w, vals, candidates, rtol) -> "Peaks":
+    """The peaks of the grid values ``vals`` at ``w``: the largest local maxima (at most ``candidates``)
+    refined between their neighbours (:func:`_refine`); on a modal form with numba, the maxima, the
+    brackets and the Newton steps in one compiled call
+    (:func:`reduction.modal_kernel.grid_newton`, the same steps)."""
+    run = engine_kernel("auto") if ev.use_modal and rtol < COARSE else None
+    if run is None:
+        idx = local_maxima(vals, candidates)
+        lo = np.log(w[np.maximum(np.array(idx) - 1, 0)])
+        hi = np.log(w[np.minimum(np.array(idx) + 1, len(w) - 1)])
+        return _refine(ev, lo, hi, w[idx], vals[idx], rtol)
+    f = ev.modal
+    vtol = 1e-2 * rtol
+    x, v, a, b, done = run.grid_newton(np.ascontiguousarray(f.lam, complex), np.ascontiguousarray(f.K, complex),
+                                       np.ascontiguousarray(f.D, complex), np.ascontiguousarray(w, float),
+                                       np.ascontiguousarray(vals, float), int(candidates), GRID_MARGIN, vtol,
+                                       PREDICT, NEWTON_STEPS)
+    if not np.all(done):           # a kink where singular values cross: sampled in Newton's bracket
+        rest = ~done
+        pk = zoom_peaks(ev.locate, np.log(a[rest]), np.log(b[rest]), x[rest], v[rest], rtol, vtol=vtol)
+        x[rest], v[rest] = pk.x, pk.value
+    return Peaks(x, v)
 
 
 def _refine(ev, lo, hi, x0, v0, rtol) -> "Peaks":

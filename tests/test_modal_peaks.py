@@ -191,3 +191,25 @@ def test_compiled_pole_grid_agrees_with_numpy():
         want = np.unique(np.concatenate([np.exp(np.linspace(lo, hi, count)), lam.imag[lam.imag > 0]]))
         got = pole_grid(lam, float(PER_DECADE), 100, 400)
         assert len(got) == len(want) and np.allclose(got, want, rtol=1e-13, atol=0)
+
+
+@pytest.mark.skipif(kernel() is None, reason="numba is not installed")
+def test_compiled_grid_newton_is_maxima_brackets_and_newton():
+    """The fused kernel (grid maxima, the kept candidates' brackets, the Newton steps) against the same
+    steps taken one by one: the numpy maxima, the candidates within the margin, ``newton_peaks``."""
+    from reduction.modal_kernel import grid_newton
+    from reduction.modal_peaks import NEWTON_STEPS, PREDICT
+    from reduction.norms import GRID_MARGIN
+    lam, _, D = _form(3, 2, n=12, seed=7)
+    rng = np.random.default_rng(3)
+    form = ModalForm(parts=(lam, rng.normal(size=(3, 12)) + 1j * rng.normal(size=(3, 12)),
+                            rng.normal(size=(12, 2)) + 0j, D))
+    w = np.geomspace(0.1, 10.0, 257)
+    vals = form.smax(w, engine="numpy")
+    i = np.array(local_maxima(vals, 6))
+    i = i[vals[i] >= GRID_MARGIN * vals[i].max()]
+    want = newton_peaks(lam, form.K, D, w[np.maximum(i - 1, 0)], w[np.minimum(i + 1, len(w) - 1)], w[i], vals[i],
+                        1e-12, engine="kernel")
+    got = grid_newton(lam, form.K, D.astype(complex), w, vals, 6, GRID_MARGIN, 1e-12, PREDICT, NEWTON_STEPS)
+    for a, b in zip(got, want):
+        assert np.array_equal(a, b)
