@@ -53,7 +53,8 @@ import scipy.sparse.linalg
 from scipy.linalg.lapack import dgebal, dgesdd, dgesdd_lwork, dgesv, zgesv
 
 from .descriptor import DescriptorSystem
-from .gramians import RealModal, inverse, modal_factors, modal_route, real_modal
+from .gramians import RealModal, modal_factors, modal_route, real_modal
+from .modal_peaks import engine_kernel
 from .norms import ModalForm, hinf_norm
 from .rounding import (bound_reason, bound_uncertainty, hammarling, hsv_perturbed, projection_rounding,
                        roundoff_floor, schur_form)
@@ -276,7 +277,7 @@ def _proper(sys_: DescriptorSystem):
 
 
 def _check_stable(ev):
-    if len(ev) and not np.all(ev.real < 0):
+    if len(ev) and not ev.real.max() < 0:       # (NaN: not stable either)
         worst = ev[np.argmax(ev.real)]
         raise ReductionError(f"balanced truncation needs a stable system (pole at {worst:.4g} rad/s)")
 
@@ -326,7 +327,7 @@ def _solve_e(E, A, B):
     one (a stack's ``E = diag(I, M, c)`` has 6 x 6 mass blocks), else dense LU."""
     n = E.shape[0]
     d = np.diag(E)
-    if not np.count_nonzero(E - np.diag(d)):
+    if np.count_nonzero(E) == np.count_nonzero(d):          # diagonal
         return A / d[:, None], B / d[:, None]
     if n > 200 and np.count_nonzero(E) < n * n / 10:
         lu = scipy.sparse.linalg.splu(scipy.sparse.csc_matrix(E))
@@ -382,15 +383,16 @@ def _achieved(p: _Prepared, m: _Modal, red: DescriptorSystem, hsv, r: int, proj,
     """The achieved error ``||G - G_r||_inf`` (and over the band), and its round-off floor: the
     peaks located on the modal form of ``G`` computed once (:func:`_modal`) joined with the reduced
     model's, their values by exact solves."""
-    lam_r, V_r = np.linalg.eig(red.A)
-    if not np.all(lam_r.real < 0):
+    rr = real_modal(red.A)                  # one dgeev (optimal workspace), the real V^-1
+    lam_r = rr.lam
+    if len(lam_r) and not lam_r.real.max() < 0:
         raise ReductionError(f"the reduced model of order {r} is unstable (pole at "
                              f"{lam_r[np.argmax(lam_r.real)]:.4g} rad/s)")
     exact = partial(_error_response, p.std, red)
     modal = red_modal = None
-    if m.form is not None:
-        Wr = inverse(V_r)
-        if Wr is not None and np.abs(V_r).sum(axis=0).max() * np.abs(Wr).sum(axis=0).max() < 1e8:
+    if m.form is not None and rr.Wr is not None:
+        V_r, Wr = rr.complex()
+        if np.abs(V_r).sum(axis=0).max() * np.abs(Wr).sum(axis=0).max() < 1e8:
             red_modal = (V_r, Wr, red.C @ V_r, Wr @ red.B)
             modal = m.form.combined(ModalForm(parts=(lam_r, *red_modal[2:], red.D)))
     err_sys = error_system(p.std, red) if modal is None else None     # the modal form and exact solves suffice
@@ -423,8 +425,11 @@ def _solved(sys_: DescriptorSystem, f: float):
     """``C (i w E - A)^-1 B`` at one frequency by one LAPACK solve (a real one at ``f = 0``)."""
     if f == 0:
         lu, piv, X, info = dgesv(-sys_.A, sys_.B)
-    else:
-        lu, piv, X, info = zgesv((2j * np.pi * f) * sys_.E - sys_.A, sys_.B)
+    else:                                 # i w E - A formed in Fortran order: LAPACK takes it in place
+        M = np.empty(sys_.A.shape, complex, order="F")
+        np.negative(sys_.A, out=M.real)
+        np.multiply(sys_.E, 2 * np.pi * f, out=M.imag)
+        lu, piv, X, info = zgesv(M, sys_.B, overwrite_a=1)
     if info != 0:
         raise np.linalg.LinAlgError(f"singular pencil at {f:.6g} Hz (LAPACK gesv info {info})")
     return sys_.C @ X
@@ -504,13 +509,17 @@ _EPS = np.finfo(float).eps
 
 def _scaled(A, B, C):
     """The state coordinates scaled, ``x = S x_s`` with ``S`` diagonal (powers of 2, so exact),
-    by LAPACK's balancing of ``A`` (rows and columns of equal norm): a 1e6 kg body on soft
+    by LAPACK's balancing of ``A`` (rows and columns of equal norm; with numba its scaling step by step
+    in one compiled pass, :func:`reduction.modal_kernel.balance`): a 1e6 kg body on soft
     pads has velocity and position rows of ``E^-1 A`` 1e6 apart. The transfer function and
     the Hankel singular values are unchanged; the Schur form, the Gramian factors and the
     balancing projection are computed on better scaled numbers."""
     if not A.size:
         return A, B, C
-    As, _, _, s, _ = dgebal(A, scale=1, permute=0)      # As = S^-1 A S, exactly
+    run = engine_kernel("auto")
+    As, s = run.balance(np.ascontiguousarray(A, float)) if run is not None else (None, ())
+    if not len(s):                  # no numba, or norms near over- or underflow: LAPACK's own
+        As, _, _, s, _ = dgebal(A, scale=1, permute=0)      # As = S^-1 A S, exactly
     return As, B / s[:, None], C * s[None, :]
 
 

@@ -31,9 +31,11 @@ from scipy.linalg.lapack import (
     dgeev_lwork,
     dgetrf,
     dgetri,
+    dgetri_lwork,
     dpstrf,
     zgetrf,
     zgetri,
+    zgetri_lwork,
 )
 
 from .modal_peaks import engine_kernel
@@ -68,7 +70,11 @@ class RealModal(NamedTuple):
         return self.right(self.Vr), self.left(self.Wr)
 
     def right(self, X):
-        """``X M`` (columns of ``X @ Vr`` turned into ``X @ V``): ``v = Re v + i Im v`` on the pairs."""
+        """``X M`` (columns of ``X @ Vr`` turned into ``X @ V``): ``v = Re v + i Im v`` on the pairs (with
+        numba in one compiled pass, :func:`reduction.modal_kernel.modal_complex`)."""
+        run = engine_kernel("auto") if np.isrealobj(X) else None
+        if run is not None:
+            return run.modal_complex(np.ascontiguousarray(X, float), self.pairs, 1.0, 1.0, False)
         a, b = self.pairs, self.pairs + 1
         Y = X.astype(complex)
         Y[:, a], Y[:, b] = X[:, a] + 1j * X[:, b], X[:, a] - 1j * X[:, b]
@@ -76,6 +82,9 @@ class RealModal(NamedTuple):
 
     def left(self, X):
         """``M^-1 X`` (rows of ``Wr @ X`` turned into ``W @ X``)."""
+        run = engine_kernel("auto") if np.isrealobj(X) else None
+        if run is not None:
+            return run.modal_complex(np.ascontiguousarray(X, float), self.pairs, 0.5, -1.0, True)
         a, b = self.pairs, self.pairs + 1
         Y = X.astype(complex)
         Y[a], Y[b] = 0.5 * (X[a] - 1j * X[b]), 0.5 * (X[a] + 1j * X[b])
@@ -86,6 +95,9 @@ class RealModal(NamedTuple):
         the rows of ``W = V^-1``, from the real ones (``v = Re v + i Im v``: ``||v||^2`` is the sum of
         the pair's squared norms; ``w = (Re w - i Im w) / 2``: a quarter of it), without forming
         ``V`` or ``W``."""
+        run = engine_kernel("auto")
+        if run is not None:
+            return run.vector_norms(self.Vr, self.Wr, self.pairs)
         a, b = self.pairs, self.pairs + 1
         v2, w2 = np.sum(self.Vr * self.Vr, axis=0), np.sum(self.Wr * self.Wr, axis=1)
         v2[a] = v2[b] = v2[a] + v2[b]
@@ -119,13 +131,20 @@ def real_modal(A) -> RealModal:
 
 def inverse(V):
     """``V^-1`` by LAPACK's LU and ``getri`` (a third fewer operations than solving against the
-    identity), None when ``V`` is singular."""
-    getrf, getri = (zgetrf, zgetri) if np.iscomplexobj(V) else (dgetrf, dgetri)
+    identity; its optimal, blocked workspace queried once per order), None when ``V`` is singular."""
+    cplx = bool(np.iscomplexobj(V))
+    getrf, getri = (zgetrf, zgetri) if cplx else (dgetrf, dgetri)
     lu, piv, info = getrf(V)
     if info != 0:
         return None
-    inv, info = getri(lu, piv)
+    inv, info = getri(lu, piv, lwork=_getri_lwork(V.shape[0], cplx), overwrite_lu=1)
     return inv if info == 0 else None
+
+
+@lru_cache(maxsize=64)
+def _getri_lwork(n: int, cplx: bool) -> int:
+    """``getri``'s optimal workspace for order ``n``, queried once per order."""
+    return max(int((zgetri_lwork if cplx else dgetri_lwork)(n)[0].real), 1)
 
 
 def modal_route(rm: RealModal) -> bool:
@@ -161,6 +180,9 @@ def _pivoted_factor(P):
     U, piv, rank, info = dpstrf(P, lower=0, tol=_TINY)
     if info < 0:
         raise np.linalg.LinAlgError(f"pivoted Cholesky failed (dpstrf info {info})")
+    run = engine_kernel("auto")
+    if run is not None:
+        return run.pivoted_rows(U, piv, rank)
     L = np.empty((n, rank))                 # piv is a permutation: every row is set
     L[piv - 1] = np.triu(U[:rank]).T
     return L
@@ -169,9 +191,9 @@ def _pivoted_factor(P):
 def modal_factors(rm: RealModal, B, C, WB=None, CV=None, engine: str = "auto"):
     """Factors ``(L_P, L_Q)`` of the Gramians in the real modal coordinates ``x_r = Wr x``:
     ``P = Vr L_P L_P^T Vr^T`` and ``Q = Wr^T L_Q L_Q^T Wr``; ``WB = W B`` and ``CV = C V`` (the
-    modal form's) when already computed. With numba the Gramians are formed in one compiled pass
-    each (:func:`reduction.modal_kernel.modal_gramian`, the same numbers); ``engine``: ``"auto"``,
-    ``"kernel"`` or ``"numpy"``."""
+    modal form's) when already computed. With numba both Gramians are formed in one compiled pass
+    (:func:`reduction.modal_kernel.modal_gramians`, the same numbers);
+    ``engine``: ``"auto"``, ``"kernel"`` or ``"numpy"``."""
     lam = rm.lam
     WB = rm.left(rm.Wr @ B) if WB is None else WB
     CV = rm.right(C @ rm.Vr) if CV is None else CV
@@ -179,9 +201,7 @@ def modal_factors(rm: RealModal, B, C, WB=None, CV=None, engine: str = "auto"):
     if run is not None:
         role = np.zeros(len(lam), np.int64)
         role[rm.pairs], role[rm.pairs + 1] = 1, 2
-        lam = np.ascontiguousarray(lam, complex)
-        P = run.modal_gramian(lam, np.ascontiguousarray(WB, complex), role, 1.0, False)
-        Q = run.modal_gramian(lam, np.ascontiguousarray(CV.T, complex), role, 0.5, True)
+        P, Q = run.modal_gramians(np.ascontiguousarray(lam, complex), role, WB @ WB.conj().T, CV.conj().T @ CV)
         return _pivoted_factor(P), _pivoted_factor(Q)
     inv = np.add.outer(-lam, -np.conj(lam))
     np.reciprocal(inv, out=inv)              # -1 / (lam_i + conj lam_j), once for both

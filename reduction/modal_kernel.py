@@ -44,17 +44,19 @@ def _kind(lam, K, k, tol):
     exactly, the residue to ``tol`` of the largest entry: a real system's pair, rounded), 3 when it is
     real with a real residue (to ``tol``), 0 else."""
     n, pm = K.shape
-    big = 0.0
+    big2 = 0.0                           # squared magnitudes: no square root per entry
     for j in range(pm):
-        big = max(big, abs(K[k, j]))
+        big2 = max(big2, K[k, j].real ** 2 + K[k, j].imag ** 2)
+    lim2 = tol * tol * big2
     if lam[k].imag > 0 and k + 1 < n and lam[k + 1] == np.conj(lam[k]):
         for j in range(pm):
-            if abs(K[k + 1, j] - np.conj(K[k, j])) > tol * big:
+            e = K[k + 1, j] - np.conj(K[k, j])
+            if e.real ** 2 + e.imag ** 2 > lim2:
                 return 0
         return 1
     if lam[k].imag == 0:
         for j in range(pm):
-            if abs(K[k, j].imag) > tol * big:
+            if K[k, j].imag ** 2 > lim2:
                 return 0
         return 3
     return 0
@@ -160,28 +162,30 @@ def _mu_point(lam, K, D, w):
     p, m = D.shape
     swap = p < m                         # work on G^T: the smaller Gram matrix
     P, M = (m, p) if swap else (p, m)
-    S0 = np.empty((P, M), np.complex128)
-    S1 = np.zeros((P, M), np.complex128)
-    S2 = np.zeros((P, M), np.complex128)
-    for i in range(p):
-        for j in range(m):
-            if swap:
-                S0[j, i] = D[i, j]
-            else:
-                S0[i, j] = D[i, j]
-    s = 1j * w
+    pm = p * m
+    T0 = np.zeros(pm, np.complex128)       # G - D, G', G'' entry by entry, in the order of K's columns
+    T1 = np.zeros(pm, np.complex128)
+    T2 = np.zeros(pm, np.complex128)
     for k in range(n):
-        r = 1.0 / (s - lam[k])
+        zr, zi = -lam[k].real, w - lam[k].imag       # i w - lam_k
+        g = 1.0 / (zr * zr + zi * zi)
+        r = complex(zr * g, -zi * g)
         r2 = r * r
         c1 = -1j * r2
         c2 = -2.0 * r2 * r
-        for i in range(p):
-            for j in range(m):
-                x = K[k, i * m + j]
-                a, b = (j, i) if swap else (i, j)
-                S0[a, b] += r * x
-                S1[a, b] += c1 * x
-                S2[a, b] += c2 * x
+        for t in range(pm):
+            x = K[k, t]
+            T0[t] += r * x
+            T1[t] += c1 * x
+            T2[t] += c2 * x
+    S0 = np.empty((P, M), np.complex128)
+    S1 = np.empty((P, M), np.complex128)
+    S2 = np.empty((P, M), np.complex128)
+    for i in range(p):
+        for j in range(m):
+            a, b = (j, i) if swap else (i, j)
+            t = i * m + j
+            S0[a, b], S1[a, b], S2[a, b] = D[i, j] + T0[t], T1[t], T2[t]
     gram = np.conj(S0.T) @ S0
     mu, X = np.linalg.eigh(gram)
     x1 = np.ascontiguousarray(X[:, M - 1])
@@ -233,31 +237,46 @@ def newton(lam, K, D, a, b, x, bx, bv, done, vtol, predict, steps):
 
 
 @numba.njit(**_JIT)
-def floor_worst(w, poles, V, W, CV, WB, dA, dB, dC):
-    """``max_w sigma_max(|C_r R| (dA |R B_r| + dB) + dC |R B_r|)``, ``R = V diag(1 / (i w - poles)) W``, for
-    at most 3 inputs or outputs: :func:`reduction.rounding.roundoff_floor`'s modal case."""
+def floor_worst(w_peak, poles, V, W, CV, WB, dA, dB, dC):
+    """``max_w sigma_max(|C_r R| (dA |R B_r| + dB) + dC |R B_r|)``, ``R = V diag(1 / (i w - poles)) W``, over
+    ``w`` the poles' ``|Im|`` and ``w_peak`` (when finite), for at most 3 inputs or outputs:
+    :func:`reduction.rounding.roundoff_floor`'s modal case. The resolvent's products for all
+    frequencies at once (two complex BLAS products), then frequency by frequency."""
     k, m = WB.shape
     p = CV.shape[0]
-    RB = np.empty((k, m))
-    CR = np.empty((p, k))
-    dWB = np.empty((k, m), np.complex128)
-    dCV = np.empty((p, k), np.complex128)
-    X = np.empty((p, m))
-    worst = 0.0
-    for f in range(w.shape[0]):
+    w = np.empty(k + 1)
+    for l in range(k):
+        w[l] = abs(poles[l].imag)
+    w[k] = w_peak if np.isfinite(w_peak) else w[0]
+    w = np.unique(w)
+    nf = w.shape[0]
+    dWB = np.empty((k, nf * m), np.complex128)     # diag(d_f) W B for every f, side by side
+    dCV = np.empty((nf * p, k), np.complex128)     # C V diag(d_f), stacked
+    for f in range(nf):
         for l in range(k):
             d = 1.0 / (1j * w[f] - poles[l])
             for j in range(m):
-                dWB[l, j] = d * WB[l, j]
+                dWB[l, f * m + j] = d * WB[l, j]
             for i in range(p):
-                dCV[i, l] = CV[i, l] * d
-        RB[:, :] = np.abs(V @ dWB)
-        CR[:, :] = np.abs(dCV @ W)
-        X[:, :] = CR @ (dA @ RB + dB) + dC @ RB
-        cols = m <= p
-        q = m if cols else p
-        other = p if cols else m
-        g = np.zeros(9)
+                dCV[f * p + i, l] = CV[i, l] * d
+    RB = np.abs(np.dot(V, dWB))                    # |R B_r| for every f: (k, nf m)
+    CR = np.abs(np.dot(dCV, W))                    # |C_r R|: (nf p, k)
+    Y = np.dot(dA, RB)
+    Z = np.dot(dC, RB)
+    X = np.empty((p, m))
+    g = np.empty(9)
+    cols = m <= p
+    q = m if cols else p
+    other = p if cols else m
+    worst = 0.0
+    for f in range(nf):
+        for i in range(p):                          # X = CR (dA RB + dB) + dC RB at this f
+            for j in range(m):
+                s = Z[i, f * m + j]
+                for l in range(k):
+                    s += CR[f * p + i, l] * (Y[l, f * m + j] + dB[l, j])
+                X[i, j] = s
+        g[:] = 0.0
         for u in range(q):
             for v in range(u, q):
                 s = 0.0
@@ -270,39 +289,279 @@ def floor_worst(w, poles, V, W, CV, WB, dA, dB, dC):
 
 
 @numba.njit(**_JIT)
-def modal_gramian(lam, F, role, h, adjoint):
-    """A Gramian in the real modal coordinates, as :func:`reduction.gramians.modal_factors` forms it:
-    ``X_ij = -(F F^H)_ij / (lam_i + conj lam_j)`` (conjugated for the adjoint's, ``F = (C V)^T``; the
-    states' ``F = W B``), turned into the real coordinates by ``M X M^H`` (the 2 x 2 blocks
-    ``h [[1, 1], [i, -i]]`` on the pairs; ``role`` 1 and 2 the pair's first and second index, 0 a
-    real mode), real part — in one pass, without the n x n temporaries of numpy."""
-    n, q = F.shape
-    X = np.empty((n, n), np.complex128)
+def modal_gramians(lam, role, S, U):
+    """Both Gramians in the real modal coordinates, as :func:`reduction.gramians.modal_factors` forms
+    them with numpy, from ``S = W B (W B)^H`` and ``U = (C V)^H C V`` (overwritten):
+    ``P~_ij = -S_ij / (lam_i + conj lam_j)`` and ``Q~_ij = -U_ij / (conj lam_i + lam_j)`` (one reciprocal for
+    both), turned into the real coordinates by ``M X M^H`` (the 2 x 2 blocks ``h [[1, 1], [i, -i]]`` on
+    the pairs, ``h = 1`` for ``P``, ``1/2`` for ``Q``; ``role`` 1 and 2 the pair's first and second index,
+    0 a real mode), real part. Only the upper triangle, which is all the pivoted Cholesky reads (the
+    lower stays zero)."""
+    n = lam.shape[0]
     for i in range(n):
-        for j in range(n):
-            s = 0j
-            for t in range(q):
-                s += F[i, t] * np.conj(F[j, t])
-            v = -s / (lam[i] + np.conj(lam[j]))
-            X[i, j] = np.conj(v) if adjoint else v
-    Y = np.empty((n, n), np.complex128)
-    for i in range(n):
-        r = role[i]
-        for j in range(n):
-            if r == 0:
-                Y[i, j] = X[i, j]
-            elif r == 1:
-                Y[i, j] = h * (X[i, j] + X[i + 1, j])
-            else:
-                Y[i, j] = (1j * h) * (X[i - 1, j] - X[i, j])
-    Z = np.empty((n, n))
-    for i in range(n):
-        for j in range(n):
-            r = role[j]
-            if r == 0:
-                Z[i, j] = Y[i, j].real
-            elif r == 1:
-                Z[i, j] = h * (Y[i, j].real + Y[i, j + 1].real)
-            else:
-                Z[i, j] = h * (Y[i, j - 1].imag - Y[i, j].imag)
+        a, b = lam[i].real, lam[i].imag
+        for j in range(i, n):                # d = 1 / (-lam_i - conj lam_j) = conj(z) / |z|^2
+            zr = -a - lam[j].real
+            zi = -b + lam[j].imag
+            g = 1.0 / (zr * zr + zi * zi)
+            dr, di = zr * g, -zi * g
+            s, u = S[i, j], U[i, j]
+            S[i, j] = complex(s.real * dr - s.imag * di, s.real * di + s.imag * dr)
+            U[i, j] = complex(u.real * dr + u.imag * di, u.imag * dr - u.real * di)
+    return _to_real_upper(S, role, 1.0), _to_real_upper(U, role, 0.5)
+
+
+@numba.njit(**_JIT, inline="always")   # not inlined, it ran 3x slower from numba's cache
+def _to_real_upper(X, role, h):
+    """The upper triangle of ``Re(M X M^H)`` from that of the Hermitian ``X``, ``M`` the pairs' blocks
+    ``h [[1, 1], [i, -i]]`` (1 on a real mode): :func:`modal_gramians`' last stage, block by block."""
+    n = X.shape[0]
+    Z = np.zeros((n, n))
+    yr = np.empty(2)
+    yi = np.empty(2)
+    i = 0
+    while i < n:
+        ni = 2 if role[i] == 1 else 1
+        j = i
+        while j < n:
+            nj = 2 if role[j] == 1 else 1
+            for a in range(ni):
+                for b in range(nj):          # rows: h (x_a + x_b), i h (x_a - x_b)
+                    c = j + b
+                    r0, i0 = X[i, c].real, X[i, c].imag
+                    if ni == 1:
+                        yr[b], yi[b] = r0, i0
+                        continue
+                    if i + 1 <= c:
+                        r1, i1 = X[i + 1, c].real, X[i + 1, c].imag
+                    else:                    # the diagonal block's lower entry: the upper one's conjugate
+                        r1, i1 = X[c, i + 1].real, -X[c, i + 1].imag
+                    if a == 0:
+                        yr[b], yi[b] = h * (r0 + r1), h * (i0 + i1)
+                    else:
+                        yr[b], yi[b] = -h * (i0 - i1), h * (r0 - r1)
+                row = i + a                  # columns: h (Re y_a + Re y_b), h (Im y_a - Im y_b)
+                if nj == 2:
+                    if row <= j:
+                        Z[row, j] = h * (yr[0] + yr[1])
+                    if row <= j + 1:
+                        Z[row, j + 1] = h * (yi[0] - yi[1])
+                elif row <= j:
+                    Z[row, j] = yr[0]
+            j += nj
+        i += ni
     return Z
+
+
+
+
+@numba.njit(**_JIT)
+def modal_complex(X, pairs, h, sign, by_rows):
+    """The real modal coordinates' columns (or rows, ``by_rows``) of ``X`` turned complex, as
+    :meth:`reduction.gramians.RealModal.right` and ``left``: on a pair ``(a, a + 1)``
+    ``h (x_a + sign i x_b)`` and ``h (x_a - sign i x_b)``, the others as they are."""
+    Y = X.astype(np.complex128)
+    q = X.shape[1] if by_rows else X.shape[0]
+    for a in pairs:
+        for t in range(q):
+            xa, xb = (X[a, t], X[a + 1, t]) if by_rows else (X[t, a], X[t, a + 1])
+            ya, yb = complex(h * xa, sign * h * xb), complex(h * xa, -sign * h * xb)
+            if by_rows:
+                Y[a, t], Y[a + 1, t] = ya, yb
+            else:
+                Y[t, a], Y[t, a + 1] = ya, yb
+    return Y
+
+
+@numba.njit(**_JIT)
+def pivoted_rows(U, piv, rank):
+    """``L`` with ``L[piv - 1] = triu(U[:rank]).T``: the factor of ``P = L L^T`` from LAPACK ``dpstrf``'s
+    (upper, 1-based pivots), as :func:`reduction.gramians._pivoted_factor`."""
+    n = U.shape[0]
+    L = np.zeros((n, rank))
+    for i in range(n):
+        row = piv[i] - 1
+        for j in range(min(i + 1, rank)):
+            L[row, j] = U[j, i]
+    return L
+
+
+@numba.njit(**_JIT)
+def vector_norms(Vr, Wr, pairs):
+    """``(||v_k||, ||w_k||)`` of the complex eigenvectors and of the rows of their inverse from the real
+    ones, as :meth:`reduction.gramians.RealModal.vector_norms` (a pair: the sum of the squared norms,
+    for ``w`` a quarter of it)."""
+    n = Vr.shape[0]
+    v2, w2 = np.zeros(n), np.zeros(n)
+    for i in range(n):
+        for k in range(n):
+            v2[k] += Vr[i, k] * Vr[i, k]
+            w2[i] += Wr[i, k] * Wr[i, k]
+    for a in pairs:
+        v2[a] = v2[a + 1] = v2[a] + v2[a + 1]
+        w2[a] = w2[a + 1] = 0.25 * (w2[a] + w2[a + 1])
+    return np.sqrt(v2), np.sqrt(w2)
+
+
+@numba.njit(**_JIT)
+def mode_peak_sums(lam, CV, WB, vnorm, wnorm):
+    """``(sum_k ||C v_k|| ||w_k|| / |Re lam_k|, sum_k ||w_k B|| ||v_k|| / |Re lam_k|)``: the bounds of
+    ``||C R(i w)||`` and ``||R(i w) B||`` over all ``w`` of :func:`reduction.rounding.bound_uncertainty`."""
+    p, n = CV.shape
+    m = WB.shape[1]
+    a = b = 0.0
+    for k in range(n):
+        c2 = 0.0
+        for i in range(p):
+            c2 += CV[i, k].real ** 2 + CV[i, k].imag ** 2
+        b2 = 0.0
+        for j in range(m):
+            b2 += WB[k, j].real ** 2 + WB[k, j].imag ** 2
+        re = abs(lam[k].real)
+        a += np.sqrt(c2) * wnorm[k] / re
+        b += np.sqrt(b2) * vnorm[k] / re
+    return a, b
+
+
+@numba.njit(**_JIT, inline="always")
+def local_maxima(vals, count):
+    """The indices of the local maxima of ``vals`` (ends included, ties kept), largest first (a stable
+    order), at most ``count``: :func:`reduction.norms.local_maxima`."""
+    n = vals.shape[0]
+    idx = np.empty(n, np.int64)
+    c = 0
+    for i in range(n):
+        if (i == 0 or vals[i] >= vals[i - 1]) and (i == n - 1 or vals[i] >= vals[i + 1]):
+            idx[c] = i
+            c += 1
+    idx = idx[:c]
+    order = np.argsort(-vals[idx], kind="mergesort")
+    return idx[order[:count]]
+
+
+@numba.njit(**_JIT)
+def pole_grid(poles, per_decade, least, most):
+    """The pole-anchored grid of :func:`reduction.norms._peak_grid` (no band, no given grid): ``count``
+    log-spaced points (``per_decade`` a decade, between ``least`` and ``most``) from a tenth of the
+    smallest nonzero pole magnitude to ten times the largest (numpy's ``linspace`` steps; the points
+    equal numpy's to 1e-14, the rounding of ``exp`` and of a fused multiply-add), and every pole's
+    positive imaginary part; sorted, repeats dropped."""
+    n = poles.shape[0]
+    small, large = np.inf, 0.0
+    for k in range(n):
+        a = np.hypot(poles[k].real, poles[k].imag)      # numpy's |z|
+        if a > 0:
+            small, large = min(small, a), max(large, a)
+    if large == 0.0:                           # no nonzero pole
+        small = large = 1.0
+    lo, hi = np.log(small / 10), np.log(large * 10)
+    count = min(max(int(np.ceil(per_decade * (hi - lo) / np.log(10.0))), least), most)
+    step = (hi - lo) / (count - 1)
+    g = np.empty(count + n)
+    for i in range(count):
+        g[i] = np.exp(i * step + lo)
+    g[count - 1] = np.exp(hi)
+    c = count
+    for k in range(n):
+        if poles[k].imag > 0:
+            g[c] = poles[k].imag
+            c += 1
+    g = np.sort(g[:c])
+    out = np.empty(c)
+    u = 0
+    for i in range(c):
+        if i == 0 or g[i] != g[i - 1]:
+            out[u] = g[i]
+            u += 1
+    return out[:u]
+
+
+@numba.njit(**_JIT)
+def grid_newton(lam, K, D, w, vals, count, margin, vtol, predict, steps):
+    """From the grid values ``vals`` at ``w`` to the refined peaks, as :func:`reduction.norms.hinf_norm`
+    does it on a modal form in numpy: the grid's local maxima (:func:`local_maxima`, at most ``count``,
+    largest first), those at least ``margin`` of the largest kept, each bracketed by its neighbours on
+    the grid and refined by :func:`newton`. Returns ``(x, value, lo, hi, done)`` as
+    :func:`reduction.modal_peaks.newton_peaks`."""
+    idx = local_maxima(vals, count)
+    n = w.shape[0]
+    top = 0.0
+    for i in idx:
+        top = max(top, vals[i])
+    kept = 0
+    for i in idx:
+        kept += vals[i] >= margin * top
+    a, b, x, bx, bv = np.empty(kept), np.empty(kept), np.empty(kept), np.empty(kept), np.empty(kept)
+    done = np.zeros(kept, np.bool_)
+    c = 0
+    for i in idx:
+        if vals[i] >= margin * top:
+            a[c], b[c] = w[max(i - 1, 0)], w[min(i + 1, n - 1)]
+            x[c], bx[c], bv[c] = w[i], w[i], vals[i]
+            c += 1
+    newton(lam, K, D, a, b, x, bx, bv, done, vtol, predict, steps)
+    return bx, bv, a, b, done
+
+_SFMIN1 = np.finfo(float).tiny / np.finfo(float).eps     # LAPACK's DLAMCH('S') / DLAMCH('P')
+_SFMAX1 = 1.0 / _SFMIN1
+_SAFE = 1e-140      # norms in (_SAFE, 1 / _SAFE): their squares are normal numbers, dgebal's guards idle
+
+
+@numba.njit(**_JIT, fastmath={"reassoc", "contract"})     # the norms' sums vectorized
+def balance(A):
+    """``(S^-1 A S, s)``, ``S = diag(s)`` powers of 2: LAPACK ``dgebal``'s scaling (``job = 'S'``, LAPACK
+    3.12: row and column 2-norms, radix 2, a step kept when it lowers their sum below 0.95 of it), sweep
+    by sweep the same decisions (up to the rounding of the norms, summed here in vectorized order: the
+    same powers of 2 on every matrix tried), on a C-ordered copy and its transpose (each norm one
+    contiguous pass; ``dgebal`` makes four BLAS calls per state and sweep). ``s`` is empty when a row's or column's norm
+    leaves ``(_SAFE, 1 / _SAFE)``, where ``dgebal``'s guards against overflow and underflow could act
+    (they cannot inside: a norm bounds its largest entry from above, and from below within ``sqrt(n)``):
+    the caller then takes ``dgebal`` itself."""
+    n = A.shape[0]
+    X = A.copy()
+    XT = A.T.copy()
+    s = np.ones(n)
+    noconv = True
+    while noconv:
+        noconv = False
+        for i in range(n):
+            c2 = 0.0
+            r2 = 0.0
+            for k in range(n):                  # column i (row i of the transpose) and row i
+                c2 += XT[i, k] * XT[i, k]
+                r2 += X[i, k] * X[i, k]
+            c, r = np.sqrt(c2), np.sqrt(r2)
+            if not (_SAFE < c < 1.0 / _SAFE and _SAFE < r < 1.0 / _SAFE):
+                if _zero(XT[i]) or _zero(X[i]):  # dgebal skips a zero row or column
+                    continue
+                return X, np.empty(0)
+            g, f, tot = r / 2.0, 1.0, c + r
+            while c < g:
+                f, c, r, g = f * 2.0, c * 2.0, r / 2.0, g / 2.0
+            g = c / 2.0
+            while g >= r:
+                f, c, g, r = f / 2.0, c / 2.0, g / 2.0, r * 2.0
+            if c + r >= 0.95 * tot:
+                continue
+            if f < 1.0 and s[i] < 1.0 and f * s[i] <= _SFMIN1:
+                continue
+            if f > 1.0 and s[i] > 1.0 and s[i] >= _SFMAX1 / f:
+                continue
+            g = 1.0 / f
+            s[i] *= f
+            noconv = True
+            for k in range(n):
+                X[i, k] *= g
+                XT[k, i] *= g
+            for k in range(n):
+                X[k, i] *= f
+                XT[i, k] *= f
+    return X, s
+
+
+@numba.njit(**_JIT)
+def _zero(x):
+    for v in x:
+        if v != 0.0:
+            return False
+    return True

@@ -23,7 +23,7 @@ import scipy.linalg
 from scipy.optimize import minimize_scalar
 
 from .descriptor import DescriptorSystem
-from .modal_peaks import engine_kernel, newton_peaks
+from .modal_peaks import NEWTON_STEPS, PREDICT, engine_kernel, newton_peaks
 
 
 class ModalForm:
@@ -179,22 +179,19 @@ def hinf_norm(sys_: DescriptorSystem | None, *, candidates: int = 6, rtol: float
     """
     ev = _evaluators(sys_, modal, exact)
     p = np.asarray(poles) if poles is not None else (ev.modal.lam if ev.use_modal else sys_.poles())
-    if len(p) and not np.all(p.real < 0):
+    if len(p) and not p.real.max() < 0:        # (NaN: not stable either)
         if unstable == "inf":
             return float("inf"), float("nan")
         raise ValueError("the H-infinity norm of an unstable system is infinite")
     w = _peak_grid(p, band, grid)
     order = sys_.order if sys_ is not None else len(ev.modal.lam)
-    dc = band is None and (order == 0 or np.all(p != 0))          # G(0) is finite: a candidate
+    dc = band is None and (order == 0 or np.count_nonzero(p) == len(p))   # G(0) is finite: a candidate
     if dc and ev.use_modal:               # located with the grid (one evaluation), exact only if near
         vals = ev.locate(np.concatenate([[0.0], w]))
         dc_modal, vals = vals[0], vals[1:]
     else:
         vals = ev.locate(w)
-    idx = local_maxima(vals, candidates)
-    lo = np.log(w[np.maximum(np.array(idx) - 1, 0)])
-    hi = np.log(w[np.minimum(np.array(idx) + 1, len(w) - 1)])
-    peaks = _refine(ev, lo, hi, w[idx], vals[idx], rtol)
+    peaks = _located(ev, w, vals, candidates, rtol)
     if ev.use_modal and len(peaks.x):      # only those near the largest get exact values (DC too)
         top = max(peaks.value.max(), dc_modal) if dc else peaks.value.max()
         near = peaks.value >= (1 - MODAL_MARGIN) * top
@@ -215,6 +212,30 @@ MODAL_MARGIN = 1e-2
 """Peaks located on a modal form get an exact value when their modal value is within this
 fraction of the largest modal one (the modal form is used only with well-conditioned
 eigenvectors: it ranks the peaks far better than that)."""
+
+
+def _located(ev, w, vals, candidates, rtol) -> "Peaks":
+    """The peaks of the grid values ``vals`` at ``w``: the largest local maxima (at most ``candidates``)
+    refined between their neighbours (:func:`_refine`); on a modal form with numba, the maxima, the
+    brackets and the Newton steps in one compiled call
+    (:func:`reduction.modal_kernel.grid_newton`, the same steps)."""
+    run = engine_kernel("auto") if ev.use_modal and rtol < COARSE else None
+    if run is None:
+        idx = local_maxima(vals, candidates)
+        lo = np.log(w[np.maximum(np.array(idx) - 1, 0)])
+        hi = np.log(w[np.minimum(np.array(idx) + 1, len(w) - 1)])
+        return _refine(ev, lo, hi, w[idx], vals[idx], rtol)
+    f = ev.modal
+    vtol = 1e-2 * rtol
+    x, v, a, b, done = run.grid_newton(np.ascontiguousarray(f.lam, complex), np.ascontiguousarray(f.K, complex),
+                                       np.ascontiguousarray(f.D, complex), np.ascontiguousarray(w, float),
+                                       np.ascontiguousarray(vals, float), int(candidates), GRID_MARGIN, vtol,
+                                       PREDICT, NEWTON_STEPS)
+    if not np.all(done):           # a kink where singular values cross: sampled in Newton's bracket
+        rest = ~done
+        pk = zoom_peaks(ev.locate, np.log(a[rest]), np.log(b[rest]), x[rest], v[rest], rtol, vtol=vtol)
+        x[rest], v[rest] = pk.x, pk.value
+    return Peaks(x, v)
 
 
 def _refine(ev, lo, hi, x0, v0, rtol) -> "Peaks":
@@ -285,18 +306,24 @@ more damped pole makes no feature narrower than the spacing.)"""
 
 def _peak_grid(p, band, grid_hz):
     """The frequencies (rad/s) to locate peaks on: from the poles, or ``grid_hz``; in ``band``."""
+    run = engine_kernel("auto") if grid_hz is None and band is None else None
+    if run is not None:                    # one compiled pass
+        return run.pole_grid(np.ascontiguousarray(p, complex), float(PER_DECADE), 100, 400)
     if grid_hz is not None:
         grid = 2 * np.pi * np.asarray(grid_hz, float)
+        grid = grid[grid > 0]
     else:
         mag = np.abs(p)
         mags = mag[mag > 0] if len(p) else np.array([1.0])
         lo, hi = math.log(mags.min() / 10), math.log(mags.max() * 10)
         count = min(max(math.ceil(PER_DECADE * (hi - lo) / math.log(10)), 100), 400)
-        grid = np.concatenate([np.exp(np.linspace(lo, hi, count)), p.imag[p.imag > 0]])
+        logs = np.arange(count) * ((hi - lo) / (count - 1)) + lo      # np.linspace(lo, hi, count), its steps
+        logs[-1] = hi
+        grid = np.concatenate([np.exp(logs), p.imag[p.imag > 0]])      # all positive
     if band is not None:
         wlo, whi = 2 * np.pi * float(band[0]), 2 * np.pi * float(band[1])
         grid = np.concatenate([grid[(grid > wlo) & (grid < whi)], np.geomspace(wlo, whi, 200)])
-    return np.unique(grid[grid > 0])
+    return np.unique(grid)
 
 
 def _limits(sys_, ev, band, at, vals):
@@ -373,6 +400,9 @@ def local_maxima(vals, count: int) -> list[int]:
     vals = np.asarray(vals)
     if not len(vals):
         return []
+    run = engine_kernel("auto") if vals.dtype == np.float64 and vals.ndim == 1 else None
+    if run is not None:                    # one compiled pass (the same indices, the same order)
+        return run.local_maxima(vals, count).tolist()
     left = np.concatenate([[True], vals[1:] >= vals[:-1]])
     right = np.concatenate([vals[:-1] >= vals[1:], [True]])
     idx = np.flatnonzero(left & right)

@@ -82,6 +82,12 @@ def roundoff_floor(red, f_peak, dA, dB, dC, g_floor, poles=None, modal=None, eng
     conditioned), then ``R = V diag(1 / (i w - poles)) W`` instead of two solves (with numba and at
     most 3 inputs or outputs in one compiled call, :func:`reduction.modal_kernel.floor_worst`);
     ``engine``: ``"auto"``, ``"kernel"`` or ``"numpy"``."""
+    run = engine_kernel(engine) if min(red.D.shape) <= 3 else None
+    if modal is not None and poles is not None and run is not None and red.order:      # one compiled call
+        V, W, CV, WB, lam = (np.ascontiguousarray(x, complex) for x in (*modal, poles))
+        worst = run.floor_worst(float(2 * np.pi * f_peak), lam, V, W, CV, WB,
+                                *(np.ascontiguousarray(x, float) for x in (dA, dB, dC)))
+        return float(max(worst, g_floor))
     if poles is None:
         poles = np.linalg.eigvals(red.A) if red.order else np.zeros(0)
     w = np.abs(np.asarray(poles).imag)
@@ -90,11 +96,6 @@ def roundoff_floor(red, f_peak, dA, dB, dC, g_floor, poles=None, modal=None, eng
     w = np.unique(w)
     if not len(w) or not red.order:
         return float(g_floor)
-    run = engine_kernel(engine) if min(red.D.shape) <= 3 else None
-    if modal is not None and poles is not None and run is not None:       # one compiled call
-        V, W, CV, WB, lam = (np.ascontiguousarray(x, complex) for x in (*modal, poles))
-        worst = run.floor_worst(w, lam, V, W, CV, WB, *(np.ascontiguousarray(x, float) for x in (dA, dB, dC)))
-        return float(max(worst, g_floor))
     if modal is not None and poles is not None:
         V, W, CV, WB = modal
         d = 1.0 / (1j * w[:, None] - np.asarray(poles)[None, :])
@@ -183,13 +184,17 @@ def bound_uncertainty(form, vnorm, wnorm, A, B, C, r: int, factors: float) -> fl
     n = A.shape[0]
     if n == 0 or r >= n:
         return 0.0
-    lam = form.lam
-    cv = np.sqrt(np.sum(form.CV.real ** 2 + form.CV.imag ** 2, axis=0)) * wnorm
-    wb = np.sqrt(np.sum(form.WB.real ** 2 + form.WB.imag ** 2, axis=1)) * vnorm
     c = n * _EPS
     dA, dB, dC = c * np.linalg.norm(A), c * np.linalg.norm(B), c * np.linalg.norm(C)
     # sup over all w at once: |i w - lam_k| >= |Re lam_k| (> 0, the system is stable)
-    re = np.abs(lam.real)
-    a, b = float(np.sum(cv / re)), float(np.sum(wb / re))
+    run = engine_kernel("auto")
+    if run is not None:
+        a, b = run.mode_peak_sums(np.ascontiguousarray(form.lam, complex), np.ascontiguousarray(form.CV, complex),
+                                  np.ascontiguousarray(form.WB, complex), vnorm, wnorm)
+    else:
+        cv = np.sqrt(np.sum(form.CV.real ** 2 + form.CV.imag ** 2, axis=0)) * wnorm
+        wb = np.sqrt(np.sum(form.WB.real ** 2 + form.WB.imag ** 2, axis=1)) * vnorm
+        re = np.abs(form.lam.real)
+        a, b = float(np.sum(cv / re)), float(np.sum(wb / re))
     worst = a * (b * dA + dB) + b * dC
     return float(worst + 2 * (n - r) * c * factors)

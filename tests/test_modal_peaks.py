@@ -111,3 +111,105 @@ def test_compiled_modal_gramians_agree_with_numpy():
     for L in (LPk, LPn):
         assert np.allclose(L @ L.T, Pr, rtol=0, atol=1e-10 * np.abs(Pr).max())
     assert np.allclose(LQk @ LQk.T, LQn @ LQn.T, rtol=0, atol=1e-13 * np.abs(LQn @ LQn.T).max())
+
+
+@pytest.mark.skipif(kernel() is None, reason="numba is not installed")
+def test_compiled_balancing_takes_the_scaling_of_lapack():
+    """The compiled balancing (:func:`reduction.modal_kernel.balance`) against LAPACK's ``dgebal``
+    (scaling only) on matrices whose rows and columns are up to 1e16 apart, some entries zero: the same
+    powers of 2, the same scaled matrix (bit for bit: powers of 2 scale exactly)."""
+    from scipy.linalg.lapack import dgebal
+
+    from reduction.modal_kernel import balance
+    rng = np.random.default_rng(5)
+    for _ in range(60):
+        n = int(rng.integers(1, 40))
+        A = rng.normal(size=(n, n)) * 10.0 ** rng.uniform(-8, 8, (n, 1)) * 10.0 ** rng.uniform(-8, 8, (1, n))
+        A[rng.random((n, n)) < rng.uniform(0, 0.7)] = 0.0
+        As, _, _, s, _ = dgebal(A, scale=1, permute=0)
+        X, s2 = balance(A)
+        assert np.array_equal(s2, s) and np.array_equal(X, As)
+    X, s2 = balance(np.array([[1e-200, 1.0], [1.0, 1.0]]) * 1e-150)     # norms near underflow: not taken
+    assert len(s2) == 0
+
+
+@pytest.mark.skipif(kernel() is None, reason="numba is not installed")
+def test_compiled_modal_norms_agree_with_numpy():
+    """The eigenvector norms and the bound's mode sums in compiled passes against numpy's, and the norms
+    against those of the complex eigenvectors formed explicitly."""
+    from reduction.gramians import real_modal
+    from reduction.modal_kernel import mode_peak_sums, vector_norms
+    rng = np.random.default_rng(4)
+    n = 11
+    A = rng.normal(size=(n, n)) - 4 * np.eye(n)
+    B, C = rng.normal(size=(n, 2)), rng.normal(size=(3, n))
+    rm = real_modal(A)
+    assert len(rm.pairs)
+    V, W = rm.complex()
+    vn, wn = vector_norms(rm.Vr, rm.Wr, rm.pairs)
+    assert np.allclose(vn, np.linalg.norm(V, axis=0), rtol=1e-14)
+    assert np.allclose(wn, np.linalg.norm(W, axis=1), rtol=1e-12)
+    CV, WB = C @ V, W @ B
+    a, b = mode_peak_sums(rm.lam, CV, WB, vn, wn)
+    re = np.abs(rm.lam.real)
+    assert np.isclose(a, np.sum(np.linalg.norm(CV, axis=0) * wn / re), rtol=1e-13)
+    assert np.isclose(b, np.sum(np.linalg.norm(WB, axis=1) * vn / re), rtol=1e-13)
+
+
+@pytest.mark.skipif(kernel() is None, reason="numba is not installed")
+def test_compiled_local_maxima_agree_with_numpy():
+    """The grid's local maxima in one compiled pass against numpy's, ties and plateaus included (values
+    rounded to one or two digits): the same indices in the same (stable, largest first) order."""
+    from reduction.modal_kernel import local_maxima as compiled
+    rng = np.random.default_rng(8)
+    for _ in range(300):
+        v = np.round(rng.random(int(rng.integers(1, 50))), int(rng.integers(1, 3)))
+        count = int(rng.integers(1, 8))
+        left = np.concatenate([[True], v[1:] >= v[:-1]])
+        right = np.concatenate([v[:-1] >= v[1:], [True]])
+        idx = np.flatnonzero(left & right)
+        assert compiled(v, count).tolist() == idx[np.argsort(-v[idx], kind="stable")][:count].tolist()
+
+
+@pytest.mark.skipif(kernel() is None, reason="numba is not installed")
+def test_compiled_pole_grid_agrees_with_numpy():
+    """The pole-anchored grid in one compiled pass against the numpy construction it replaces (log-spaced
+    points from a tenth of the slowest pole to ten times the fastest, 48 a decade, 100 to 400, and the
+    poles' frequencies; sorted, unique): the same number of points, each to 1e-13."""
+    import math
+
+    from reduction.modal_kernel import pole_grid
+    from reduction.norms import PER_DECADE
+    rng = np.random.default_rng(6)
+    for _ in range(50):
+        n = int(rng.integers(1, 60))
+        lam = -10 ** rng.uniform(-3, 1, n) + 1j * 10 ** rng.uniform(-2, 4, n) * (rng.random(n) < 0.7)
+        lam[0] = 0.0 if rng.random() < 0.2 else lam[0]
+        mag = np.abs(lam)
+        lo, hi = math.log(mag[mag > 0].min() / 10), math.log(mag.max() * 10)
+        count = min(max(math.ceil(PER_DECADE * (hi - lo) / math.log(10)), 100), 400)
+        want = np.unique(np.concatenate([np.exp(np.linspace(lo, hi, count)), lam.imag[lam.imag > 0]]))
+        got = pole_grid(lam, float(PER_DECADE), 100, 400)
+        assert len(got) == len(want) and np.allclose(got, want, rtol=1e-13, atol=0)
+
+
+@pytest.mark.skipif(kernel() is None, reason="numba is not installed")
+def test_compiled_grid_newton_is_maxima_brackets_and_newton():
+    """The fused kernel (grid maxima, the kept candidates' brackets, the Newton steps) against the same
+    steps taken one by one: the numpy maxima, the candidates within the margin, ``newton_peaks``."""
+    from reduction.modal_kernel import grid_newton
+    from reduction.modal_peaks import NEWTON_STEPS, PREDICT
+    from reduction.norms import GRID_MARGIN
+    lam, _, D = _form(3, 2, n=12, seed=7)
+    rng = np.random.default_rng(3)
+    form = ModalForm(parts=(lam, rng.normal(size=(3, 12)) + 1j * rng.normal(size=(3, 12)),
+                            rng.normal(size=(12, 2)) + 0j, D))
+    w = np.geomspace(0.1, 10.0, 257)
+    vals = form.smax(w, engine="numpy")
+    i = np.array(local_maxima(vals, 6))
+    i = i[vals[i] >= GRID_MARGIN * vals[i].max()]
+    want = newton_peaks(lam, form.K, D, w[np.maximum(i - 1, 0)], w[np.minimum(i + 1, len(w) - 1)], w[i], vals[i],
+                        1e-12, engine="kernel")
+    got = grid_newton(lam, form.K, D.astype(complex), w, vals, 6, GRID_MARGIN, 1e-12, PREDICT, NEWTON_STEPS)
+    for a, b in zip(got, want):
+        assert np.array_equal(a, b)
