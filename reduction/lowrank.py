@@ -64,15 +64,16 @@ class Arrays(NamedTuple):
     lka: np.ndarray
     lki: np.ndarray
     lkv: np.ndarray
-    lea: np.ndarray
-    lee: np.ndarray
-    lev: np.ndarray
+    Le: np.ndarray
+    LeT: np.ndarray
     ha: np.ndarray
     hb: np.ndarray
     la: np.ndarray
     lj: np.ndarray
     lv: np.ndarray
     lrow: np.ndarray
+    L: np.ndarray
+    LT: np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
@@ -226,13 +227,13 @@ def plan(kept, kept_mats, L, units, q: int) -> Plan:
     bt, bi, bj = np.nonzero(np.array([np.asarray(A, float) for A in kept_mats]).reshape(-1, nk, nk))
     bv = np.array([kept_mats[t][i, j] for t, i, j in zip(bt, bi, bj)], dtype=float)
     lka, lki = np.nonzero(Lk)
-    lea, lee = np.nonzero(Le)
     ha, hb, pairs = _h_pairs(Le)
     la, lj = np.nonzero(L)
     arrays = Arrays(pos[:nk], kept, pos[nk:], elim, zlo, cend, _i(bt), _i(bi), _i(bj), _f(bv),
-                    _i(lka), _i(lki), _f(Lk[lka, lki]), _i(lea), _i(lee), _f(Le[lea, lee]), _i(ha), _i(hb),
-                    _i(la), _i(lj), _f(L[la, lj]), _f(np.abs(L).sum(axis=1)))
-    extra = np.count_nonzero(pairs) / 2 + float(np.sum(cend - zlo)) / 4 + 3 * q * len(la) + 2 * q * len(lea)
+                    _i(lka), _i(lki), _f(Lk[lka, lki]), _f(Le), _f(Le.T), _i(ha), _i(hb),
+                    _i(la), _i(lj), _f(L[la, lj]), _f(np.abs(L).sum(axis=1)),
+                    L, _f(L.T))
+    extra = np.count_nonzero(pairs) / 2 + float(np.sum(cend - zlo)) / 4 + 3 * q * len(la) + 2 * q * np.count_nonzero(Le)
     dense = float(sum((n - k - 1) * (n - k - 1 + 2 * q) for k in range(n)))
     return Plan(n, q, kept, elim, arrays, pairs, tuple(int(s) for s in sizes), work + extra, dense)
 

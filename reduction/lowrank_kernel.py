@@ -156,7 +156,8 @@ def _times(dst, src, cr, ci, sign):
 @numba.njit(**_JIT)
 def reduce_rhs(s, y, u, t, P, idr, idi):
     """The reduced right-hand side of ``s`` (n, 2, q, W): ``s_k`` on the kept rows, ``-(L_e d^-1 s_e)_a``
-    on the axis rows (``u`` (ne, 2, q, W), ``t`` (m, 2, q, W) scratch; the real products over whole rows)."""
+    on the axis rows (``u`` (ne, 2, q, W), ``t`` (m, 2, q, W) scratch; ``L_e`` times whole rows by one
+    dense real product)."""
     y2, s2, u2, t2 = y.reshape(y.shape[0], -1), s.reshape(s.shape[0], -1), u.reshape(u.shape[0], -1), \
         t.reshape(t.shape[0], -1)
     L = y2.shape[1]
@@ -164,11 +165,7 @@ def reduce_rhs(s, y, u, t, P, idr, idi):
         y2[P.kpos[i]] = s2[P.korig[i]]
     for e in range(len(P.eorig)):
         _times(u[e], s[P.eorig[e]], idr[e], idi[e], 0)
-    t2[:] = 0.0
-    for z in range(len(P.lev)):
-        a, e, v = P.lea[z], P.lee[z], P.lev[z]
-        for c in range(L):
-            t2[a, c] += v * u2[e, c]
+    np.dot(P.Le, u2, t2)
     for a in range(len(P.apos)):
         r = P.apos[a]
         for c in range(L):
@@ -176,31 +173,39 @@ def reduce_rhs(s, y, u, t, P, idr, idi):
 
 
 @numba.njit(**_JIT)
-def recover(y, s, x, u, P, idr, idi):
+def recover(y, s, x, u, t, P, idr, idi):
     """The full solution from the reduced one: kept DOFs as solved, eliminated ones
-    ``x_e = (s_e - (L_e^T p)_e) / d_e`` (``u`` (ne, 2, q, W) scratch)."""
-    y2, s2, x2, u2 = y.reshape(y.shape[0], -1), s.reshape(s.shape[0], -1), x.reshape(x.shape[0], -1), \
-        u.reshape(u.shape[0], -1)
+    ``x_e = (s_e - (L_e^T p)_e) / d_e`` (``u`` (ne, 2, q, W), ``t`` (m, 2, q, W) scratch)."""
+    y2, s2, x2, u2, t2 = y.reshape(y.shape[0], -1), s.reshape(s.shape[0], -1), x.reshape(x.shape[0], -1), \
+        u.reshape(u.shape[0], -1), t.reshape(t.shape[0], -1)
     L = y2.shape[1]
     for i in range(len(P.kpos)):
         x2[P.korig[i]] = y2[P.kpos[i]]
+    for a in range(len(P.apos)):
+        t2[a] = y2[P.apos[a]]
+    np.dot(P.LeT, t2, u2)
     for e in range(len(P.eorig)):
-        u2[e] = s2[P.eorig[e]]
-    for z in range(len(P.lev)):
-        r, e, v = P.apos[P.lea[z]], P.lee[z], P.lev[z]
+        o = P.eorig[e]
         for c in range(L):
-            u2[e, c] -= v * y2[r, c]
+            u2[e, c] = s2[o, c] - u2[e, c]
     for e in range(len(P.eorig)):
         _times(x[P.eorig[e]], u[e], idr[e], idi[e], 0)
 
 
 @numba.njit(**_JIT)
-def residual(x, R, s, t, cw, f0, P, cbr, cbi, dr, di, kr, ki):
-    """``s = R - Z x`` with ``Z = B + L^T diag(k) L`` as a structured product (``t`` (m, 2, q, W),
-    ``cw`` (2, W) scratch)."""
-    x2, s2, t2 = x.reshape(x.shape[0], -1), s.reshape(s.shape[0], -1), t.reshape(t.shape[0], -1)
-    L, w = x2.shape[1], x.shape[3]
-    s[:] = R
+def residual(x, R, s, t, g, cw, f0, P, cbr, cbi, dr, di, kr, ki):
+    """``s = R - Z x`` with ``Z = B + L^T diag(k) L`` as a structured product (``L`` and ``L^T`` by dense
+    real products; ``t`` (m, 2, q, W), ``g`` (n, 2, q, W), ``cw`` (2, W) scratch)."""
+    x2, s2, t2, g2 = x.reshape(x.shape[0], -1), s.reshape(s.shape[0], -1), t.reshape(t.shape[0], -1), \
+        g.reshape(g.shape[0], -1)
+    w, R2 = x.shape[3], R.reshape(R.shape[0], -1)
+    np.dot(P.L, x2, t2)
+    for a in range(t.shape[0]):
+        _times(t[a], t[a], kr[a, f0:f0 + w], ki[a, f0:f0 + w], 0)
+    np.dot(P.LT, t2, g2)
+    for i in range(s2.shape[0]):
+        for c in range(s2.shape[1]):
+            s2[i, c] = R2[i, c] - g2[i, c]
     for z in range(len(P.bv)):
         r, c, tt, v = P.korig[P.bi[z]], P.korig[P.bj[z]], P.bt[z], P.bv[z]
         for b in range(w):
@@ -210,17 +215,6 @@ def residual(x, R, s, t, cw, f0, P, cbr, cbi, dr, di, kr, ki):
     for e in range(len(P.eorig)):
         o = P.eorig[e]
         _times(s[o], x[o], dr[e, f0:f0 + w], di[e, f0:f0 + w], -1.0)
-    t2[:] = 0.0
-    for z in range(len(P.lv)):
-        a, o, v = P.la[z], P.lj[z], P.lv[z]
-        for c in range(L):
-            t2[a, c] += v * x2[o, c]
-    for a in range(t.shape[0]):
-        _times(t[a], t[a], kr[a, f0:f0 + w], ki[a, f0:f0 + w], 0)
-    for z in range(len(P.lv)):
-        a, o, v = P.la[z], P.lj[z], P.lv[z]
-        for c in range(L):
-            s2[o, c] -= v * t2[a, c]
 
 
 @numba.njit(**_JIT)
@@ -335,14 +329,14 @@ def run(P, cbr, cbi, dr, di, kr, ki, Hr, Hi, R, W, refine, t0, t1, X, omega):
         factor(Ar, Ai, tcr, tci, nz, P.cend, flags)
         reduce_rhs(Rt, y, u, t, P, idr, idi)
         solve(Ar, Ai, nz, y, P.cend)
-        recover(y, Rt, x, u, P, idr, idi)
+        recover(y, Rt, x, u, t, P, idr, idi)
         for _ in range(refine):
-            residual(x, Rt, s, t, cw, f0, P, cbr, cbi, dr, di, kr, ki)
+            residual(x, Rt, s, t, dx, cw, f0, P, cbr, cbi, dr, di, kr, ki)
             reduce_rhs(s, y, u, t, P, idr, idi)
             solve(Ar, Ai, nz, y, P.cend)
-            recover(y, s, dx, u, P, idr, idi)
+            recover(y, s, dx, u, t, P, idr, idi)
             x += dx
-        residual(x, Rt, s, t, cw, f0, P, cbr, cbi, dr, di, kr, ki)
+        residual(x, Rt, s, t, dx, cw, f0, P, cbr, cbi, dr, di, kr, ki)
         backward_errors(x, Rt, s, f0, P, cbr, cbi, dr, di, kr, ki, omega, rows, t[:, 0, 0], zn)
         for b in range(min(W, nf - f0)):
             if flags[b] or not (np.isfinite(idr[:, b]).all() and np.isfinite(idi[:, b]).all()
