@@ -246,19 +246,23 @@ def z_norm_bound(f0, P, cbr, cbi, dr, di, kr, ki, rows, kabs, out):
 
 
 @numba.njit(**_JIT)
-def backward_errors(x, R, s, f0, P, cbr, cbi, dr, di, kr, ki, omega, rows, kabs, zn):
+def backward_errors(x, R, s, f0, P, cbr, cbi, dr, di, kr, ki, omega, rows, kabs, zn, norms):
     """``omega[f0 + b]``: the largest over right-hand sides of ``||s||_inf / (|Z| ||x||_inf + ||R||_inf)``
-    (``s = R - Z x``; 0 where a right-hand side and its residual are zero)."""
+    (``s = R - Z x``; 0 where a right-hand side and its residual are zero; ``norms`` (3, q, W) scratch:
+    the three norms, row by row with the points innermost)."""
     n, q, w = x.shape[0], x.shape[2], x.shape[3]
     z_norm_bound(f0, P, cbr, cbi, dr, di, kr, ki, rows, kabs, zn)
+    norms[:] = 0.0
+    for i in range(n):
+        for j in range(q):
+            for b in range(w):
+                norms[0, j, b] = max(norms[0, j, b], abs(s[i, 0, j, b]) + abs(s[i, 1, j, b]))
+                norms[1, j, b] = max(norms[1, j, b], abs(x[i, 0, j, b]) + abs(x[i, 1, j, b]))
+                norms[2, j, b] = max(norms[2, j, b], abs(R[i, 0, j, b]) + abs(R[i, 1, j, b]))
     for b in range(w):
         worst = 0.0
         for j in range(q):
-            rs, xs, bs = 0.0, 0.0, 0.0
-            for i in range(n):
-                rs = max(rs, abs(s[i, 0, j, b]) + abs(s[i, 1, j, b]))
-                xs = max(xs, abs(x[i, 0, j, b]) + abs(x[i, 1, j, b]))
-                bs = max(bs, abs(R[i, 0, j, b]) + abs(R[i, 1, j, b]))
+            rs, xs, bs = norms[0, j, b], norms[1, j, b], norms[2, j, b]
             den = zn[b] * xs + bs
             if rs > 0.0:
                 worst = max(worst, rs / den if den > 0.0 else np.inf)
@@ -320,7 +324,7 @@ def run(P, cbr, cbi, dr, di, kr, ki, Hr, Hi, R, W, refine, t0, t1, X, omega):
     Rt, x, s, dx = np.empty((n, 2, q, W)), np.empty((n, 2, q, W)), np.empty((n, 2, q, W)), np.empty((n, 2, q, W))
     t, u = np.empty((m, 2, q, W)), np.empty((ne, 2, q, W))
     flags = np.zeros(W, dtype=np.int64)
-    rows, zn = np.empty((n, W)), np.empty(W)
+    rows, zn, norms = np.empty((n, W)), np.empty(W), np.empty((3, q, W))
     for tile in range(t0, t1):
         f0 = tile * W
         _load(R, Rt, dr, di, idr, idi, kr, ki, ikr, iki, f0)
@@ -337,7 +341,7 @@ def run(P, cbr, cbi, dr, di, kr, ki, Hr, Hi, R, W, refine, t0, t1, X, omega):
             recover(y, s, dx, u, t, P, idr, idi)
             x += dx
         residual(x, Rt, s, t, dx, cw, f0, P, cbr, cbi, dr, di, kr, ki)
-        backward_errors(x, Rt, s, f0, P, cbr, cbi, dr, di, kr, ki, omega, rows, t[:, 0, 0], zn)
+        backward_errors(x, Rt, s, f0, P, cbr, cbi, dr, di, kr, ki, omega, rows, t[:, 0, 0], zn, norms)
         for b in range(min(W, nf - f0)):
             if flags[b] or not (np.isfinite(idr[:, b]).all() and np.isfinite(idi[:, b]).all()
                                 and np.isfinite(ikr[:, b]).all() and np.isfinite(iki[:, b]).all()):
