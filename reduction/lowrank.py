@@ -19,8 +19,8 @@ divided by ``kappa``: complex symmetric),
 :func:`plan` orders them by minimum degree, releasing each *unit* of kept unknowns (e.g. one body's
 DOFs) only once the eliminated axes restrain it together with the units released before it (a kept
 block may be a bare mass, singular at zero frequency), and finds the fill by a symbolic factorization.
-``H`` on its pairs of axes is two real matrix products for all points, and the kernel
-(:mod:`reduction.lowrank_kernel`) factors the reduced matrix ``L D L^T``, without pivoting, in tiles of
+``H`` on its pairs of axes is two real matrix products per tile of points (from the tile's ``1/d``),
+and the kernel (:mod:`reduction.lowrank_kernel`) factors the reduced matrix ``L D L^T``, without pivoting, in tiles of
 points in lockstep. Each solution gets one step of refinement against the residual of the true ``Z`` (a
 structured product) and its normwise backward error ``||R - Z x|| / (|Z| ||x|| + ||R||)`` (``|Z|``
 bounded by the sum of the terms' moduli), so that the caller re-solves, by a pivoting solver, every
@@ -74,6 +74,7 @@ class Arrays(NamedTuple):
     lrow: np.ndarray
     L: np.ndarray
     LT: np.ndarray
+    pairs: np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
@@ -232,7 +233,7 @@ def plan(kept, kept_mats, L, units, q: int) -> Plan:
     arrays = Arrays(pos[:nk], kept, pos[nk:], elim, zlo, cend, _i(bt), _i(bi), _i(bj), _f(bv),
                     _i(lka), _i(lki), _f(Lk[lka, lki]), _f(Le), _f(Le.T), _i(ha), _i(hb),
                     _i(la), _i(lj), _f(L[la, lj]), _f(np.abs(L).sum(axis=1)),
-                    L, _f(L.T))
+                    L, _f(L.T), _f(pairs))
     extra = np.count_nonzero(pairs) / 2 + float(np.sum(cend - zlo)) / 4 + 3 * q * len(la) + 2 * q * np.count_nonzero(Le)
     dense = float(sum((n - k - 1) * (n - k - 1 + 2 * q) for k in range(n)))
     return Plan(n, q, kept, elim, arrays, pairs, tuple(int(s) for s in sizes), work + extra, dense)
@@ -285,8 +286,6 @@ def solve(pl: Plan, kept_coeffs, d, kappa, R, *, refine: int = 1, threads: int |
     R = np.ascontiguousarray(R, dtype=complex)
     parts = [p for x in (np.reshape(kept_coeffs, (-1, nf)), np.transpose(d), np.transpose(kappa))
              for p in _parts(np.asarray(x, dtype=complex), pad)]
-    inv = _parts(1.0 / np.transpose(d), pad)
-    H = (np.empty((len(pl.pairs), nf + pad)), np.empty((len(pl.pairs), nf + pad)))
     tiles = (nf + pad) // W
     if threads is None:
         threads = cores() if pl.work * nf > THREAD_WORK else 1
@@ -294,11 +293,8 @@ def solve(pl: Plan, kept_coeffs, d, kappa, R, *, refine: int = 1, threads: int |
     omega = np.empty(nf + pad)
     threads = max(1, min(threads, tiles))
 
-    def task(ab):         # H on the pairs of axes for these tiles' points (two real products), then the tiles
-        a, b = ab[0] * W, ab[1] * W
-        for h, i in zip(H, inv):
-            h[:, a:b] = pl.pairs @ i[:, a:b]
-        run(pl.arrays, *parts, *H, R, W, refine, ab[0], ab[1], X, omega)
+    def task(ab):
+        run(pl.arrays, *parts, R, W, refine, ab[0], ab[1], X, omega)
 
     if threads == 1:
         task((0, tiles))

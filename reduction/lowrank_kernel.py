@@ -29,7 +29,7 @@ def _lower(Ar, Ai, r, c, vr, vi):
 def build(Ar, Ai, f0, P, cbr, cbi, Hr, Hi, ikr, iki, acr, aci):
     """The lower triangle of the reduced (complex symmetric) matrix of the tile:
     ``[[B_kk, L_k^T], [L_k, -(diag(1/k) + H)]]``, ``H = L_e diag(1/d) L_e^T`` given by its pairs of axes
-    (``Hr, Hi`` (pairs, nf): one matrix product for all points, by the caller), zero elsewhere in the
+    (``Hr, Hi`` (pairs, W): the tile's, by :func:`run`), zero elsewhere in the
     span the factorization reads (from the previous group's start to the diagonal)."""
     w = Ar.shape[2]
     kpos, apos = P.kpos, P.apos
@@ -50,8 +50,8 @@ def build(Ar, Ai, f0, P, cbr, cbi, Hr, Hi, ikr, iki, acr, aci):
             Ar[r, c, b] += v
     for h in range(len(P.ha)):
         for b in range(w):
-            acr[b] = -Hr[h, f0 + b]
-            aci[b] = -Hi[h, f0 + b]
+            acr[b] = -Hr[h, b]
+            aci[b] = -Hi[h, b]
         _lower(Ar, Ai, apos[P.ha[h]], apos[P.hb[h]], acr, aci)
     for a in range(len(apos)):
         r = apos[a]
@@ -297,7 +297,7 @@ def _load(R, Rt, dr, di, idr, idi, kr, ki, ikr, iki, f0):
 
 
 @numba.njit(**_JIT)
-def run(P, cbr, cbi, dr, di, kr, ki, Hr, Hi, R, W, refine, t0, t1, X, omega):
+def run(P, cbr, cbi, dr, di, kr, ki, R, W, refine, t0, t1, X, omega):
     """``X[k] = Z_k^-1 R[k]`` at the points of tiles ``t0 .. t1 - 1`` (``W`` points each), with ``refine``
     steps of refinement; ``omega[k]`` the backward error (:func:`backward_errors`; inf where a pivot was
     zero or ``d`` vanished).
@@ -306,7 +306,6 @@ def run(P, cbr, cbi, dr, di, kr, ki, Hr, Hi, R, W, refine, t0, t1, X, omega):
     ----------
     P : :class:`reduction.lowrank.Plan` arrays
     cbr, cbi : (T, nf) the kept block's coefficients; dr, di : (ne, nf) the diagonal; kr, ki : (m, nf) the axes'
-    Hr, Hi : (pairs, nf) ``H`` on the plan's pairs of axes
     R : (nf, n, q) complex128; X : (nf, n, q) complex128 (out); omega : (tiles * W,) (out)
     (the coefficient arrays padded to ``tiles * W`` points)
     W : int, points per tile. The inner loops read it from the arrays' shapes: a run-time trip count,
@@ -325,9 +324,12 @@ def run(P, cbr, cbi, dr, di, kr, ki, Hr, Hi, R, W, refine, t0, t1, X, omega):
     t, u = np.empty((m, 2, q, W)), np.empty((ne, 2, q, W))
     flags = np.zeros(W, dtype=np.int64)
     rows, zn, norms = np.empty((n, W)), np.empty(W), np.empty((3, q, W))
+    Hr, Hi = np.empty((P.pairs.shape[0], W)), np.empty((P.pairs.shape[0], W))
     for tile in range(t0, t1):
         f0 = tile * W
         _load(R, Rt, dr, di, idr, idi, kr, ki, ikr, iki, f0)
+        np.dot(P.pairs, idr, Hr)             # H on the plan's pairs of axes, from the tile's 1/d
+        np.dot(P.pairs, idi, Hi)
         build(Ar, Ai, f0, P, cbr, cbi, Hr, Hi, ikr, iki, acr, aci)
         flags[:] = 0
         factor(Ar, Ai, tcr, tci, nz, P.cend, flags)
