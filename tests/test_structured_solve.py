@@ -156,3 +156,28 @@ def test_a_vanishing_axis_stiffness_is_flagged():
     k[7, 2] = 0.0                                          # axis 2 has no stiffness at point 7
     _, omega = solve(plan(kept, mats, L, units, R.shape[2]), cb, d, k, R)
     assert np.isinf(omega[7]) and np.all(omega[np.arange(len(omega)) != 7] <= TOLERANCE)
+
+
+def test_a_near_singular_elimination_is_flagged_by_the_true_backward_error():
+    """An elastic mode's diagonal at point 7 shrunk to 1e-14 of itself (``Z`` stays regular through its
+    axes): eliminating it first loses the solution, one refinement step cannot recover it, and the
+    backward error reported is the one of the returned solution against the dense ``Z`` (numpy's residual,
+    the same bound of ``|Z|``: the sum of the terms' moduli), so the point goes to the dense path."""
+    rng = np.random.default_rng(5)
+    (kept, mats, L, units), (cb, d, k, R), Z = _random_chain(rng, (-1, 0), (3, 4))
+    d, Z, e = d.copy(), Z.copy(), len(kept)                # the first eliminated unknown
+    Z[7, e, e] -= d[7, 0] * (1 - 1e-14)
+    d[7, 0] *= 1e-14
+    X, omega = solve(plan(kept, mats, L, units, R.shape[2]), cb, d, k, R)
+    S = R - np.einsum("fij,fjq->fiq", Z, X)
+    nk = len(kept)
+    rows = np.zeros((len(d), Z.shape[1]))
+    rows[:, :nk] = np.abs(cb[0])[:, None] * np.abs(mats[0]).sum(axis=1)[None, :]
+    rows[:, nk:] += np.abs(d)
+    rows += (np.abs(k) * np.abs(L).sum(axis=1)[None, :]) @ np.abs(L)
+    one = lambda A: (np.abs(A.real) + np.abs(A.imag)).max(axis=1)     # noqa: E731  (inf-norm, |re| + |im|)
+    true = (one(S) / (rows.max(axis=1)[:, None] * one(X) + one(R))).max(axis=1)
+    assert omega[7] > 1e3 * TOLERANCE
+    np.testing.assert_allclose(omega[7], true[7], rtol=1e-6)
+    others = np.arange(len(d)) != 7
+    assert np.all(omega[others] <= TOLERANCE) and np.all(true[others] <= TOLERANCE)
