@@ -74,7 +74,12 @@ class Arrays(NamedTuple):
     lrow: np.ndarray
     L: np.ndarray
     LT: np.ndarray
-    pairs: np.ndarray
+    hrp: np.ndarray
+    hrows: np.ndarray
+    hcp: np.ndarray
+    hcols: np.ndarray
+    hbp: np.ndarray
+    hblk: np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
@@ -115,6 +120,33 @@ def _h_pairs(Le: np.ndarray):
     nz = (Le != 0).astype(float)
     a, b = np.nonzero(np.triu(nz @ nz.T > 0))
     return a, b, Le[a] * Le[b]
+
+
+#: At most this many groups of eliminated unknowns for ``H``; more: one group (a dense product).
+H_GROUPS = 16
+
+
+def _h_groups(pairs: np.ndarray) -> tuple:
+    """``H = pairs @ (1/d)`` by groups of eliminated unknowns (columns) with the same pairs of axes (e.g. one
+    body's modes), each a dense product on its rows alone: row and column offsets and indices of each
+    group, and its block (offsets into one flat array)."""
+    pat = pairs != 0
+    _, label = np.unique(pat.T, axis=0, return_inverse=True)
+    label = np.ravel(label)
+    if label.max(initial=0) >= H_GROUPS:
+        label = np.zeros_like(label)
+    rows, cols, blocks = [], [], []
+    for g in range(int(label.max(initial=-1)) + 1):
+        c = np.flatnonzero(label == g)
+        r = np.flatnonzero(pat[:, c].any(axis=1))
+        rows.append(r)
+        cols.append(c)
+        blocks.append(pairs[np.ix_(r, c)].ravel())
+    if not rows:                                   # no pairs: one empty group
+        rows, cols, blocks = [np.zeros(0, int)], [np.zeros(0, int)], [np.zeros(0)]
+    ptr = lambda parts: _i(np.r_[0, np.cumsum([len(x) for x in parts])])    # noqa: E731
+    cat = lambda parts, cast: cast(np.concatenate(parts) if parts else np.zeros(0))  # noqa: E731
+    return ptr(rows), cat(rows, _i), ptr(cols), cat(cols, _i), ptr(blocks), cat(blocks, _f)
 
 
 def _reduced_pattern(kept_mats, Lk, Le) -> np.ndarray:
@@ -233,7 +265,7 @@ def plan(kept, kept_mats, L, units, q: int) -> Plan:
     arrays = Arrays(pos[:nk], kept, pos[nk:], elim, zlo, cend, _i(bt), _i(bi), _i(bj), _f(bv),
                     _i(lka), _i(lki), _f(Lk[lka, lki]), _f(Le), _f(Le.T), _i(ha), _i(hb),
                     _i(la), _i(lj), _f(L[la, lj]), _f(np.abs(L).sum(axis=1)),
-                    L, _f(L.T), _f(pairs))
+                    L, _f(L.T), *_h_groups(pairs))
     extra = np.count_nonzero(pairs) / 2 + float(np.sum(cend - zlo)) / 4 + 3 * q * len(la) + 2 * q * np.count_nonzero(Le)
     dense = float(sum((n - k - 1) * (n - k - 1 + 2 * q) for k in range(n)))
     return Plan(n, q, kept, elim, arrays, pairs, tuple(int(s) for s in sizes), work + extra, dense)

@@ -61,6 +61,32 @@ def build(Ar, Ai, f0, P, cbr, cbi, Hr, Hi, ikr, iki, acr, aci):
 
 
 @numba.njit(**_JIT)
+def h_tile(P, idr, idi, Hr, Hi, g, o):
+    """``H`` on the pairs of axes at the tile's points from its ``1/d`` (``idr, idi`` (ne, W)): the plan's
+    groups of eliminated unknowns, each one dense real product of its block with its rows of ``1/d``
+    (real and imaginary parts side by side; ``g``, ``o`` flat scratch)."""
+    w = idr.shape[1]
+    Hr[:] = 0.0
+    Hi[:] = 0.0
+    for k in range(len(P.hrp) - 1):
+        r0, nr, c0, nc = P.hrp[k], P.hrp[k + 1] - P.hrp[k], P.hcp[k], P.hcp[k + 1] - P.hcp[k]
+        G, O = g[:nc * 2 * w].reshape(nc, 2 * w), o[:nr * 2 * w].reshape(nr, 2 * w)
+        for c in range(nc):
+            e = P.hcols[c0 + c]
+            for b in range(w):
+                G[c, b] = idr[e, b]
+                G[c, w + b] = idi[e, b]
+        if nr == 0 or nc == 0:
+            continue
+        np.dot(P.hblk[P.hbp[k]:P.hbp[k + 1]].reshape(nr, nc), G, O)
+        for r in range(nr):
+            h = P.hrows[r0 + r]
+            for b in range(w):
+                Hr[h, b] += O[r, b]
+                Hi[h, b] += O[r, w + b]
+
+
+@numba.njit(**_JIT)
 def factor(Ar, Ai, tr, ti, nz, cend, flags):
     """``L D L^T`` of the symmetric tile in place (its lower triangle), block by block, without pivoting:
     at column ``k`` the rows below through the next group (``cend[k]``) are eliminated; ``D`` on the
@@ -324,12 +350,12 @@ def run(P, cbr, cbi, dr, di, kr, ki, R, W, refine, t0, t1, X, omega):
     t, u = np.empty((m, 2, q, W)), np.empty((ne, 2, q, W))
     flags = np.zeros(W, dtype=np.int64)
     rows, zn, norms = np.empty((n, W)), np.empty(W), np.empty((3, q, W))
-    Hr, Hi = np.empty((P.pairs.shape[0], W)), np.empty((P.pairs.shape[0], W))
+    npairs, big_r, big_c = len(P.hrows), np.max(np.diff(P.hrp)), np.max(np.diff(P.hcp))
+    Hr, Hi, hg, ho = np.empty((npairs, W)), np.empty((npairs, W)), np.empty(big_c * 2 * W), np.empty(big_r * 2 * W)
     for tile in range(t0, t1):
         f0 = tile * W
         _load(R, Rt, dr, di, idr, idi, kr, ki, ikr, iki, f0)
-        np.dot(P.pairs, idr, Hr)             # H on the plan's pairs of axes, from the tile's 1/d
-        np.dot(P.pairs, idi, Hi)
+        h_tile(P, idr, idi, Hr, Hi, hg, ho)
         build(Ar, Ai, f0, P, cbr, cbi, Hr, Hi, ikr, iki, acr, aci)
         flags[:] = 0
         factor(Ar, Ai, tcr, tci, nz, P.cend, flags)

@@ -181,3 +181,20 @@ def test_a_near_singular_elimination_is_flagged_by_the_true_backward_error():
     np.testing.assert_allclose(omega[7], true[7], rtol=1e-6)
     others = np.arange(len(d)) != 7
     assert np.all(omega[others] <= TOLERANCE) and np.all(true[others] <= TOLERANCE)
+
+
+@pytest.mark.parametrize("groups", [1, 16])
+def test_h_by_groups_of_modes_or_one_dense_product_equals_the_dense_solve(monkeypatch, groups):
+    """``H`` formed by the groups of eliminated unknowns sharing their pairs of axes (a tree of four bodies:
+    four groups) or, above :data:`reduction.lowrank.H_GROUPS` groups, by one dense product."""
+    from reduction import lowrank
+
+    monkeypatch.setattr(lowrank, "H_GROUPS", groups)
+    rng = np.random.default_rng(11)
+    (kept, mats, L, units), (cb, d, k, R), Z = _random_chain(rng, (-1, 0, 0, 1), (4, 3, 6, 2))
+    pl = plan(kept, mats, L, units, R.shape[2])
+    assert len(pl.arrays.hrp) - 1 == (1 if groups == 1 else 4)
+    X, omega = solve(pl, cb, d, k, R)
+    ref = np.linalg.solve(Z, R)
+    np.testing.assert_allclose(X, ref, rtol=0, atol=1e-11 * np.abs(ref).max())
+    assert np.all(omega <= TOLERANCE)
