@@ -19,8 +19,8 @@ divided by ``kappa``: complex symmetric),
 :func:`plan` orders them by minimum degree, releasing each *unit* of kept unknowns (e.g. one body's
 DOFs) only once the eliminated axes restrain it together with the units released before it (a kept
 block may be a bare mass, singular at zero frequency), and finds the fill by a symbolic factorization.
-``H`` on its pairs of axes is two real matrix products for all points, and the kernel
-(:mod:`reduction.lowrank_kernel`) factors the reduced matrix ``L D L^T``, without pivoting, in tiles of
+``H`` on its pairs of axes is two real matrix products per tile of points (from the tile's ``1/d``),
+and the kernel (:mod:`reduction.lowrank_kernel`) factors the reduced matrix ``L D L^T``, without pivoting, in tiles of
 points in lockstep. Each solution gets one step of refinement against the residual of the true ``Z`` (a
 structured product) and its normwise backward error ``||R - Z x|| / (|Z| ||x|| + ||R||)`` (``|Z|``
 bounded by the sum of the terms' moduli), so that the caller re-solves, by a pivoting solver, every
@@ -64,15 +64,22 @@ class Arrays(NamedTuple):
     lka: np.ndarray
     lki: np.ndarray
     lkv: np.ndarray
-    lea: np.ndarray
-    lee: np.ndarray
-    lev: np.ndarray
+    Le: np.ndarray
+    LeT: np.ndarray
     ha: np.ndarray
     hb: np.ndarray
     la: np.ndarray
     lj: np.ndarray
     lv: np.ndarray
     lrow: np.ndarray
+    L: np.ndarray
+    LT: np.ndarray
+    hrp: np.ndarray
+    hrows: np.ndarray
+    hcp: np.ndarray
+    hcols: np.ndarray
+    hbp: np.ndarray
+    hblk: np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
@@ -113,6 +120,33 @@ def _h_pairs(Le: np.ndarray):
     nz = (Le != 0).astype(float)
     a, b = np.nonzero(np.triu(nz @ nz.T > 0))
     return a, b, Le[a] * Le[b]
+
+
+#: At most this many groups of eliminated unknowns for ``H``; more: one group (a dense product).
+H_GROUPS = 16
+
+
+def _h_groups(pairs: np.ndarray) -> tuple:
+    """``H = pairs @ (1/d)`` by groups of eliminated unknowns (columns) with the same pairs of axes (e.g. one
+    body's modes), each a dense product on its rows alone: row and column offsets and indices of each
+    group, and its block (offsets into one flat array)."""
+    pat = pairs != 0
+    _, label = np.unique(pat.T, axis=0, return_inverse=True)
+    label = np.ravel(label)
+    if label.max(initial=0) >= H_GROUPS:
+        label = np.zeros_like(label)
+    rows, cols, blocks = [], [], []
+    for g in range(int(label.max(initial=-1)) + 1):
+        c = np.flatnonzero(label == g)
+        r = np.flatnonzero(pat[:, c].any(axis=1))
+        rows.append(r)
+        cols.append(c)
+        blocks.append(pairs[np.ix_(r, c)].ravel())
+    if not rows:                                   # no pairs: one empty group
+        rows, cols, blocks = [np.zeros(0, int)], [np.zeros(0, int)], [np.zeros(0)]
+    ptr = lambda parts: _i(np.r_[0, np.cumsum([len(x) for x in parts])])    # noqa: E731
+    cat = lambda parts, cast: cast(np.concatenate(parts) if parts else np.zeros(0))  # noqa: E731
+    return ptr(rows), cat(rows, _i), ptr(cols), cat(cols, _i), ptr(blocks), cat(blocks, _f)
 
 
 def _reduced_pattern(kept_mats, Lk, Le) -> np.ndarray:
@@ -226,13 +260,13 @@ def plan(kept, kept_mats, L, units, q: int) -> Plan:
     bt, bi, bj = np.nonzero(np.array([np.asarray(A, float) for A in kept_mats]).reshape(-1, nk, nk))
     bv = np.array([kept_mats[t][i, j] for t, i, j in zip(bt, bi, bj)], dtype=float)
     lka, lki = np.nonzero(Lk)
-    lea, lee = np.nonzero(Le)
     ha, hb, pairs = _h_pairs(Le)
     la, lj = np.nonzero(L)
     arrays = Arrays(pos[:nk], kept, pos[nk:], elim, zlo, cend, _i(bt), _i(bi), _i(bj), _f(bv),
-                    _i(lka), _i(lki), _f(Lk[lka, lki]), _i(lea), _i(lee), _f(Le[lea, lee]), _i(ha), _i(hb),
-                    _i(la), _i(lj), _f(L[la, lj]), _f(np.abs(L).sum(axis=1)))
-    extra = np.count_nonzero(pairs) / 2 + float(np.sum(cend - zlo)) / 4 + 3 * q * len(la) + 2 * q * len(lea)
+                    _i(lka), _i(lki), _f(Lk[lka, lki]), _f(Le), _f(Le.T), _i(ha), _i(hb),
+                    _i(la), _i(lj), _f(L[la, lj]), _f(np.abs(L).sum(axis=1)),
+                    L, _f(L.T), *_h_groups(pairs))
+    extra = np.count_nonzero(pairs) / 2 + float(np.sum(cend - zlo)) / 4 + 3 * q * len(la) + 2 * q * np.count_nonzero(Le)
     dense = float(sum((n - k - 1) * (n - k - 1 + 2 * q) for k in range(n)))
     return Plan(n, q, kept, elim, arrays, pairs, tuple(int(s) for s in sizes), work + extra, dense)
 
@@ -284,8 +318,6 @@ def solve(pl: Plan, kept_coeffs, d, kappa, R, *, refine: int = 1, threads: int |
     R = np.ascontiguousarray(R, dtype=complex)
     parts = [p for x in (np.reshape(kept_coeffs, (-1, nf)), np.transpose(d), np.transpose(kappa))
              for p in _parts(np.asarray(x, dtype=complex), pad)]
-    inv = _parts(1.0 / np.transpose(d), pad)
-    H = (np.empty((len(pl.pairs), nf + pad)), np.empty((len(pl.pairs), nf + pad)))
     tiles = (nf + pad) // W
     if threads is None:
         threads = cores() if pl.work * nf > THREAD_WORK else 1
@@ -293,11 +325,8 @@ def solve(pl: Plan, kept_coeffs, d, kappa, R, *, refine: int = 1, threads: int |
     omega = np.empty(nf + pad)
     threads = max(1, min(threads, tiles))
 
-    def task(ab):         # H on the pairs of axes for these tiles' points (two real products), then the tiles
-        a, b = ab[0] * W, ab[1] * W
-        for h, i in zip(H, inv):
-            h[:, a:b] = pl.pairs @ i[:, a:b]
-        run(pl.arrays, *parts, *H, R, W, refine, ab[0], ab[1], X, omega)
+    def task(ab):
+        run(pl.arrays, *parts, R, W, refine, ab[0], ab[1], X, omega)
 
     if threads == 1:
         task((0, tiles))

@@ -29,7 +29,7 @@ def _lower(Ar, Ai, r, c, vr, vi):
 def build(Ar, Ai, f0, P, cbr, cbi, Hr, Hi, ikr, iki, acr, aci):
     """The lower triangle of the reduced (complex symmetric) matrix of the tile:
     ``[[B_kk, L_k^T], [L_k, -(diag(1/k) + H)]]``, ``H = L_e diag(1/d) L_e^T`` given by its pairs of axes
-    (``Hr, Hi`` (pairs, nf): one matrix product for all points, by the caller), zero elsewhere in the
+    (``Hr, Hi`` (pairs, W): the tile's, by :func:`run`), zero elsewhere in the
     span the factorization reads (from the previous group's start to the diagonal)."""
     w = Ar.shape[2]
     kpos, apos = P.kpos, P.apos
@@ -50,14 +50,40 @@ def build(Ar, Ai, f0, P, cbr, cbi, Hr, Hi, ikr, iki, acr, aci):
             Ar[r, c, b] += v
     for h in range(len(P.ha)):
         for b in range(w):
-            acr[b] = -Hr[h, f0 + b]
-            aci[b] = -Hi[h, f0 + b]
+            acr[b] = -Hr[h, b]
+            aci[b] = -Hi[h, b]
         _lower(Ar, Ai, apos[P.ha[h]], apos[P.hb[h]], acr, aci)
     for a in range(len(apos)):
         r = apos[a]
         for b in range(w):
             Ar[r, r, b] -= ikr[a, b]
             Ai[r, r, b] -= iki[a, b]
+
+
+@numba.njit(**_JIT)
+def h_tile(P, idr, idi, Hr, Hi, g, o):
+    """``H`` on the pairs of axes at the tile's points from its ``1/d`` (``idr, idi`` (ne, W)): the plan's
+    groups of eliminated unknowns, each one dense real product of its block with its rows of ``1/d``
+    (real and imaginary parts side by side; ``g``, ``o`` flat scratch)."""
+    w = idr.shape[1]
+    Hr[:] = 0.0
+    Hi[:] = 0.0
+    for k in range(len(P.hrp) - 1):
+        r0, nr, c0, nc = P.hrp[k], P.hrp[k + 1] - P.hrp[k], P.hcp[k], P.hcp[k + 1] - P.hcp[k]
+        G, O = g[:nc * 2 * w].reshape(nc, 2 * w), o[:nr * 2 * w].reshape(nr, 2 * w)
+        for c in range(nc):
+            e = P.hcols[c0 + c]
+            for b in range(w):
+                G[c, b] = idr[e, b]
+                G[c, w + b] = idi[e, b]
+        if nr == 0 or nc == 0:
+            continue
+        np.dot(P.hblk[P.hbp[k]:P.hbp[k + 1]].reshape(nr, nc), G, O)
+        for r in range(nr):
+            h = P.hrows[r0 + r]
+            for b in range(w):
+                Hr[h, b] += O[r, b]
+                Hi[h, b] += O[r, w + b]
 
 
 @numba.njit(**_JIT)
@@ -156,7 +182,8 @@ def _times(dst, src, cr, ci, sign):
 @numba.njit(**_JIT)
 def reduce_rhs(s, y, u, t, P, idr, idi):
     """The reduced right-hand side of ``s`` (n, 2, q, W): ``s_k`` on the kept rows, ``-(L_e d^-1 s_e)_a``
-    on the axis rows (``u`` (ne, 2, q, W), ``t`` (m, 2, q, W) scratch; the real products over whole rows)."""
+    on the axis rows (``u`` (ne, 2, q, W), ``t`` (m, 2, q, W) scratch; ``L_e`` times whole rows by one
+    dense real product)."""
     y2, s2, u2, t2 = y.reshape(y.shape[0], -1), s.reshape(s.shape[0], -1), u.reshape(u.shape[0], -1), \
         t.reshape(t.shape[0], -1)
     L = y2.shape[1]
@@ -164,11 +191,7 @@ def reduce_rhs(s, y, u, t, P, idr, idi):
         y2[P.kpos[i]] = s2[P.korig[i]]
     for e in range(len(P.eorig)):
         _times(u[e], s[P.eorig[e]], idr[e], idi[e], 0)
-    t2[:] = 0.0
-    for z in range(len(P.lev)):
-        a, e, v = P.lea[z], P.lee[z], P.lev[z]
-        for c in range(L):
-            t2[a, c] += v * u2[e, c]
+    np.dot(P.Le, u2, t2)
     for a in range(len(P.apos)):
         r = P.apos[a]
         for c in range(L):
@@ -176,31 +199,39 @@ def reduce_rhs(s, y, u, t, P, idr, idi):
 
 
 @numba.njit(**_JIT)
-def recover(y, s, x, u, P, idr, idi):
+def recover(y, s, x, u, t, P, idr, idi):
     """The full solution from the reduced one: kept DOFs as solved, eliminated ones
-    ``x_e = (s_e - (L_e^T p)_e) / d_e`` (``u`` (ne, 2, q, W) scratch)."""
-    y2, s2, x2, u2 = y.reshape(y.shape[0], -1), s.reshape(s.shape[0], -1), x.reshape(x.shape[0], -1), \
-        u.reshape(u.shape[0], -1)
+    ``x_e = (s_e - (L_e^T p)_e) / d_e`` (``u`` (ne, 2, q, W), ``t`` (m, 2, q, W) scratch)."""
+    y2, s2, x2, u2, t2 = y.reshape(y.shape[0], -1), s.reshape(s.shape[0], -1), x.reshape(x.shape[0], -1), \
+        u.reshape(u.shape[0], -1), t.reshape(t.shape[0], -1)
     L = y2.shape[1]
     for i in range(len(P.kpos)):
         x2[P.korig[i]] = y2[P.kpos[i]]
+    for a in range(len(P.apos)):
+        t2[a] = y2[P.apos[a]]
+    np.dot(P.LeT, t2, u2)
     for e in range(len(P.eorig)):
-        u2[e] = s2[P.eorig[e]]
-    for z in range(len(P.lev)):
-        r, e, v = P.apos[P.lea[z]], P.lee[z], P.lev[z]
+        o = P.eorig[e]
         for c in range(L):
-            u2[e, c] -= v * y2[r, c]
+            u2[e, c] = s2[o, c] - u2[e, c]
     for e in range(len(P.eorig)):
         _times(x[P.eorig[e]], u[e], idr[e], idi[e], 0)
 
 
 @numba.njit(**_JIT)
-def residual(x, R, s, t, cw, f0, P, cbr, cbi, dr, di, kr, ki):
-    """``s = R - Z x`` with ``Z = B + L^T diag(k) L`` as a structured product (``t`` (m, 2, q, W),
-    ``cw`` (2, W) scratch)."""
-    x2, s2, t2 = x.reshape(x.shape[0], -1), s.reshape(s.shape[0], -1), t.reshape(t.shape[0], -1)
-    L, w = x2.shape[1], x.shape[3]
-    s[:] = R
+def residual(x, R, s, t, g, cw, f0, P, cbr, cbi, dr, di, kr, ki):
+    """``s = R - Z x`` with ``Z = B + L^T diag(k) L`` as a structured product (``L`` and ``L^T`` by dense
+    real products; ``t`` (m, 2, q, W), ``g`` (n, 2, q, W), ``cw`` (2, W) scratch)."""
+    x2, s2, t2, g2 = x.reshape(x.shape[0], -1), s.reshape(s.shape[0], -1), t.reshape(t.shape[0], -1), \
+        g.reshape(g.shape[0], -1)
+    w, R2 = x.shape[3], R.reshape(R.shape[0], -1)
+    np.dot(P.L, x2, t2)
+    for a in range(t.shape[0]):
+        _times(t[a], t[a], kr[a, f0:f0 + w], ki[a, f0:f0 + w], 0)
+    np.dot(P.LT, t2, g2)
+    for i in range(s2.shape[0]):
+        for c in range(s2.shape[1]):
+            s2[i, c] = R2[i, c] - g2[i, c]
     for z in range(len(P.bv)):
         r, c, tt, v = P.korig[P.bi[z]], P.korig[P.bj[z]], P.bt[z], P.bv[z]
         for b in range(w):
@@ -210,17 +241,6 @@ def residual(x, R, s, t, cw, f0, P, cbr, cbi, dr, di, kr, ki):
     for e in range(len(P.eorig)):
         o = P.eorig[e]
         _times(s[o], x[o], dr[e, f0:f0 + w], di[e, f0:f0 + w], -1.0)
-    t2[:] = 0.0
-    for z in range(len(P.lv)):
-        a, o, v = P.la[z], P.lj[z], P.lv[z]
-        for c in range(L):
-            t2[a, c] += v * x2[o, c]
-    for a in range(t.shape[0]):
-        _times(t[a], t[a], kr[a, f0:f0 + w], ki[a, f0:f0 + w], 0)
-    for z in range(len(P.lv)):
-        a, o, v = P.la[z], P.lj[z], P.lv[z]
-        for c in range(L):
-            s2[o, c] -= v * t2[a, c]
 
 
 @numba.njit(**_JIT)
@@ -252,19 +272,23 @@ def z_norm_bound(f0, P, cbr, cbi, dr, di, kr, ki, rows, kabs, out):
 
 
 @numba.njit(**_JIT)
-def backward_errors(x, R, s, f0, P, cbr, cbi, dr, di, kr, ki, omega, rows, kabs, zn):
+def backward_errors(x, R, s, f0, P, cbr, cbi, dr, di, kr, ki, omega, rows, kabs, zn, norms):
     """``omega[f0 + b]``: the largest over right-hand sides of ``||s||_inf / (|Z| ||x||_inf + ||R||_inf)``
-    (``s = R - Z x``; 0 where a right-hand side and its residual are zero)."""
+    (``s = R - Z x``; 0 where a right-hand side and its residual are zero; ``norms`` (3, q, W) scratch:
+    the three norms, row by row with the points innermost)."""
     n, q, w = x.shape[0], x.shape[2], x.shape[3]
     z_norm_bound(f0, P, cbr, cbi, dr, di, kr, ki, rows, kabs, zn)
+    norms[:] = 0.0
+    for i in range(n):
+        for j in range(q):
+            for b in range(w):
+                norms[0, j, b] = max(norms[0, j, b], abs(s[i, 0, j, b]) + abs(s[i, 1, j, b]))
+                norms[1, j, b] = max(norms[1, j, b], abs(x[i, 0, j, b]) + abs(x[i, 1, j, b]))
+                norms[2, j, b] = max(norms[2, j, b], abs(R[i, 0, j, b]) + abs(R[i, 1, j, b]))
     for b in range(w):
         worst = 0.0
         for j in range(q):
-            rs, xs, bs = 0.0, 0.0, 0.0
-            for i in range(n):
-                rs = max(rs, abs(s[i, 0, j, b]) + abs(s[i, 1, j, b]))
-                xs = max(xs, abs(x[i, 0, j, b]) + abs(x[i, 1, j, b]))
-                bs = max(bs, abs(R[i, 0, j, b]) + abs(R[i, 1, j, b]))
+            rs, xs, bs = norms[0, j, b], norms[1, j, b], norms[2, j, b]
             den = zn[b] * xs + bs
             if rs > 0.0:
                 worst = max(worst, rs / den if den > 0.0 else np.inf)
@@ -299,7 +323,7 @@ def _load(R, Rt, dr, di, idr, idi, kr, ki, ikr, iki, f0):
 
 
 @numba.njit(**_JIT)
-def run(P, cbr, cbi, dr, di, kr, ki, Hr, Hi, R, W, refine, t0, t1, X, omega):
+def run(P, cbr, cbi, dr, di, kr, ki, R, W, refine, t0, t1, X, omega):
     """``X[k] = Z_k^-1 R[k]`` at the points of tiles ``t0 .. t1 - 1`` (``W`` points each), with ``refine``
     steps of refinement; ``omega[k]`` the backward error (:func:`backward_errors`; inf where a pivot was
     zero or ``d`` vanished).
@@ -308,7 +332,6 @@ def run(P, cbr, cbi, dr, di, kr, ki, Hr, Hi, R, W, refine, t0, t1, X, omega):
     ----------
     P : :class:`reduction.lowrank.Plan` arrays
     cbr, cbi : (T, nf) the kept block's coefficients; dr, di : (ne, nf) the diagonal; kr, ki : (m, nf) the axes'
-    Hr, Hi : (pairs, nf) ``H`` on the plan's pairs of axes
     R : (nf, n, q) complex128; X : (nf, n, q) complex128 (out); omega : (tiles * W,) (out)
     (the coefficient arrays padded to ``tiles * W`` points)
     W : int, points per tile. The inner loops read it from the arrays' shapes: a run-time trip count,
@@ -326,24 +349,27 @@ def run(P, cbr, cbi, dr, di, kr, ki, Hr, Hi, R, W, refine, t0, t1, X, omega):
     Rt, x, s, dx = np.empty((n, 2, q, W)), np.empty((n, 2, q, W)), np.empty((n, 2, q, W)), np.empty((n, 2, q, W))
     t, u = np.empty((m, 2, q, W)), np.empty((ne, 2, q, W))
     flags = np.zeros(W, dtype=np.int64)
-    rows, zn = np.empty((n, W)), np.empty(W)
+    rows, zn, norms = np.empty((n, W)), np.empty(W), np.empty((3, q, W))
+    npairs, big_r, big_c = len(P.hrows), np.max(np.diff(P.hrp)), np.max(np.diff(P.hcp))
+    Hr, Hi, hg, ho = np.empty((npairs, W)), np.empty((npairs, W)), np.empty(big_c * 2 * W), np.empty(big_r * 2 * W)
     for tile in range(t0, t1):
         f0 = tile * W
         _load(R, Rt, dr, di, idr, idi, kr, ki, ikr, iki, f0)
+        h_tile(P, idr, idi, Hr, Hi, hg, ho)
         build(Ar, Ai, f0, P, cbr, cbi, Hr, Hi, ikr, iki, acr, aci)
         flags[:] = 0
         factor(Ar, Ai, tcr, tci, nz, P.cend, flags)
         reduce_rhs(Rt, y, u, t, P, idr, idi)
         solve(Ar, Ai, nz, y, P.cend)
-        recover(y, Rt, x, u, P, idr, idi)
+        recover(y, Rt, x, u, t, P, idr, idi)
         for _ in range(refine):
-            residual(x, Rt, s, t, cw, f0, P, cbr, cbi, dr, di, kr, ki)
+            residual(x, Rt, s, t, dx, cw, f0, P, cbr, cbi, dr, di, kr, ki)
             reduce_rhs(s, y, u, t, P, idr, idi)
             solve(Ar, Ai, nz, y, P.cend)
-            recover(y, s, dx, u, P, idr, idi)
+            recover(y, s, dx, u, t, P, idr, idi)
             x += dx
-        residual(x, Rt, s, t, cw, f0, P, cbr, cbi, dr, di, kr, ki)
-        backward_errors(x, Rt, s, f0, P, cbr, cbi, dr, di, kr, ki, omega, rows, t[:, 0, 0], zn)
+        residual(x, Rt, s, t, dx, cw, f0, P, cbr, cbi, dr, di, kr, ki)
+        backward_errors(x, Rt, s, f0, P, cbr, cbi, dr, di, kr, ki, omega, rows, t[:, 0, 0], zn, norms)
         for b in range(min(W, nf - f0)):
             if flags[b] or not (np.isfinite(idr[:, b]).all() and np.isfinite(idi[:, b]).all()
                                 and np.isfinite(ikr[:, b]).all() and np.isfinite(iki[:, b]).all()):
