@@ -44,8 +44,10 @@ from .bordered import compiled, l2_cache_bytes
 #: The kernel's time per complex multiply-add over LAPACK's (zgesv of ~70 unknowns), measured: the
 #: structured path is taken when its estimated work times this is below the dense LU's.
 KERNEL_SLOWDOWN = 2.0
-#: Work (complex multiply-adds over all points) from which the tiles are shared among the cores.
-THREAD_WORK = 4e6
+#: Work (complex multiply-adds over all points) from which the tiles are shared among the cores. Measured on
+#: 2 cores with 40m-cubes-flexible (45 783 a point): two threads take 1.09x one thread's time at 500 points
+#: (2.3e7), 0.88x at 1000 (4.6e7), 0.78x at 2000 and 0.83x at 5000: the crossover is near 3e7.
+THREAD_WORK = 3e7
 
 
 class Arrays(NamedTuple):
