@@ -308,18 +308,19 @@ def _load(R, Rt, dr, di, idr, idi, kr, ki, ikr, iki, f0):
                 z = R[min(f0 + b, nf - 1), i, j]         # a last tile past the points: the last point again
                 Rt[i, 0, j, b] = z.real
                 Rt[i, 1, j, b] = z.imag
-    for e in range(dr.shape[0]):
-        for b in range(w):
-            a, c = dr[e, f0 + b], di[e, f0 + b]
+    _reciprocal(dr, di, idr, idi, f0)
+    _reciprocal(kr, ki, ikr, iki, f0)
+
+
+@numba.njit(inline="always", **_JIT)
+def _reciprocal(xr, xi, outr, outi, f0):
+    """``1 / x`` of a tile's points (columns ``f0 ...``), split into real and imaginary parts."""
+    for e in range(xr.shape[0]):
+        for b in range(outr.shape[1]):
+            a, c = xr[e, f0 + b], xi[e, f0 + b]
             den = 1.0 / (a * a + c * c)
-            idr[e, b] = a * den
-            idi[e, b] = -c * den
-    for e in range(kr.shape[0]):
-        for b in range(w):
-            a, c = kr[e, f0 + b], ki[e, f0 + b]
-            den = 1.0 / (a * a + c * c)
-            ikr[e, b] = a * den
-            iki[e, b] = -c * den
+            outr[e, b] = a * den
+            outi[e, b] = -c * den
 
 
 @numba.njit(**_JIT)

@@ -74,8 +74,8 @@ def _units(asm, stack_units, kept) -> np.ndarray:
 
 
 def _sums_to_assembly(asm, L, k0, c, mi, fac, Ce, Ke) -> bool:
-    def close(A, B):
-        return np.allclose(A, B, rtol=0, atol=1e-12 * max(1.0, np.abs(B).max()))
+    def close(A, B):          # to round-off of the larger of the two (no absolute floor: SI entries may be tiny)
+        return np.allclose(A, B, rtol=0, atol=1e-12 * max(np.abs(A).max(initial=0.0), np.abs(B).max(initial=0.0)))
     ok = close(L.T @ (c[:, None] * L) + Ce, asm.C) and close(L.T @ (k0[:, None] * L) + Ke, asm.K0)
     for j, Km in enumerate(asm.Km):
         ok = ok and close(L.T @ (np.where(mi == j, fac, 0)[:, None] * L), Km)
