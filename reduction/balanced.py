@@ -84,7 +84,8 @@ class ReductionResult:
     achieved_error : float
         ``||G - G_r||_inf`` over all frequencies, computed: the largest exact ``sigma_max`` of
         ``G - G_r`` at the peaks located on its modal grid and refined (:func:`hinf_norm`), a
-        lower bound of the true error, which the bound brackets from above when guaranteed.
+        lower bound of the true error (to within ``roundoff_floor``: below that floor the
+        value is rounding noise), which the bound brackets from above when guaranteed.
     method : str
     eliminated : tuple of str
         Algebraic states eliminated before reduction.
@@ -373,6 +374,18 @@ def _reduce(p: _Prepared, order, tol, norm, method: str, band, m: _Modal | None)
     return (*_project(A, B, C, D, LP, LQ, order, tol, norm, method, p.std), "gugercin-antoulas", float("nan"))
 
 
+def _unstable(Ab, hsv, r: int, pole) -> str:
+    """Why a reduction of a stable model came out unstable, and the largest order whose plain
+    truncation is stable (the leading blocks of the balanced ``Ab``, the kept states' ``W^T A T``)."""
+    nxt = f", then {hsv[r]:.4g}" if r < len(hsv) else ""
+    stable = [k for k in range(r - 1, 0, -1) if np.linalg.eigvals(Ab[:k, :k]).real.max() < 0][:1]
+    lower = f"; truncation to order {stable[0]} is stable" if stable else "; choose a lower order"
+    return (f"the reduced model of order {r} is unstable (pole at {pole:.4g} rad/s): it keeps Hankel singular "
+            f"values down to {hsv[r - 1]:.4g} ({hsv[r - 1] / hsv[0]:.2g} of the largest){nxt}; truncation is "
+            f"stable only when the last kept value exceeds the first discarded one by more than their "
+            f"rounding{lower}")
+
+
 class _Errors(NamedTuple):
     achieved: float
     band_error: float
@@ -386,8 +399,7 @@ def _achieved(p: _Prepared, m: _Modal, red: DescriptorSystem, hsv, r: int, proj,
     rr = real_modal(red.A)                  # one dgeev (optimal workspace), the real V^-1
     lam_r = rr.lam
     if len(lam_r) and not lam_r.real.max() < 0:
-        raise ReductionError(f"the reduced model of order {r} is unstable (pole at "
-                             f"{lam_r[np.argmax(lam_r.real)]:.4g} rad/s)")
+        raise ReductionError(_unstable(proj[0].T @ p.A @ proj[1], hsv, r, lam_r[np.argmax(lam_r.real)]))
     exact = partial(_error_response, p.std, red)
     modal = red_modal = None
     if m.form is not None and rr.Wr is not None:

@@ -39,6 +39,7 @@ the conftest makes them reproducible); ``SSSTACK_DIFFERENTIAL=long`` (x10) or
 """
 
 import os
+import re
 import warnings
 
 import numpy as np
@@ -53,7 +54,7 @@ from elastomers.fractional import FractionalZener
 from elastomers.models import Constant, FourPole, FrequencyTable
 from elastomers.rational import RationalStiffness
 from elastomers.viton import viton_table
-from reduction.balanced import balanced_truncation
+from reduction.balanced import ReductionError, balanced_truncation
 from ssstack import (Axis, Body, GroundMotion, PointLoad, Sensor, Spring, SsstackError, Stack,
                      StackError, frequency_response, modes, realize)
 from strategies import ALL_KINDS, EXACT_KINDS, FITTED_KINDS, scaled_stacks
@@ -345,9 +346,11 @@ def check_reduction(stack, sys_, res, band):
     err = sigma_max(H - Hr).max()
     note(f"order {res.order}/{res.full_order}: error {err:.4g}, bound {res.bound:.4g}, "
          f"achieved {res.achieved_error:.4g}, ||G|| {norm:.4g}, guaranteed {res.bound_guaranteed}")
-    # the reported H-infinity error is a supremum: never below what the grid sees
-    assert res.achieved_error >= err * (1 - 1e-6) - HINF_FLOOR * norm, \
-        f"achieved_error {res.achieved_error:.4g} below the grid's {err:.4g}"
+    # the reported H-infinity error is a supremum: never below what the grid sees, except
+    # by the rounding the result itself computes (both sides are noise below that floor)
+    floor = HINF_FLOOR * norm + res.roundoff_floor
+    assert res.achieved_error >= err * (1 - 1e-6) - floor, \
+        f"achieved_error {res.achieved_error:.4g} below the grid's {err:.4g} (round-off floor {res.roundoff_floor:.3g})"
     if res.bound_guaranteed:
         assert err <= res.bound * (1 + 1e-6) + HINF_FLOOR * norm, \
             f"bound {res.bound:.4g} claimed guaranteed, error {err:.4g} (||G|| {norm:.4g})"
@@ -368,9 +371,28 @@ def test_balanced_truncation_within_its_bound(drawn, data):
     order = data.draw(st.integers(1, max(n - 1, 1)), label="order")
     fm = modes(stack).frequency_hz
     band = data.draw(st.sampled_from([None, None, (fm.min() / 2, fm.max() * 2)]), label="band")
-    res = balanced_truncation(sys_, order=order, band=band)
+    try:
+        res = balanced_truncation(sys_, order=order, band=band)
+    except ReductionError as e:
+        assert_unstable_only_at_roundoff(sys_, str(e))
+        return
     event("guaranteed" if res.bound_guaranteed else "not guaranteed")
     check_reduction(stack, sys_, res, band)
+
+
+def assert_unstable_only_at_roundoff(sys_, message):
+    # truncating a balanced stable model is stable when sigma_r > sigma_r+1 (Pernebo and
+    # Silverman): a refusal is right only where rounding can close that gap, i.e. the kept
+    # values are at round-off of the largest or a near-equal pair is split; the lower order
+    # the message names must then reduce without a refusal
+    r = int(re.search(r"order (\d+) is unstable", message).group(1))
+    hsv = balanced_truncation(sys_, order=1, check=False).hsv
+    gap = hsv[r - 1] - (hsv[r] if r < len(hsv) else 0.0)
+    assert hsv[r - 1] <= 1e-9 * hsv[0] or gap <= 1e-6 * hsv[r - 1], f"{message} (HSVs {hsv[:r + 1]})"
+    k = re.search(r"truncation to order (\d+) is stable", message)
+    assert k, message
+    balanced_truncation(sys_, order=int(k.group(1)))
+    event("refused: unstable at round-off")
 
 
 @examples(10)
