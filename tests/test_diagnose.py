@@ -495,6 +495,23 @@ def test_body_size_and_offset_ranges_come_from_the_stack():
     assert cm.upper[0] == pytest.approx(OFFSET_RANGE * body_size(st, "table"))
 
 
+def test_the_least_material_offset_scales_with_the_body():
+    """An offset is material above 0.25% of its body's size, not above a fixed length: 2 mm of a
+    CM or sensor offset is material on a 0.16 m MIT mass, not on a 1.4 m table (whose threshold is
+    3.5 mm, the same claim in the body's own units)."""
+    from ssstack.diagnosis.geometry import body_size
+    from ssstack.diagnosis.selection import MATERIAL_OFFSET, material, material_offset_m
+    mit, table = example("mit-stack-a"), example("single-stage-viton")
+    m1 = mit.bodies[0].name
+    assert material(fx.CmOffset(m1, (0.002, 0.0, 0.0)), mit)
+    assert not material(fx.CmOffset("table", (0.002, 0.0, 0.0)), table)
+    sensor = next(s for s in table.sensors if s.kind == "point")
+    assert not material(fx.SensorOffset(sensor.name, (0.0, 0.002, 0.0)), table)
+    assert material(fx.SensorOffset(sensor.name, (0.0, 0.004, 0.0)), table)
+    assert material_offset_m(table, fx.CmOffset("table", (0, 0, 0))) == pytest.approx(
+        MATERIAL_OFFSET * body_size(table, "table"))
+
+
 def test_a_value_at_the_edge_of_its_range_is_refitted_wider():
     from dataclasses import replace
     from ssstack.diagnosis.candidates import _scalar

@@ -243,7 +243,7 @@ def _merged(prob, stack, model: Model, eff: fx.Effect, verbose) -> Model | None:
             continue
         applied = model.applied[:i] + model.applied[i + 1:]
         findings = model.findings[:i] + model.findings[i + 1:]
-        if material(m2):
+        if material(m2, stack):
             applied.insert(i, m2)
             findings.insert(i, replace(model.findings[i], effect=m2, parameters=finding_parameters(prob, m2)))
         if verbose:
@@ -311,7 +311,7 @@ def _finish(prob: Problem, stack: Stack, model: Model, fits: dict, fit_mask, n_t
     applied, findings = tidy_all(prob, stack, applied, findings, fits)
     model_of(prob, stack, applied, findings)          # (the solve the loop has always made here)
     model = prune(prob, stack, applied, findings, verbose, include_last=True)
-    findings = [f for f in model.findings if material(f.effect)]
+    findings = [f for f in model.findings if material(f.effect, stack)]
     return model_of(prob, stack, [f.effect for f in findings], findings)
 
 

@@ -13,6 +13,7 @@ from ..model import extensions as fx
 from ..model.stack import Stack
 from .candidates import Candidate, cand_str
 from .compare import weighted_mean
+from .geometry import body_size
 from .fitting import Evaluator, finding_parameters, sum_sq
 from .problem import Prediction, Problem, Residuals, residuals, solve_predict, stack_for
 
@@ -47,19 +48,30 @@ def per_tf(res: Residuals) -> dict:
     return {k: error_db({k: v}) for k, v in res.items()}
 
 
-MATERIAL_OFFSET_M = 1e-3
-"""The least offset (m) a lumped model can claim: an offset, or one component of it, below this
-is not material (:func:`material`, :func:`tidy`)."""
+MATERIAL_OFFSET = 0.0025
+"""The least offset a lumped model can claim, as a fraction of the body's size
+(:func:`ssstack.diagnosis.geometry.body_size`): an offset, or one component of it, below this is
+not material (:func:`material`, :func:`tidy`). 1 mm on the 40 m stack's 0.35-0.39 m bodies, 0.4 mm
+on the MIT stack's 0.16 m masses, 3.5 mm on a 1.4 m table: a fixed length would claim 0.07% of
+the table's size and 0.6% of an MIT mass's."""
 
 
-def material(eff: fx.Effect) -> bool:
+def material_offset_m(stack: Stack, eff) -> float:
+    """The least material offset (m) of ``eff`` (a CM or sensor offset): :data:`MATERIAL_OFFSET`
+    of the size of the body it moves, or that its sensor sits on."""
+    body = eff.body or next(s.body for s in stack.sensors if s.name == eff.sensor)
+    return MATERIAL_OFFSET * body_size(stack, body)
+
+
+def material(eff: fx.Effect, stack: Stack) -> bool:
     """Whether an effect is physically material, not only statistically significant: a 3%
-    stiffness or damping change, 1 mm of offset, 0.5% of cross-coupling are within what a
-    lumped model can claim (a real but different effect may otherwise be mimicked by them)."""
+    stiffness or damping change, an offset of a quarter of a percent of its body's size
+    (:func:`material_offset_m`), 0.5% of cross-coupling are within what a lumped model can claim
+    (a real but different effect may otherwise be mimicked by them)."""
     if isinstance(eff, (fx.StiffnessScale, fx.DampingScale, fx.SpringNonuniformity, fx.Calibration)):
         return abs(np.log(eff.factor)) > 0.03
     if isinstance(eff, (fx.CmOffset, fx.SensorOffset)):
-        return float(np.linalg.norm(eff.offset_m)) > MATERIAL_OFFSET_M
+        return float(np.linalg.norm(eff.offset_m)) > material_offset_m(stack, eff)
     if isinstance(eff, fx.DriveCrossCoupling):
         return abs(eff.factor) > 0.005
     if isinstance(eff, fx.BaseRocking):
@@ -110,7 +122,7 @@ def judge(prob: Problem, stack: Stack, applied: Sequence[fx.Effect], cand: Candi
               f"chi2 {chi2:.0f}, BIC {bic_new - bic_old:+.1f}, own gain {own:.3f} dB, {cand_str(cand, sol.x)}")
     if not (np.isfinite(mh) and np.isfinite(mt)):     # never judged on a silent NaN
         raise ValueError(f"{cand.cause} {cand.label}: its held-out or training error is not finite")
-    if (gain >= min_gain and chi2 > 25 + 5 * len(sol.x) and bic_new < bic_old - 10 and material(eff)
+    if (gain >= min_gain and chi2 > 25 + 5 * len(sol.x) and bic_new < bic_old - 10 and material(eff, stack)
             and own > gain_floor_db(prob, held)):
         return Judged(mh, cand, sol, eff, held, train)
     return None
@@ -134,14 +146,15 @@ def tidy(prob: Problem, stack: Stack, applied: Sequence[fx.Effect], eff: fx.Effe
     removal raises the training chi-square by less than one (in noise units: the data cannot
     tell them from zero, e.g. a sensor offset along its own axis of symmetry, or along a lever
     no drive excites, where only the noise and the fit's prior set a value). Components below
-    :data:`MATERIAL_OFFSET_M` are set to zero whatever the data: they are not material, and
+    :func:`material_offset_m` are set to zero whatever the data: they are not material, and
     their only effect is to break a symmetry of the model by a hair (nanometres of a CM offset
     of a three-fold symmetric stack make the TFs the model keeps at zero by symmetry 1e-9 of
     the largest, the level at which data of another cause show them: fitted there, they had
     been accepted as findings)."""
     if not isinstance(eff, (fx.CmOffset, fx.SensorOffset)):
         return eff
-    off = [0.0 if abs(v) < MATERIAL_OFFSET_M else float(v) for v in eff.offset_m]
+    least = material_offset_m(stack, eff)
+    off = [0.0 if abs(v) < least else float(v) for v in eff.offset_m]
     eff = replace(eff, offset_m=tuple(off))
     unseen = list(prob.counter.unseen.get(eff, ()))     # (an offset tidied before keeps what it had)
     ev = Evaluator(prob, stack, applied)
