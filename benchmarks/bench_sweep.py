@@ -16,7 +16,7 @@ Run: ``python benchmarks/bench_sweep.py [N ...] [--dask-max N] [--pad N]`` (defa
 100000; Dask up to ``--dask-max`` variants, default all; ``--pad`` variants of pad-tolerance,
 default the largest N; ``--repeats R``, default 3). The naive loop and the rebuild are timed on
 up to 1000 variants (their rate does not depend on N); rows up to 10^4 variants are medians of R
-repeats, 1- and 2-worker Dask runs interleaved repeat by repeat (:func:`dask_times`), with the
+repeats (3R up to 10^3), 1- and 2-worker Dask runs interleaved repeat by repeat (:func:`dask_times`), with the
 worker processes' CPU time beside each wall time. Then compiled/naive
 side by side (alternating slices), single-threaded (the headline) and with the kernel on 2
 threads in process (``sweep(..., threads=2)``).
@@ -153,7 +153,9 @@ def main():
     args = ap.parse_args()
     ns = args.n
     dask_max = max(ns) if args.dask_max is None else args.dask_max
-    reps = {n: args.repeats if n <= 10000 else 1 for n in ns}
+    # a 10^3-variant sweep is half a second, and one repeat of its 2w/1w ratio moves by 0.1-0.4:
+    # three times the repeats there (as long as one 10^4 repeat), one above 10^4
+    reps = {n: 3 * args.repeats if n <= 1000 else args.repeats if n <= 10000 else 1 for n in ns}
     sweep("40m-cubes", spec(16))              # warm up: unit registry, imports, first solves
     naive(spec(2))
     small = spec(min(1000, max(ns)))
