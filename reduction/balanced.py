@@ -378,8 +378,9 @@ def _unstable(Ab, hsv, r: int, pole) -> str:
     """Why a reduction of a stable model came out unstable, and the largest order whose plain
     truncation is stable (the leading blocks of the balanced ``Ab``, the kept states' ``W^T A T``)."""
     nxt = f", then {hsv[r]:.4g}" if r < len(hsv) else ""
-    stable = [k for k in range(r - 1, 0, -1) if np.linalg.eigvals(Ab[:k, :k]).real.max() < 0][:1]
-    lower = f"; truncation to order {stable[0]} is stable" if stable else "; choose a lower order"
+    tried = range(r - 1, max(r // 2, r - 64, 0), -1)         # the first stable one, within a bounded search
+    stable = next((k for k in tried if np.linalg.eigvals(Ab[:k, :k]).real.max() < 0), None)
+    lower = f"; truncation to order {stable} is stable" if stable else "; choose a lower order"
     return (f"the reduced model of order {r} is unstable (pole at {pole:.4g} rad/s): it keeps Hankel singular "
             f"values down to {hsv[r - 1]:.4g} ({hsv[r - 1] / hsv[0]:.2g} of the largest){nxt}; truncation is "
             f"stable only when the last kept value exceeds the first discarded one by more than their "
