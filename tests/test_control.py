@@ -569,19 +569,32 @@ def test_control_cli_variants_and_validation(tmp_path):
 @pytest.mark.slow
 def test_bundled_in_air_stack_is_the_diagnosis_of_the_air_data():
     """The robust spec's in-air stack is what ``ssstack diagnose active-40m 40m-cubes-air``
-    gives now: the same internal resonances (frequency, damping, modal mass)."""
+    gives now: the same internal resonances (body, direction, point), their frequency, damping
+    and modal mass within 1% of the standard errors the diagnosis gives them (what the data can
+    tell; a change of the solver's rounding moves them by 1e-6 of their value), and the stack is
+    their extension (its rattler bodies carry the noted modal masses)."""
+    import ast
     from importlib import resources
 
-    from ssstack.app.variants import diagnosed_variant
+    from ssstack.diagnosis.diagnose import diagnose
     from ssstack.io.examples import load
+    from ssstack.io.measured import read_measured
     from ssstack.io.stackfile import read_stack
 
-    _, fresh = diagnosed_variant(load("active-40m"), "40m-cubes-air")
+    stack = load("active-40m")
+    res = diagnose(stack, read_measured("40m-cubes-air", stack))
     bundled = read_stack(str(resources.files("ssstack").joinpath("data/specs/stacks/active-40m-in-air.toml")))
-    assert [b.name for b in fresh.bodies] == [b.name for b in bundled.bodies]
-    for a, b in zip(fresh.bodies, bundled.bodies):
-        assert a.mass == pytest.approx(b.mass, rel=1e-6)
-    assert len(fresh.springs) == len(bundled.springs)
+    tag = "extended: internal_resonance "
+    noted = [ast.literal_eval(n[len(tag):]) for n in bundled.notes if n.startswith(tag)]
+    found = [f for f in res.findings if f.cause == "internal_resonance"]
+    assert [(p["body"], p["direction"]) for p in noted] == [(f.parameters["body"], f.parameters["direction"])
+                                                            for f in found]
+    for p, f in zip(noted, found):
+        np.testing.assert_allclose(p["at_m"], f.parameters["at_m"], atol=1e-9)
+        for k, se in f.uncertainties.items():
+            assert abs(p[k] - f.parameters[k]) <= 0.01 * se, (f.parameters["body"], k, p[k], f.parameters[k], se)
+    assert [b.mass for b in bundled.bodies if "~mode" in b.name] == [p["modal_mass_kg"] for p in noted]
+    assert len(res.extended.bodies) == len(bundled.bodies) and len(res.extended.springs) == len(bundled.springs)
 
 
 @pytest.mark.slow
