@@ -63,7 +63,13 @@ _hammarling = hammarling      # the name the tests know
 
 
 class ReductionError(ValueError):
-    """Balanced truncation could not give a valid reduced model (unstable system or result)."""
+    """Balanced truncation could not give a valid reduced model (unstable system or result).
+    For an unstable result: ``order``, the Hankel singular values ``hsv`` and ``stable_order``,
+    the largest lower order whose truncation is stable (None if none was found)."""
+
+    def __init__(self, message: str, *, order=None, hsv=None, stable_order=None):
+        super().__init__(message)
+        self.order, self.hsv, self.stable_order = order, hsv, stable_order
 
 
 @dataclass(frozen=True, eq=False)
@@ -374,17 +380,18 @@ def _reduce(p: _Prepared, order, tol, norm, method: str, band, m: _Modal | None)
     return (*_project(A, B, C, D, LP, LQ, order, tol, norm, method, p.std), "gugercin-antoulas", float("nan"))
 
 
-def _unstable(Ab, hsv, r: int, pole) -> str:
+def _unstable(Ab, hsv, r: int, pole) -> ReductionError:
     """Why a reduction of a stable model came out unstable, and the largest order whose plain
     truncation is stable (the leading blocks of the balanced ``Ab``, the kept states' ``W^T A T``)."""
     nxt = f", then {hsv[r]:.4g}" if r < len(hsv) else ""
     tried = range(r - 1, max(r // 2, r - 64, 0), -1)         # the first stable one, within a bounded search
     stable = next((k for k in tried if np.linalg.eigvals(Ab[:k, :k]).real.max() < 0), None)
     lower = f"; truncation to order {stable} is stable" if stable else "; choose a lower order"
-    return (f"the reduced model of order {r} is unstable (pole at {pole:.4g} rad/s): it keeps Hankel singular "
-            f"values down to {hsv[r - 1]:.4g} ({hsv[r - 1] / hsv[0]:.2g} of the largest){nxt}; truncation is "
-            f"stable only when the last kept value exceeds the first discarded one by more than their "
-            f"rounding{lower}")
+    return ReductionError(
+        f"the reduced model of order {r} is unstable (pole at {pole:.4g} rad/s): it keeps Hankel singular "
+        f"values down to {hsv[r - 1]:.4g} ({hsv[r - 1] / hsv[0]:.2g} of the largest){nxt}; truncation is "
+        f"stable only when the last kept value exceeds the first discarded one by more than their "
+        f"rounding{lower}", order=r, hsv=hsv, stable_order=stable)
 
 
 class _Errors(NamedTuple):
@@ -400,7 +407,7 @@ def _achieved(p: _Prepared, m: _Modal, red: DescriptorSystem, hsv, r: int, proj,
     rr = real_modal(red.A)                  # one dgeev (optimal workspace), the real V^-1
     lam_r = rr.lam
     if len(lam_r) and not lam_r.real.max() < 0:
-        raise ReductionError(_unstable(proj[0].T @ p.A @ proj[1], hsv, r, lam_r[np.argmax(lam_r.real)]))
+        raise _unstable(proj[0].T @ p.A @ proj[1], hsv, r, lam_r[np.argmax(lam_r.real)])
     exact = partial(_error_response, p.std, red)
     modal = red_modal = None
     if m.form is not None and rr.Wr is not None:
@@ -478,7 +485,7 @@ def balanced_truncation(sys_: DescriptorSystem, order: int | None = None, tol: f
         Compute the achieved error, its round-off floor and the bound's uncertainty (default).
         ``False`` gives the reduced model, the Hankel singular values and the bound only (what
         SLICOT's AB09AD gives): ``achieved_error`` and the floors are NaN and ``bound_guaranteed``
-        is False with that reason.
+        is False with that reason. The reduced model's stability is checked either way.
 
     Raises
     ------
@@ -501,6 +508,9 @@ def balanced_truncation(sys_: DescriptorSystem, order: int | None = None, tol: f
     red_full = _with_polynomial(red, p.poly)
     poly_order = 0 if p.poly is None else p.poly.order
     if not check:
+        lam = np.linalg.eigvals(red.A) if red.A.size else np.zeros(0)
+        if len(lam) and not lam.real.max() < 0:         # never an unstable result, checked or not
+            raise _unstable(proj[0].T @ p.A @ proj[1], hsv, r, lam[np.argmax(lam.real)])
         return ReductionResult(red_full, hsv, r, sys_.order, bound, float("nan"), method, p.gone, band,
                                float("nan"), False, poly_order, variant, "the error was not checked (check=False)",
                                float("nan"), float("nan"))

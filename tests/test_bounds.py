@@ -137,3 +137,21 @@ def test_guaranteed_bounds_hold_on_random_scaled_systems(k, seed, data):
         assert err <= res.bound + res.roundoff_floor, (res.to_json(), err)
     else:
         assert res.reason
+
+
+def test_an_unstable_truncation_at_round_off_is_refused_with_its_cause_and_a_stable_order():
+    """A 39-state realization of a 3-body stack with damping ratios down to 1.5e-7 (a draw of
+    test_differential's nearly-undamped property test): order 26 keeps Hankel singular values at
+    3e-14 of the largest and splits a pair equal to 6 digits, and rounding moves a pole next to the
+    axis across it. It is refused, checked or not (never an unstable result), with the values, and
+    order 25, which the error names, reduces to a stable model; its error is not claimed bounded
+    (the bound is below the round-off floor)."""
+    sys_ = DescriptorSystem.from_npz(Path(__file__).parent / "data" / "nearly-undamped-3body.npz")
+    for check in (True, False):
+        with pytest.raises(ReductionError, match="order 26 is unstable") as exc:
+            balanced_truncation(sys_, order=26, check=check)
+        e = exc.value
+        assert e.order == 26 and e.stable_order == 25 and "truncation to order 25 is stable" in str(e)
+        assert e.hsv[25] <= 1e-13 * e.hsv[0] and abs(e.hsv[25] - e.hsv[26]) <= 1e-5 * e.hsv[25]
+    res = balanced_truncation(sys_, order=25)
+    assert np.all(res.reduced.poles().real < 0) and not res.bound_guaranteed and res.reason

@@ -39,7 +39,6 @@ the conftest makes them reproducible); ``SSSTACK_DIFFERENTIAL=long`` (x10) or
 """
 
 import os
-import re
 import warnings
 
 import numpy as np
@@ -374,24 +373,23 @@ def test_balanced_truncation_within_its_bound(drawn, data):
     try:
         res = balanced_truncation(sys_, order=order, band=band)
     except ReductionError as e:
-        assert_unstable_only_at_roundoff(sys_, str(e))
+        assert_unstable_only_at_roundoff(sys_, e)
         return
     event("guaranteed" if res.bound_guaranteed else "not guaranteed")
     check_reduction(stack, sys_, res, band)
 
 
-def assert_unstable_only_at_roundoff(sys_, message):
+def assert_unstable_only_at_roundoff(sys_, e):
     # truncating a balanced stable model is stable when sigma_r > sigma_r+1 (Pernebo and
     # Silverman): a refusal is right only where rounding can close that gap, i.e. the kept
     # values are at round-off of the largest or a near-equal pair is split; the lower order
-    # the message names must then reduce without a refusal
-    r = int(re.search(r"order (\d+) is unstable", message).group(1))
-    hsv = balanced_truncation(sys_, order=1, check=False).hsv
+    # the error names must then reduce without a refusal
+    assert e.order is not None, str(e)
+    r, hsv = e.order, e.hsv
     gap = hsv[r - 1] - (hsv[r] if r < len(hsv) else 0.0)
-    assert hsv[r - 1] <= 1e-9 * hsv[0] or gap <= 1e-6 * hsv[r - 1], f"{message} (HSVs {hsv[:r + 1]})"
-    k = re.search(r"truncation to order (\d+) is stable", message)
-    assert k, message
-    balanced_truncation(sys_, order=int(k.group(1)))
+    assert hsv[r - 1] <= 1e-9 * hsv[0] or gap <= 1e-6 * hsv[r - 1], f"{e} (HSVs {hsv[:r + 1]})"
+    assert e.stable_order is not None and f"truncation to order {e.stable_order} is stable" in str(e), str(e)
+    balanced_truncation(sys_, order=e.stable_order)
     event("refused: unstable at round-off")
 
 
