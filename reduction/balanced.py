@@ -380,9 +380,10 @@ def _reduce(p: _Prepared, order, tol, norm, method: str, band, m: _Modal | None)
     return (*_project(A, B, C, D, LP, LQ, order, tol, norm, method, p.std), "gugercin-antoulas", float("nan"))
 
 
-def _unstable(Ab, hsv, r: int, pole) -> ReductionError:
-    """Why a reduction of a stable model came out unstable, and the largest order whose plain
-    truncation is stable (the leading blocks of the balanced ``Ab``, the kept states' ``W^T A T``)."""
+def _unstable(p: _Prepared, proj, hsv, r: int, lam) -> ReductionError:
+    """Why a reduction of a stable model came out unstable (its poles ``lam``), and the largest
+    order whose plain truncation is stable (the leading blocks of the kept states' ``W^T A T``)."""
+    Ab, pole = proj[0].T @ p.A @ proj[1], lam[np.argmax(lam.real)]
     nxt = f", then {hsv[r]:.4g}" if r < len(hsv) else ""
     tried = range(r - 1, max(r // 2, r - 64, 0), -1)         # the first stable one, within a bounded search
     stable = next((k for k in tried if np.linalg.eigvals(Ab[:k, :k]).real.max() < 0), None)
@@ -407,7 +408,7 @@ def _achieved(p: _Prepared, m: _Modal, red: DescriptorSystem, hsv, r: int, proj,
     rr = real_modal(red.A)                  # one dgeev (optimal workspace), the real V^-1
     lam_r = rr.lam
     if len(lam_r) and not lam_r.real.max() < 0:
-        raise _unstable(proj[0].T @ p.A @ proj[1], hsv, r, lam_r[np.argmax(lam_r.real)])
+        raise _unstable(p, proj, hsv, r, lam_r)
     exact = partial(_error_response, p.std, red)
     modal = red_modal = None
     if m.form is not None and rr.Wr is not None:
@@ -510,7 +511,7 @@ def balanced_truncation(sys_: DescriptorSystem, order: int | None = None, tol: f
     if not check:
         lam = np.linalg.eigvals(red.A) if red.A.size else np.zeros(0)
         if len(lam) and not lam.real.max() < 0:         # never an unstable result, checked or not
-            raise _unstable(proj[0].T @ p.A @ proj[1], hsv, r, lam[np.argmax(lam.real)])
+            raise _unstable(p, proj, hsv, r, lam)
         return ReductionResult(red_full, hsv, r, sys_.order, bound, float("nan"), method, p.gone, band,
                                float("nan"), False, poly_order, variant, "the error was not checked (check=False)",
                                float("nan"), float("nan"))

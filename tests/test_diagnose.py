@@ -501,6 +501,7 @@ def test_the_least_material_offset_scales_with_the_body():
     3.5 mm, the same claim in the body's own units)."""
     from ssstack.diagnosis.geometry import body_size
     from ssstack.diagnosis.selection import MATERIAL_OFFSET, material, material_offset_m
+    from ssstack.model.errors import SsstackError
     mit, table = example("mit-stack-a"), example("single-stage-viton")
     m1 = mit.bodies[0].name
     assert material(fx.CmOffset(m1, (0.002, 0.0, 0.0)), mit)
@@ -510,6 +511,8 @@ def test_the_least_material_offset_scales_with_the_body():
     assert material(fx.SensorOffset(sensor.name, (0.0, 0.004, 0.0)), table)
     assert material_offset_m(table, fx.CmOffset("table", (0, 0, 0))) == pytest.approx(
         MATERIAL_OFFSET * body_size(table, "table"))
+    with pytest.raises(SsstackError, match="no sensor 'nowhere'"):
+        material(fx.SensorOffset("nowhere", (0.0, 0.004, 0.0)), table)
 
 
 def test_a_value_at_the_edge_of_its_range_is_refitted_wider():

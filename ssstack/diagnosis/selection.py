@@ -10,6 +10,7 @@ from typing import NamedTuple, Sequence
 import numpy as np
 
 from ..model import extensions as fx
+from ..model.errors import SsstackError
 from ..model.stack import Stack
 from .candidates import Candidate, cand_str
 from .compare import weighted_mean
@@ -59,7 +60,9 @@ the table's size and 0.6% of an MIT mass's."""
 def material_offset_m(stack: Stack, eff) -> float:
     """The least material offset (m) of ``eff`` (a CM or sensor offset): :data:`MATERIAL_OFFSET`
     of the size of the body it moves, or that its sensor sits on."""
-    body = eff.body or next(s.body for s in stack.sensors if s.name == eff.sensor)
+    body = eff.body or next((s.body for s in stack.sensors if s.name == eff.sensor), None)
+    if body is None:
+        raise SsstackError(f"sensor_offset: no sensor '{eff.sensor}' in stack '{stack.name}'")
     return MATERIAL_OFFSET * body_size(stack, body)
 
 
